@@ -1,0 +1,134 @@
+"""The ``marine-cas`` command line.
+
+``marine-cas run --scenario NAME --policy NAME --out DIR [--gif] [--seed S]`` runs one episode
+and writes ``DIR/metrics.json``, ``DIR/trajectory.png`` and, with ``--gif``, ``DIR/episode.gif``.
+``marine-cas list`` lists scenarios and policies.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+
+class CLIError(Exception):
+    """A user error reported as one line on stderr (exit code 2)."""
+
+
+def write_json_atomic(path: Path, payload: Any) -> None:
+    """Write JSON to ``path`` through a temporary file and ``os.replace`` (never half-written)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(payload, fh, indent=2, sort_keys=True)
+            fh.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def run_episode(
+    scenario: str, policy_name: str, seed: int | None, out: Path | None, gif: bool, quiet: bool = False, **config: Any
+) -> dict[str, Any]:
+    """Run one episode of ``policy_name`` on ``scenario``; optionally write the outputs to ``out``."""
+    from tqdm import tqdm
+
+    from baselines import list_policies, make_policy
+    from marine_cas_env import list_scenarios, parallel_env
+
+    if scenario not in list_scenarios():
+        raise CLIError(f"unknown scenario {scenario!r}; valid: {', '.join(list_scenarios())}")
+    if policy_name not in list_policies():
+        raise CLIError(f"unknown policy {policy_name!r}; valid: {', '.join(list_policies())}")
+    env = parallel_env(scenario, render_mode="rgb_array" if gif else None, **config)
+    policy = make_policy(policy_name, env)
+    observations, infos = env.reset(seed=seed)
+    policy.reset(seed)
+    frames = []
+    collision_points: list[tuple[float, float]] = []
+    with tqdm(total=env.max_steps, desc=f"{policy_name} on {scenario}", unit="step", disable=quiet) as bar:
+        while env.agents:
+            actions = policy.act(observations, infos)
+            if gif:
+                env.set_overlays(policy.overlays())
+                frames.append(env.render())
+            observations, _, _, _, infos = env.step(actions)
+            collision_points += [tuple(i["own_state"][:2]) for i in infos.values() if i.get("collision")]
+            bar.update(1)
+    metrics = {"scenario": scenario, "policy": policy_name, "seed": seed, **env.metrics.summary()}
+    if out is not None:
+        from marine_cas_env.rendering.plots import plot_trajectories
+
+        out.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(out / "metrics.json", metrics)
+        plot_trajectories(env, out / "trajectory.png", collision_points=collision_points)
+        if gif:
+            from marine_cas_env.rendering.video import write_video
+
+            env.set_overlays(policy.overlays())
+            frames.append(env.render())
+            write_video(frames, out / "episode.gif", fps=10)
+    env.close()
+    return metrics
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    metrics = run_episode(args.scenario, args.policy, args.seed, Path(args.out), args.gif, quiet=args.quiet)
+    keys = ("collisions", "mission_completed", "min_separation_m", "steps", "mean_formation_error_m")
+    print(json.dumps({k: metrics[k] for k in keys}))
+    print(f"wrote {Path(args.out) / 'metrics.json'} and {Path(args.out) / 'trajectory.png'}"
+          + (f" and {Path(args.out) / 'episode.gif'}" if args.gif else ""))
+    return 0
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    from baselines import list_policies
+    from marine_cas_env import get_scenario, list_scenarios
+
+    print("scenarios:")
+    for name in list_scenarios():
+        print(f"  {name:26s} {get_scenario(name).description}")
+    print("policies:")
+    for name in list_policies():
+        print(f"  {name}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``marine-cas``."""
+    parser = argparse.ArgumentParser(prog="marine-cas", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run one episode and write metrics.json, trajectory.png [, episode.gif]")
+    run.add_argument("--scenario", default="paper_fig1")
+    run.add_argument("--policy", default="path_following")
+    run.add_argument("--out", required=True, help="output directory")
+    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--gif", action="store_true", help="also write an animated GIF of the episode")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=_cmd_run)
+    lst = sub.add_parser("list", help="list scenarios and policies")
+    lst.set_defaults(func=_cmd_list)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``marine-cas`` console command."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (CLIError, ValueError) as exc:
+        print(f"marine-cas: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,657 @@
+"""Vessel dynamics behind one interface, batched over vessels.
+
+Every model advances a batch of ``n`` vessels that share the model by one fixed sub-step ``dt``
+(s). Heterogeneous teams are allowed: per-vessel limits are stored as ``(n,)`` arrays.
+
+Conventions (SPEC section 1), shared by all models:
+
+* ``eta`` (n, 3) = [x, y, psi]: world position (m, x east, y north) and heading psi (rad,
+  counter-clockwise from +x, wrapped to (-pi, pi] on output).
+* ``nu`` (n, 3) = [u, v, r]: body velocities, surge u (m/s, forward), sway v (m/s, positive to
+  port/left), yaw rate r (rad/s, counter-clockwise positive).
+* ``internal`` (n, n_internal): actuator states (none for the kinematic model; the two propeller
+  speeds [n_L, n_R] in rad/s for the Otter).
+* ``u_ref`` (n,) in [0, u_max] (m/s) and ``r_ref`` (n,) in [-r_max, r_max] (rad/s): the references
+  from the action. The caller saturates them; the models saturate them again.
+* Kinematics (all models)::
+
+      x_dot   = u cos(psi) - v sin(psi)
+      y_dot   = u sin(psi) + v cos(psi)
+      psi_dot = r
+
+``step`` never mutates its inputs: it returns new ``(eta, nu, internal)`` arrays.
+
+Models:
+
+* :class:`KinematicLagDynamics` (``"kinematic"``, default): the paper's unicycle (eq. 1, v = 0)
+  with first-order lags on u and r, discretised exactly.
+* :class:`OtterDynamics` (``"otter"``): 3-DOF surge-sway-yaw Fossen model of the Otter USV with
+  two propellers, a propeller lag and a low-level (u, r) controller, integrated with RK4 (or Heun).
+
+:func:`make_dynamics` builds a model by name; :data:`DYNAMICS_REGISTRY` maps names to classes.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from marine_cas_env.core.geometry import wrap_angle
+from marine_cas_env.core.vessel import VesselParams
+
+FloatArray = NDArray[np.float64]
+"""Float arrays; shapes are given in each docstring."""
+
+__all__ = [
+    "DYNAMICS_REGISTRY",
+    "Dynamics",
+    "FloatArray",
+    "KinematicLagDynamics",
+    "OtterConstants",
+    "OtterDynamics",
+    "make_dynamics",
+]
+
+
+@runtime_checkable
+class Dynamics(Protocol):
+    """Interface of a batched vessel-dynamics model.
+
+    Attributes:
+        name: registry name of the model (``"kinematic"``, ``"otter"``).
+        n_internal: number of actuator states per vessel (0 for the kinematic model, 2 propeller
+            speeds for the Otter).
+        n: number of vessels in the batch.
+    """
+
+    name: str
+    n_internal: int
+    n: int
+
+    def initial_internal(self, nu: FloatArray) -> FloatArray:
+        """Actuator state consistent with steady motion at ``nu``.
+
+        Args:
+            nu: (n, 3) body velocities [u (m/s), v (m/s), r (rad/s)].
+
+        Returns:
+            (n, n_internal) actuator state.
+        """
+        ...
+
+    def step(
+        self,
+        eta: FloatArray,
+        nu: FloatArray,
+        internal: FloatArray,
+        u_ref: FloatArray,
+        r_ref: FloatArray,
+        dt: float,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Advance all vessels by one fixed sub-step.
+
+        Args:
+            eta: (n, 3) poses [x (m), y (m), psi (rad)].
+            nu: (n, 3) body velocities [u (m/s), v (m/s), r (rad/s)].
+            internal: (n, n_internal) actuator states.
+            u_ref: (n,) surge-speed references (m/s), saturated to [0, u_max].
+            r_ref: (n,) yaw-rate references (rad/s), saturated to [-r_max, r_max].
+            dt: sub-step length (s), > 0.
+
+        Returns:
+            New ``(eta, nu, internal)`` arrays of the same shapes; psi wrapped to (-pi, pi].
+        """
+        ...
+
+
+def _limits(params: Sequence[VesselParams], model: str) -> tuple[FloatArray, FloatArray]:
+    """Per-vessel (u_max, r_max) arrays, each (n,); checks the parameter types."""
+    params = list(params)
+    for i, p in enumerate(params):
+        if not isinstance(p, VesselParams):
+            raise TypeError(f"{model}: params[{i}] must be a VesselParams, got {type(p).__name__}")
+    u_max = np.array([p.max_speed for p in params], dtype=float)
+    r_max = np.array([p.max_yaw_rate for p in params], dtype=float)
+    return u_max, r_max
+
+
+def _check_inputs(
+    model: str,
+    n: int,
+    n_internal: int,
+    eta: FloatArray,
+    nu: FloatArray,
+    internal: FloatArray,
+    u_ref: FloatArray,
+    r_ref: FloatArray,
+    dt: float,
+) -> None:
+    """Cheap shape checks of a ``step`` call (tuple comparisons only)."""
+    if eta.shape != (n, 3) or nu.shape != (n, 3):
+        raise ValueError(f"{model}.step: eta and nu must have shape ({n}, 3), got {eta.shape} and {nu.shape}")
+    if internal.shape != (n, n_internal):
+        raise ValueError(f"{model}.step: internal must have shape ({n}, {n_internal}), got {internal.shape}")
+    if u_ref.shape != (n,) or r_ref.shape != (n,):
+        raise ValueError(
+            f"{model}.step: u_ref and r_ref must have shape ({n},), got {u_ref.shape} and {r_ref.shape}"
+        )
+    if not dt > 0.0:
+        raise ValueError(f"{model}.step: dt must be > 0, got {dt!r}")
+
+
+# ---------------------------------------------------------------------------------------------
+# Kinematic unicycle with first-order lags
+# ---------------------------------------------------------------------------------------------
+
+
+class KinematicLagDynamics:
+    """Kinematic unicycle (paper eq. 1, v = 0) with first-order lags and saturations.
+
+    Per vessel, with references saturated to u_ref in [0, u_max] and r_ref in [-r_max, r_max]::
+
+        T_u u_dot = u_ref - u          (surge lag, T_u = VesselParams.surge_time_constant, s)
+        T_r r_dot = r_ref - r          (yaw-rate lag, T_r = VesselParams.yaw_time_constant, s)
+        x_dot = u cos(psi),  y_dot = u sin(psi),  psi_dot = r,  v = 0
+
+    Discretisation over one sub-step dt, references held constant (exact for the lags)::
+
+        a_u = exp(-dt / T_u),                    a_r = exp(-dt / T_r)
+        u+  = u_ref + (u - u_ref) a_u,           r+  = r_ref + (r - r_ref) a_r
+        s   = u_ref dt + (u - u_ref) T_u (1 - a_u)        (distance run, exact, m)
+        dpsi = r_ref dt + (r - r_ref) T_r (1 - a_r)       (heading change, exact, rad)
+
+    The position moves along the circular arc of length ``s`` and turn ``dpsi`` (the exact path
+    for constant u and r, i.e. for the sub-step's mean u and r)::
+
+        x+ = x + s sinc(dpsi / 2) cos(psi + dpsi / 2)
+        y+ = y + s sinc(dpsi / 2) sin(psi + dpsi / 2),    psi+ = wrap(psi + dpsi)
+
+    with sinc(a) = sin(a) / a. Heading and distance are exact; in steady motion the pose is
+    exact, and during transients the position error per sub-step is O(u_dot r dt^3) (about 1e-5 m
+    for dt = 0.1 s). The incoming u and r are saturated to the limits first; the output sway v
+    is always 0 (a non-zero incoming v is discarded).
+    """
+
+    name: str = "kinematic"
+    n_internal: int = 0
+
+    def __init__(self, params: Sequence[VesselParams]) -> None:
+        """Build the model for the vessels ``params`` (one :class:`VesselParams` each)."""
+        self.u_max, self.r_max = _limits(params, self.name)
+        params = list(params)
+        self.n: int = len(params)
+        self.t_u: FloatArray = np.array([p.surge_time_constant for p in params], dtype=float)
+        self.t_r: FloatArray = np.array([p.yaw_time_constant for p in params], dtype=float)
+        self._cache_dt: float | None = None
+        self._a_u = self._a_r = self._b_u = self._b_r = np.zeros(self.n)
+
+    def _coefficients(self, dt: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Lag factors (a_u, a_r, T_u (1 - a_u), T_r (1 - a_r)) for ``dt``, cached per dt."""
+        if dt != self._cache_dt:
+            self._a_u = np.exp(-dt / self.t_u)
+            self._a_r = np.exp(-dt / self.t_r)
+            self._b_u = self.t_u * (1.0 - self._a_u)
+            self._b_r = self.t_r * (1.0 - self._a_r)
+            self._cache_dt = dt
+        return self._a_u, self._a_r, self._b_u, self._b_r
+
+    def initial_internal(self, nu: FloatArray) -> FloatArray:
+        """No actuator state: returns an (n, 0) array."""
+        nu = np.asarray(nu, dtype=float)
+        if nu.shape != (self.n, 3):
+            raise ValueError(
+                f"{self.name}.initial_internal: nu must have shape ({self.n}, 3), got {nu.shape}"
+            )
+        return np.zeros((self.n, 0))
+
+    def step(
+        self,
+        eta: FloatArray,
+        nu: FloatArray,
+        internal: FloatArray,
+        u_ref: FloatArray,
+        r_ref: FloatArray,
+        dt: float,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Advance one sub-step ``dt`` (s); see the class docstring for the equations and shapes."""
+        eta = np.asarray(eta, dtype=float)
+        nu = np.asarray(nu, dtype=float)
+        internal = np.asarray(internal, dtype=float)
+        u_ref = np.asarray(u_ref, dtype=float)
+        r_ref = np.asarray(r_ref, dtype=float)
+        _check_inputs(self.name, self.n, 0, eta, nu, internal, u_ref, r_ref, dt)
+        a_u, a_r, b_u, b_r = self._coefficients(float(dt))
+        u_max, r_max = self.u_max, self.r_max
+
+        ur = np.minimum(np.maximum(u_ref, 0.0), u_max)
+        rr = np.minimum(np.maximum(r_ref, -r_max), r_max)
+        du = np.minimum(np.maximum(nu[:, 0], 0.0), u_max) - ur
+        dr = np.minimum(np.maximum(nu[:, 2], -r_max), r_max) - rr
+
+        s = ur * dt + du * b_u
+        dpsi = rr * dt + dr * b_r
+        half = 0.5 * dpsi
+        # s * sin(half) / half, with the removable singularity at half = 0.
+        chord = s * np.sinc(half * (1.0 / math.pi))
+        mid = eta[:, 2] + half
+
+        eta_new = np.empty_like(eta)
+        eta_new[:, 0] = eta[:, 0] + chord * np.cos(mid)
+        eta_new[:, 1] = eta[:, 1] + chord * np.sin(mid)
+        eta_new[:, 2] = wrap_angle(eta[:, 2] + dpsi)
+        nu_new = np.zeros_like(nu)
+        nu_new[:, 0] = ur + du * a_u
+        nu_new[:, 2] = rr + dr * a_r
+        return eta_new, nu_new, np.zeros((self.n, 0))
+
+
+# ---------------------------------------------------------------------------------------------
+# Otter USV: 3-DOF Fossen model
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class OtterConstants:
+    """Constants of the 3-DOF Otter USV model and of its low-level controller.
+
+    Defaults are SPEC section 2 (figures from Fossen's public Otter model, MSS ``otter.py``).
+    All values are in this project's body frame (sway to port, yaw counter-clockwise); for the
+    quantities listed here that frame change (flipping the signs of both v and r) leaves every
+    value unchanged, except the sign of the propeller yaw moment (see :class:`OtterDynamics`).
+
+    Attributes:
+        m11: surge inertia, rigid body + added mass (kg).
+        m22: sway inertia, rigid body + added mass (kg).
+        m23: sway-yaw coupling inertia, M[1, 2] = M[2, 1] (kg m).
+        m33: yaw inertia, rigid body + added mass (kg m^2).
+        x_u: linear surge damping X_u (N s/m), < 0.
+        y_v: linear sway damping Y_v (N s/m), < 0. Not given by the SPEC; chosen as in Fossen's
+            model, Y_v = -m22 / T_sway with T_sway = 1 s, i.e. -162.5 N s/m.
+        n_r: linear yaw damping N_r (N m s), < 0.
+        n_rr: quadratic yaw damping N_|r|r (N m s^2): yaw moment n_rr |r| r, < 0.
+        k_forward: propeller thrust coefficient for n > 0 (N s^2): T = k n |n|.
+        k_reverse: propeller thrust coefficient for n < 0 (N s^2).
+        n_max: maximum propeller speed (rad/s), > 0.
+        n_min: minimum (full reverse) propeller speed (rad/s), < 0.
+        arm: lateral distance of each propeller from the centre line (m).
+        t_prop: propeller-speed time constant (s): t_prop n_dot = n_cmd - n.
+        k_u: surge feedback gain of the low-level controller (N per m/s). The default 100
+            gives, with the 1 s propeller lag, a surge loop damping ratio of about 0.65.
+        k_r0: yaw-rate feedback gain at zero speed (N m s/rad).
+        k_r2: speed-scheduled part of the yaw-rate gain (N m s^3/(rad m^2)): the controller uses
+            k_r(u) = k_r0 + k_r2 u^2. The Munk moment (m22 - m11) u v makes straight-line motion
+            yaw-unstable above about 1.5 m/s, and behind the 1 s propeller lag a fixed gain
+            cannot both stabilise it at 3 m/s and stay well damped at low speed. The defaults
+            (50 and 33) keep the linearised sway-yaw-propeller loop at a damping ratio >= 0.6,
+            with its slowest pole at about -1/s, for every u in [0, 3.1] m/s.
+    """
+
+    m11: float = 85.5
+    m22: float = 162.5
+    m23: float = 11.0
+    m33: float = 41.45
+    x_u: float = -77.55
+    y_v: float = -162.5
+    n_r: float = -41.45
+    n_rr: float = -414.5
+    k_forward: float = 0.01108
+    k_reverse: float = 0.006445
+    n_max: float = 103.9
+    n_min: float = -101.7
+    arm: float = 0.395
+    t_prop: float = 1.0
+    k_u: float = 100.0
+    k_r0: float = 50.0
+    k_r2: float = 33.0
+
+    def __post_init__(self) -> None:
+        positive = ("m11", "m22", "m33", "k_forward", "k_reverse", "n_max", "arm", "t_prop")
+        for name in positive:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"OtterConstants.{name} must be a finite number > 0, got {value!r}")
+        for name in ("x_u", "y_v", "n_r"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value < 0.0):
+                raise ValueError(f"OtterConstants.{name} must be a finite number < 0, got {value!r}")
+        for name in ("n_rr", "n_min"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value <= 0.0):
+                raise ValueError(f"OtterConstants.{name} must be a finite number <= 0, got {value!r}")
+        for name in ("k_u", "k_r0", "k_r2", "m23"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or (name != "m23" and value < 0.0):
+                raise ValueError(f"OtterConstants.{name} is invalid: {value!r}")
+        if self.m22 * self.m33 - self.m23**2 <= 0.0:
+            raise ValueError("OtterConstants: the mass matrix must be positive definite")
+
+    @property
+    def max_thrust(self) -> float:
+        """Largest forward thrust of one propeller, k_forward n_max^2 (N)."""
+        return self.k_forward * self.n_max**2
+
+    @property
+    def min_thrust(self) -> float:
+        """Largest reverse thrust of one propeller (negative), -k_reverse n_min^2 (N)."""
+        return -self.k_reverse * self.n_min**2
+
+    @property
+    def top_speed(self) -> float:
+        """Straight-line speed under full forward thrust, 2 k_forward n_max^2 / -X_u (m/s)."""
+        return 2.0 * self.max_thrust / -self.x_u
+
+
+class OtterDynamics:
+    """3-DOF surge-sway-yaw Fossen model of the Otter USV, with propellers and a controller.
+
+    State per vessel: eta = [x, y, psi], nu = [u, v, r], internal = [n_L, n_R] (propeller
+    speeds, rad/s). Equations of motion (Fossen 2011), in this project's body frame::
+
+        M nu_dot + C(nu) nu + D(nu) nu = tau,        tau = [tau_X, 0, tau_N]
+
+        M = [[m11, 0,   0  ],
+             [0,   m22, m23],
+             [0,   m23, m33]]
+
+        C(nu) = [[0,               0,        -(m22 v + m23 r)],
+                 [0,               0,         m11 u          ],
+                 [m22 v + m23 r,  -m11 u,     0              ]]
+
+        D(nu) nu = -[X_u u,  Y_v v,  N_r r + N_|r|r |r| r]
+
+    C(nu) is the 3-DOF Coriolis-centripetal matrix (rigid body + added mass) of a symmetric M
+    with zero surge coupling (Fossen 2011, eq. 6.43 with M = M_RB + M_A, m23 = m32). Written out,
+    C(nu) nu = [-(m22 v + m23 r) r,  m11 u r,  (m22 - m11) u v + m23 u r]; the last term
+    includes the (destabilising) Munk moment (m22 - m11) u v, which the controller's speed-
+    scheduled yaw gain overcomes.
+
+    Frame conversion: Fossen's body frame has sway to starboard and yaw clockwise. With
+    T = diag(1, -1, -1) (nu_ours = T nu_Fossen) the mass matrix T M T, the damping and the
+    vector C(nu) nu are unchanged in form, but the propeller yaw moment changes sign: Fossen's
+    tau_N = arm (T_L - T_R) becomes, here, tau_N = arm (T_R - T_L) (right propeller pushing
+    harder turns the boat counter-clockwise, to port).
+
+    Propellers (L = port, R = starboard), thrust and lag::
+
+        T_i = k(n_i) n_i |n_i|,  k = k_forward if n_i > 0 else k_reverse   (N)
+        tau_X = T_L + T_R,       tau_N = arm (T_R - T_L)
+        t_prop n_i_dot = n_cmd_i - n_i,   n_cmd_i in [n_min, n_max]
+
+    Low-level controller (evaluated once per integration step, held over it), with references saturated
+    to u_ref in [0, u_max] and r_ref in [-r_max, r_max] (VesselParams.max_speed, max_yaw_rate)::
+
+        v_ss    = m11 u r_ref / Y_v                        (steady sway of the turn r_ref at u)
+        tau_X_d = -X_u u_ref                        + C_X(u, v_ss, r_ref) + k_u (u_ref - u)
+        tau_N_d = -N_r r_ref - N_|r|r |r_ref| r_ref + C_N(u, v_ss, r_ref) + k_r(u) (r_ref - r)
+        k_r(u)  = k_r0 + k_r2 u^2
+
+    with u the measured surge speed: feed-forward of the steady-state damping at the reference
+    and of the Coriolis-centripetal forces of the steady turn (C_X, C_N = the surge and yaw
+    components of C(nu) nu above, at (u, v_ss, r_ref)), plus proportional feedback. The
+    feed-forward is the exact steady-state force balance, so the steady tracking error in u and
+    r is zero without integral action while the propellers are unsaturated, and the yaw rate is
+    still tracked when the surge force saturates (u settles below u_ref). The measured sway v is
+    deliberately not fed back: compensating the measured Munk moment through the 1 s propeller
+    lag destabilises the yaw loop at speed. Note that at high speed a steady turn needs a yaw
+    moment *against* the turn (the Munk moment exceeds the yaw damping): the hull is
+    directionally unstable there and only the feedback keeps it straight.
+
+    Thrust allocation with yaw priority::
+
+        c = tau_X_d / 2,  d = tau_N_d / (2 arm)         (T_L = c - d, T_R = c + d)
+        d  clipped to +-(T_max - T_min) / 2
+        c  clipped to [T_min + |d|, T_max - |d|]
+        n_cmd_i = sign(T_i) sqrt(|T_i| / k(T_i)),  clipped to [n_min, n_max]
+
+    where T_max = k_forward n_max^2, T_min = -k_reverse n_min^2: when both cannot be met the
+    yaw moment is kept and the surge force reduced (turning matters more for avoidance).
+
+    The controller output is held over each integration step, and the full state
+    [eta, nu, n_L, n_R] is integrated with classical RK4 (or Heun, RK2), batched over vessels; a
+    sub-step longer than ``max_step`` (default 0.1 s) is split into equal integration steps.
+
+    The Otter ignores VesselParams' lag constants (its physics set them; the open-loop time
+    constants are about m11 / -X_u = 1.1 s in surge and m33 / -N_r = 1 s in yaw) but saturates
+    the references with max_speed and max_yaw_rate. Under full thrust the top speed is
+    2 k_forward n_max^2 / -X_u = 3.08 m/s. All vessels of one instance share the constants.
+    """
+
+    name: str = "otter"
+    n_internal: int = 2
+
+    def __init__(
+        self,
+        params: Sequence[VesselParams],
+        constants: OtterConstants | None = None,
+        method: Literal["rk4", "heun"] = "rk4",
+        max_step: float = 0.1,
+    ) -> None:
+        """Build the model.
+
+        Args:
+            params: one :class:`VesselParams` per vessel (only max_speed and max_yaw_rate used).
+            constants: hull, propeller and controller constants (default: SPEC numbers).
+            method: integrator per sub-step, ``"rk4"`` (default) or ``"heun"``.
+            max_step: longest integration step (s). A sub-step ``dt`` longer than this is split
+                into ceil(dt / max_step) equal steps, each with its own controller update (the
+                controller runs at the integration rate). Steps above ~0.3 s make the sampled
+                yaw loop and the quadratic yaw damping numerically unstable.
+        """
+        self.u_max, self.r_max = _limits(params, self.name)
+        self.n: int = len(list(params))
+        self.constants: OtterConstants = constants if constants is not None else OtterConstants()
+        if not isinstance(self.constants, OtterConstants):
+            raise TypeError(f"constants must be an OtterConstants, got {type(constants).__name__}")
+        if method not in ("rk4", "heun"):
+            raise ValueError(f"method must be 'rk4' or 'heun', got {method!r}")
+        self.method: str = method
+        if not (math.isfinite(max_step) and max_step > 0.0):
+            raise ValueError(f"max_step must be a finite number > 0, got {max_step!r}")
+        self.max_step: float = float(max_step)
+        c = self.constants
+        det = c.m22 * c.m33 - c.m23 * c.m23
+        # Inverse of the sway-yaw block [[m22, m23], [m23, m33]].
+        self._i22 = c.m33 / det
+        self._i23 = -c.m23 / det
+        self._i33 = c.m22 / det
+        self._t_max = c.max_thrust
+        self._t_min = c.min_thrust
+
+    # -- propellers and controller --------------------------------------------------------------
+
+    def thrust(self, n_prop: FloatArray) -> FloatArray:
+        """Propeller thrust T = k(n) n |n| (N) for speeds ``n_prop`` (rad/s), any shape."""
+        c = self.constants
+        n_prop = np.asarray(n_prop, dtype=float)
+        return np.where(n_prop > 0.0, c.k_forward, c.k_reverse) * n_prop * np.abs(n_prop)
+
+    def _coriolis_xn(self, nu: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Surge and yaw components of C(nu) nu, each (n,)."""
+        c = self.constants
+        u, v, r = nu[:, 0], nu[:, 1], nu[:, 2]
+        a = c.m22 * v + c.m23 * r
+        return -a * r, a * u - c.m11 * u * v
+
+    def allocate(self, tau_x: FloatArray, tau_n: FloatArray) -> FloatArray:
+        """Propeller commands for demanded surge force and yaw moment (yaw priority).
+
+        Args:
+            tau_x: (n,) surge force demand (N).
+            tau_n: (n,) yaw moment demand (N m), counter-clockwise positive.
+
+        Returns:
+            (n, 2) commanded propeller speeds [n_L, n_R] (rad/s), within [n_min, n_max].
+        """
+        c = self.constants
+        half_span = 0.5 * (self._t_max - self._t_min)
+        d = np.minimum(np.maximum(np.asarray(tau_n, dtype=float) / (2.0 * c.arm), -half_span), half_span)
+        ad = np.abs(d)
+        cm = np.minimum(np.maximum(0.5 * np.asarray(tau_x, dtype=float), self._t_min + ad), self._t_max - ad)
+        thrusts = np.stack([cm - d, cm + d], axis=-1)
+        k = np.where(thrusts > 0.0, c.k_forward, c.k_reverse)
+        n_cmd = np.sign(thrusts) * np.sqrt(np.abs(thrusts) / k)
+        return np.minimum(np.maximum(n_cmd, c.n_min), c.n_max)
+
+    def control(self, nu: FloatArray, u_ref: FloatArray, r_ref: FloatArray) -> FloatArray:
+        """Low-level controller: (u_ref, r_ref) -> propeller commands (n, 2) in rad/s.
+
+        See the class docstring for the control law. References are saturated here.
+        """
+        c = self.constants
+        ur = np.minimum(np.maximum(np.asarray(u_ref, dtype=float), 0.0), self.u_max)
+        rr = np.minimum(np.maximum(np.asarray(r_ref, dtype=float), -self.r_max), self.r_max)
+        u = nu[:, 0]
+        v_ss = (c.m11 / c.y_v) * u * rr
+        a = c.m22 * v_ss + c.m23 * rr
+        cx = -a * rr
+        cn = (a - c.m11 * v_ss) * u
+        tau_x = -c.x_u * ur + cx + c.k_u * (ur - u)
+        k_r = c.k_r0 + c.k_r2 * (u * u)
+        tau_n = -(c.n_r + c.n_rr * np.abs(rr)) * rr + cn + k_r * (rr - nu[:, 2])
+        return self.allocate(tau_x, tau_n)
+
+    # -- interface --------------------------------------------------------------------------------
+
+    def initial_internal(self, nu: FloatArray) -> FloatArray:
+        """Propeller speeds (n, 2) that hold the steady motion ``nu`` (n, 3).
+
+        Solves tau = C(nu) nu + D(nu) nu for tau_X and tau_N (the sway balance is not
+        actuated), then allocates and saturates as the controller does.
+        """
+        c = self.constants
+        nu = np.asarray(nu, dtype=float)
+        if nu.shape != (self.n, 3):
+            raise ValueError(
+                f"{self.name}.initial_internal: nu must have shape ({self.n}, 3), got {nu.shape}"
+            )
+        cx, cn = self._coriolis_xn(nu)
+        r = nu[:, 2]
+        tau_x = cx - c.x_u * nu[:, 0]
+        tau_n = cn - (c.n_r + c.n_rr * np.abs(r)) * r
+        return self.allocate(tau_x, tau_n)
+
+    def derivatives(self, state: FloatArray, n_cmd: FloatArray) -> FloatArray:
+        """Time derivative of the stacked state (n, 8) = [x, y, psi, u, v, r, n_L, n_R].
+
+        ``n_cmd`` (n, 2) is the commanded propeller speed (rad/s), held constant.
+        """
+        c = self.constants
+        psi, u, v, r = state[:, 2], state[:, 3], state[:, 4], state[:, 5]
+        n_prop = state[:, 6:8]
+        t_prop = np.where(n_prop > 0.0, c.k_forward, c.k_reverse) * n_prop * np.abs(n_prop)
+        t_l, t_r = t_prop[:, 0], t_prop[:, 1]
+        a = c.m22 * v + c.m23 * r
+        # Generalised force minus Coriolis and damping: f = tau - C(nu) nu - D(nu) nu.
+        f_x = t_l + t_r + a * r + c.x_u * u
+        f_y = -c.m11 * u * r + c.y_v * v
+        f_n = c.arm * (t_r - t_l) - a * u + c.m11 * u * v + (c.n_r + c.n_rr * np.abs(r)) * r
+        cos_psi, sin_psi = np.cos(psi), np.sin(psi)
+        out = np.empty_like(state)
+        out[:, 0] = u * cos_psi - v * sin_psi
+        out[:, 1] = u * sin_psi + v * cos_psi
+        out[:, 2] = r
+        out[:, 3] = f_x * (1.0 / c.m11)
+        out[:, 4] = self._i22 * f_y + self._i23 * f_n
+        out[:, 5] = self._i23 * f_y + self._i33 * f_n
+        out[:, 6:8] = (n_cmd - n_prop) * (1.0 / c.t_prop)
+        return out
+
+    def step_propellers(
+        self, eta: FloatArray, nu: FloatArray, internal: FloatArray, n_cmd: FloatArray, dt: float
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Advance one sub-step with direct propeller commands ``n_cmd`` (n, 2) in rad/s.
+
+        Bypasses the controller (the commands are clipped to [n_min, n_max]); otherwise as
+        :meth:`step`.
+        """
+        c = self.constants
+        eta = np.asarray(eta, dtype=float)
+        nu = np.asarray(nu, dtype=float)
+        internal = np.asarray(internal, dtype=float)
+        n_cmd = np.minimum(np.maximum(np.asarray(n_cmd, dtype=float), c.n_min), c.n_max)
+        if n_cmd.shape != (self.n, 2):
+            raise ValueError(f"{self.name}: n_cmd must have shape ({self.n}, 2), got {n_cmd.shape}")
+        zeros = np.zeros(self.n)
+        _check_inputs(self.name, self.n, 2, eta, nu, internal, zeros, zeros, dt)
+        n_sub, h = self._split(float(dt))
+        for _ in range(n_sub):
+            eta, nu, internal = self._integrate(eta, nu, internal, n_cmd, h)
+        return eta, nu, internal
+
+    def step(
+        self,
+        eta: FloatArray,
+        nu: FloatArray,
+        internal: FloatArray,
+        u_ref: FloatArray,
+        r_ref: FloatArray,
+        dt: float,
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Advance one sub-step ``dt`` (s); see the class docstring for the equations and shapes."""
+        eta = np.asarray(eta, dtype=float)
+        nu = np.asarray(nu, dtype=float)
+        internal = np.asarray(internal, dtype=float)
+        u_ref = np.asarray(u_ref, dtype=float)
+        r_ref = np.asarray(r_ref, dtype=float)
+        _check_inputs(self.name, self.n, 2, eta, nu, internal, u_ref, r_ref, dt)
+        n_sub, h = self._split(float(dt))
+        for _ in range(n_sub):
+            eta, nu, internal = self._integrate(eta, nu, internal, self.control(nu, u_ref, r_ref), h)
+        return eta, nu, internal
+
+    def _split(self, dt: float) -> tuple[int, float]:
+        """Number and length (s) of the integration steps that make up a sub-step ``dt``."""
+        n_sub = max(1, math.ceil(dt / self.max_step - 1e-9))
+        return n_sub, dt / n_sub
+
+    def _integrate(
+        self, eta: FloatArray, nu: FloatArray, internal: FloatArray, n_cmd: FloatArray, dt: float
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """One RK4 / Heun step of the stacked state with ``n_cmd`` held."""
+        state = np.concatenate([eta, nu, internal], axis=1)
+        f = self.derivatives
+        k1 = f(state, n_cmd)
+        if self.method == "rk4":
+            k2 = f(state + (0.5 * dt) * k1, n_cmd)
+            k3 = f(state + (0.5 * dt) * k2, n_cmd)
+            k4 = f(state + dt * k3, n_cmd)
+            new = state + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+        else:
+            k2 = f(state + dt * k1, n_cmd)
+            new = state + (0.5 * dt) * (k1 + k2)
+        eta_new = new[:, 0:3].copy()
+        eta_new[:, 2] = wrap_angle(eta_new[:, 2])
+        return eta_new, new[:, 3:6].copy(), new[:, 6:8].copy()
+
+
+# ---------------------------------------------------------------------------------------------
+# Factory
+# ---------------------------------------------------------------------------------------------
+
+DYNAMICS_REGISTRY: dict[str, type[KinematicLagDynamics] | type[OtterDynamics]] = {
+    KinematicLagDynamics.name: KinematicLagDynamics,
+    OtterDynamics.name: OtterDynamics,
+}
+"""Dynamics models by name (the names of ``VesselParams.dynamics``)."""
+
+
+def make_dynamics(name: str, params: Sequence[VesselParams]) -> Dynamics:
+    """Build the dynamics model ``name`` for the vessels ``params``.
+
+    The vessels' own ``VesselParams.dynamics`` field is not checked here: the caller groups
+    vessels by that field and calls this once per group.
+
+    Raises:
+        ValueError: ``name`` is not in :data:`DYNAMICS_REGISTRY` (the message lists valid names).
+    """
+    try:
+        cls = DYNAMICS_REGISTRY[name]
+    except (KeyError, TypeError):
+        valid = ", ".join(repr(k) for k in DYNAMICS_REGISTRY)
+        raise ValueError(f"unknown dynamics model {name!r}; valid names: {valid}") from None
+    return cls(params)

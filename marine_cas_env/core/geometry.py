@@ -1,0 +1,202 @@
+"""Planar geometry: angles, frames, exact circle-circle and circle-polygon tests, ray casting.
+
+Conventions (SPEC section 1): world frame x east, y north; heading ``theta`` counter-clockwise
+from +x; angles wrapped to (-pi, pi]. Body frame: x forward (bow), y to port (left).
+Relative bearings in the maritime habit are measured clockwise from the bow, so a target on
+the starboard side has a positive bearing: :func:`relative_bearing` is the one place that
+converts.
+
+All functions accept batched arrays with a leading dimension where noted and are pure numpy.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+TWO_PI = 2.0 * math.pi
+
+
+def wrap_angle(angle: ArrayLike) -> FloatArray | float:
+    """Wrap an angle (rad) to (-pi, pi].
+
+    ``wrap(a) = a - 2 pi * ceil((a - pi) / (2 pi))``, which maps pi to pi and -pi to pi.
+    """
+    a = np.asarray(angle, dtype=float)
+    wrapped = a - TWO_PI * np.ceil((a - math.pi) / TWO_PI)
+    if wrapped.ndim == 0:
+        return float(wrapped)
+    return wrapped
+
+
+def rotation(theta: float) -> FloatArray:
+    """2x2 rotation matrix R(theta) taking body-frame vectors to the world frame."""
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+def world_to_body(vec: ArrayLike, theta: ArrayLike) -> FloatArray:
+    """Rotate world-frame vectors into body frames of heading ``theta`` (rad).
+
+    ``vec`` has shape (..., 2); ``theta`` broadcasts against ``vec[..., 0]``.
+    Body x is the bow, body y is port: ``b = R(theta)^T w``.
+    """
+    v = np.asarray(vec, dtype=float)
+    c = np.cos(theta)
+    s = np.sin(theta)
+    bx = c * v[..., 0] + s * v[..., 1]
+    by = -s * v[..., 0] + c * v[..., 1]
+    return np.stack([bx, by], axis=-1)
+
+
+def relative_bearing(own_xy: ArrayLike, own_heading: float, target_xy: ArrayLike) -> FloatArray | float:
+    """Maritime relative bearing of a target (rad), clockwise from the bow, in (-pi, pi].
+
+    Positive values are on the starboard side. This is the only conversion between the
+    project's counter-clockwise angles and the maritime clockwise habit.
+    """
+    d = np.asarray(target_xy, dtype=float) - np.asarray(own_xy, dtype=float)
+    ccw = np.arctan2(d[..., 1], d[..., 0]) - own_heading
+    return wrap_angle(-ccw)
+
+
+def point_segment_distance(points: ArrayLike, a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """Euclidean distance from points to segments, broadcast.
+
+    ``points`` (..., 2), ``a`` and ``b`` (..., 2) segment end points; the result has the
+    broadcast shape without the last axis. Degenerate segments (a == b) are handled.
+    """
+    p = np.asarray(points, dtype=float)
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    ab = b - a
+    ap = p - a
+    denom = np.einsum("...i,...i->...", ab, ab)
+    t = np.einsum("...i,...i->...", ap, ab) / np.where(denom > 0.0, denom, 1.0)
+    t = np.clip(t, 0.0, 1.0)
+    closest = a + t[..., None] * ab
+    return np.linalg.norm(p - closest, axis=-1)
+
+
+def points_in_polygon(points: ArrayLike, polygon: ArrayLike) -> NDArray[np.bool_]:
+    """Even-odd (crossing number) test; works for non-convex simple polygons.
+
+    ``points`` (P, 2) or (2,), ``polygon`` (V, 2) vertices in order (either orientation).
+    Points exactly on the boundary may fall either way: combine with a distance test.
+    """
+    p = np.atleast_2d(np.asarray(points, dtype=float))
+    v = np.asarray(polygon, dtype=float)
+    a = v
+    b = np.roll(v, -1, axis=0)
+    px = p[:, None, 0]
+    py = p[:, None, 1]
+    straddles = (a[None, :, 1] > py) != (b[None, :, 1] > py)
+    dy = b[None, :, 1] - a[None, :, 1]
+    safe_dy = np.where(dy == 0.0, 1.0, dy)
+    x_cross = a[None, :, 0] + (py - a[None, :, 1]) * (b[None, :, 0] - a[None, :, 0]) / safe_dy
+    crossings = np.count_nonzero(straddles & (px < x_cross), axis=1)
+    inside = (crossings % 2) == 1
+    return inside if np.ndim(points) > 1 else inside[:1]
+
+
+def polygon_distance(points: ArrayLike, polygon: ArrayLike) -> FloatArray:
+    """Signed distance (m) from points to a polygon: negative inside, positive outside.
+
+    ``points`` (P, 2); returns (P,).
+    """
+    p = np.atleast_2d(np.asarray(points, dtype=float))
+    v = np.asarray(polygon, dtype=float)
+    a = v[None, :, :]
+    b = np.roll(v, -1, axis=0)[None, :, :]
+    d = point_segment_distance(p[:, None, :], a, b).min(axis=1)
+    inside = points_in_polygon(p, v)
+    return np.where(inside, -d, d)
+
+
+def circle_polygon_intersect(center: ArrayLike, radius: float, polygon: ArrayLike) -> bool:
+    """Exact test: does the closed disk (center, radius) meet the closed polygon?
+
+    True when the centre is inside the polygon or closer than ``radius`` to any edge
+    (this covers contact with edges and with corners alike).
+    """
+    return bool(polygon_distance(np.asarray(center, dtype=float)[None, :], polygon)[0] <= radius)
+
+
+def circles_intersect(c1: ArrayLike, r1: float, c2: ArrayLike, r2: float) -> bool:
+    """Exact test: do two closed disks meet? ``|c1 - c2| <= r1 + r2``."""
+    d = np.asarray(c1, dtype=float) - np.asarray(c2, dtype=float)
+    return bool(math.hypot(d[0], d[1]) <= r1 + r2)
+
+
+def polygon_area(polygon: ArrayLike) -> float:
+    """Signed area (m^2) by the shoelace formula; positive for counter-clockwise vertices."""
+    v = np.asarray(polygon, dtype=float)
+    x, y = v[:, 0], v[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def segments_self_intersect(polygon: ArrayLike) -> bool:
+    """True when two non-adjacent edges of the polygon cross (the polygon is not simple)."""
+    v = np.asarray(polygon, dtype=float)
+    n = len(v)
+    a = v
+    b = np.roll(v, -1, axis=0)
+    for i in range(n):
+        for j in range(i + 1, n):
+            if j == i or (j + 1) % n == i or (i + 1) % n == j:
+                continue
+            if _segments_cross(a[i], b[i], a[j], b[j]):
+                return True
+    return False
+
+
+def _segments_cross(p1: FloatArray, p2: FloatArray, q1: FloatArray, q2: FloatArray) -> bool:
+    def orient(a: FloatArray, b: FloatArray, c: FloatArray) -> float:
+        return float((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+
+    d1, d2 = orient(q1, q2, p1), orient(q1, q2, p2)
+    d3, d4 = orient(p1, p2, q1), orient(p1, p2, q2)
+    return (d1 * d2 < 0.0) and (d3 * d4 < 0.0)
+
+
+def ray_segment_ranges(
+    origins: FloatArray, directions: FloatArray, seg_a: FloatArray, seg_b: FloatArray, max_range: float
+) -> FloatArray:
+    """Distance along rays to the nearest segment, capped at ``max_range``.
+
+    ``origins`` (N, 2), ``directions`` (N, S, 2) unit vectors, ``seg_a``/``seg_b`` (E, 2).
+    Returns (N, S). Solves ``o + t d = a + s (b - a)`` for t >= 0, s in [0, 1].
+    """
+    n, s_count = directions.shape[0], directions.shape[1]
+    if seg_a.shape[0] == 0:
+        return np.full((n, s_count), max_range)
+    e = seg_b - seg_a  # (E, 2)
+    d = directions[:, :, None, :]  # (N, S, 1, 2)
+    w = seg_a[None, None, :, :] - origins[:, None, None, :]  # (N, 1, E, 2)
+    denom = d[..., 0] * e[None, None, :, 1] - d[..., 1] * e[None, None, :, 0]  # (N, S, E)
+    parallel = np.abs(denom) < 1e-12
+    safe = np.where(parallel, 1.0, denom)
+    t = (w[..., 0] * e[None, None, :, 1] - w[..., 1] * e[None, None, :, 0]) / safe
+    u = (w[..., 0] * d[..., 1] - w[..., 1] * d[..., 0]) / safe
+    hit = ~parallel & (t >= 0.0) & (u >= 0.0) & (u <= 1.0)
+    ranges = np.where(hit, t, np.inf).min(axis=2)
+    return np.minimum(ranges, max_range)
+
+
+def cpa(rel_position: ArrayLike, rel_velocity: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Closest point of approach of a target relative to own ship (SPEC section 6).
+
+    With ``p_r = p_t - p_o`` and ``v_r = v_t - v_o`` (..., 2):
+    ``TCPA = -(p_r . v_r) / |v_r|^2`` (s; 0 when |v_r| is ~0) and ``DCPA = |p_r + v_r TCPA|`` (m).
+    TCPA is negative once the CPA has passed.
+    """
+    p = np.asarray(rel_position, dtype=float)
+    v = np.asarray(rel_velocity, dtype=float)
+    vv = np.einsum("...i,...i->...", v, v)
+    tcpa = np.where(vv > 1e-12, -np.einsum("...i,...i->...", p, v) / np.where(vv > 1e-12, vv, 1.0), 0.0)
+    dcpa = np.linalg.norm(p + v * tcpa[..., None], axis=-1)
+    return tcpa, dcpa

@@ -1,0 +1,1 @@
+"""The PettingZoo environment: config, actions, observations, rewards, the ParallelEnv."""

@@ -1,0 +1,36 @@
+"""The action space shared by every agent and policy, and its scaling to physical references.
+
+``action = [a_u, a_r]`` in ``Box(-1, 1, (2,))``:
+``u_ref = (a_u + 1) / 2 * u_max`` (surge-speed reference, m/s, in [0, u_max]) and
+``r_ref = a_r * r_max`` (yaw-rate reference, rad/s, counter-clockwise positive), scaled to
+each craft's own limits. Scripted policies use :func:`encode_action` to act through the same
+space as learned ones.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from marine_cas_env.core.vessel import VesselParams
+
+FloatArray = NDArray[np.float64]
+
+
+def action_space() -> spaces.Box:
+    """``Box(-1, 1, (2,), float32)``."""
+    return spaces.Box(low=-1.0, high=1.0, shape=(2,), dtype=np.float32)
+
+
+def decode_actions(actions: FloatArray, max_speed: FloatArray, max_yaw_rate: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """(N, 2) normalised actions -> (u_ref, r_ref), each (N,), in m/s and rad/s."""
+    a = np.clip(actions, -1.0, 1.0)
+    return 0.5 * (a[:, 0] + 1.0) * max_speed, a[:, 1] * max_yaw_rate
+
+
+def encode_action(params: VesselParams, u_ref: float, r_ref: float) -> NDArray[np.float32]:
+    """Physical references -> a normalised action in the env's space (saturated)."""
+    a_u = 2.0 * float(u_ref) / params.max_speed - 1.0
+    a_r = float(r_ref) / params.max_yaw_rate
+    return np.clip(np.array([a_u, a_r], dtype=np.float32), -1.0, 1.0)

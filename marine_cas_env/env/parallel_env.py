@@ -1,0 +1,570 @@
+"""The PettingZoo parallel environment: a team of autonomous surface craft, one agent each."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+from pettingzoo import ParallelEnv
+
+from marine_cas_env.core.contacts import RadarContact
+from marine_cas_env.core.sensor import RadarParams
+from marine_cas_env.core.world import StepReport, World
+from marine_cas_env.env.actions import action_space, decode_actions, encode_action
+from marine_cas_env.env.config import EnvConfig
+from marine_cas_env.env.mission import MissionInfo
+from marine_cas_env.env.observation import (
+    CURVATURE_LOOKAHEAD,
+    ObservationLayout,
+    obstacle_features,
+    sector_ranges,
+    teammate_features,
+)
+from marine_cas_env.env.rewards import reward_terms, weighted_terms
+from marine_cas_env.guidance.path import Path
+from marine_cas_env.metrics import EpisodeMetrics
+from marine_cas_env.scenarios.builder import build, build_paths
+from marine_cas_env.scenarios.registry import get_scenario
+from marine_cas_env.scenarios.spec import Scenario
+from marine_cas_env.tracking.base import Tracker
+from marine_cas_env.tracking.registry import TrackerContext, make_tracker
+
+FloatArray = NDArray[np.float64]
+
+PROJECTION_WINDOW = 60.0
+"""Half-width (m of gamma) of the window searched when projecting a craft on its path."""
+
+
+class MarineCASParallelEnv(ParallelEnv):
+    """Cooperative path following in formation with static and moving obstacles.
+
+    **Description.** N autonomous surface craft (agents ``asc_0 ... asc_{N-1}``) follow their
+    formation paths p_i(gamma) = p0(gamma) + R(psi0(gamma)) [m_i, d_i] along a nominal path
+    while static polygons and non-cooperative vessels cross the route (SPEC sections 2-3, 7).
+    Each craft has its own radar and tracker and hears its teammates' broadcasts.
+
+    **Action space.** ``Box(-1, 1, (2,), float32)`` for every agent: ``a = [a_u, a_r]``,
+    surge-speed reference ``u_ref = (a_u + 1) / 2 * u_max`` (m/s) and yaw-rate reference
+    ``r_ref = a_r * r_max`` (rad/s, + counter-clockwise), scaled to that craft's limits
+    (:mod:`marine_cas_env.env.actions`). The references are held for the decision period and
+    followed through the craft's dynamics (first-order lags by default, or the Otter model).
+    Actions with NaN/inf, the wrong shape, or (by default) outside [-1, 1] raise ``ValueError``.
+
+    **Observation space.** A float32 vector of ``18 + 8 K + 6 M + S`` entries (K obstacle slots,
+    M teammate slots, S sectors; 84 with the defaults K=5, M=3, S=16). The full table, with
+    index, meaning, unit and range, is in :mod:`marine_cas_env.env.observation` and printed by
+    ``env.observation_layout.table()``. Summary with the defaults:
+
+    =========  ==================================================================  ============
+    index      meaning (unit)                                                      range
+    =========  ==================================================================  ============
+    0-2        surge u (m/s), sway v (m/s), yaw rate r (rad/s)                     +-10, +-10, +-2
+    3-4        previous action a_u, a_r                                            [-1, 1]
+    5-7        own u_max (m/s), r_max (rad/s), radius (m)                          bounded
+    8          cross-track error e, + = port of own path (m)                       +-200
+    9-10       sin, cos of heading minus path heading                              [-1, 1]
+    11-12      curvature at gamma and 20 m ahead (1/m)                             +-1
+    13-14      remaining length L - gamma (m), progress gamma / L                  [0, 5000], [-0.5, 1.5]
+    15         coordination error sum_j (gamma_i - gamma_j) over broadcasts (m)   +-1000
+    16-17      mission speed v_L (m/s), path speed factor h_i                      [0, 20], [0, 5]
+    18-57      5 x tracked obstacle: body position (m), relative body velocity     see table
+               (m/s), radius (m), DCPA (m), TCPA (s), present
+    58-75      3 x teammate (from broadcasts): body position (m), relative body    see table
+               velocity (m/s), gamma lead (m), present
+    76-83      16 static-obstacle range sectors, CCW from the bow (m)              [0, sector_range]
+    =========  ==================================================================  ============
+
+    Tracked-obstacle features come from the craft's own tracker (``tracker`` config:
+    ``"kf"`` constant-velocity Kalman filter by default, ``"truth"`` for ablations). No feature
+    uses obstacle ground truth unless ``tracker="truth"``.
+
+    **What a policy may also read (``infos[agent]``).** ``"mission"``: :class:`MissionInfo`
+    (own path, nominal path, formation offsets, mission speed, own vessel parameters);
+    ``"own_state"``: own navigation [x, y, heading, u, v, r]; ``"gamma"``, ``"gamma_dot"``,
+    ``"cross_track"``; ``"radar_contacts"``: this step's raw :class:`RadarContact` fixes (empty
+    between scans); ``"static_obstacles"``: {id: vertices} of the polygons seen so far;
+    ``"broadcasts"``: {teammate id: latest received :class:`Broadcast`}; ``"tracks"``: the env
+    tracker's :class:`TrackEstimate` list; ``"time"``. After each step also
+    ``"reward_terms"`` (weighted), ``"collision"``, ``"collided_with"``, ``"clearance"``,
+    ``"finished"`` and ``"mission_completed"``.
+
+    **Rewards.** ``sum_k w_k term_k`` over the named terms progress, cross_track, formation,
+    collision, near_miss, control_effort (:mod:`marine_cas_env.env.rewards`), weights in the
+    ``reward_weights`` config; each weighted term is reported in ``infos[agent]["reward_terms"]``.
+
+    **Starting state.** Each craft on its formation path at its ``start_gamma``, heading along
+    it at the mission speed (times the path speed factor), plus the scenario's optional jitter
+    drawn from the seeded generator.
+
+    **Episode end.**
+    * Termination (collision): a craft touches an obstacle, a polygon or a teammate. With
+      ``collision_ends="all"`` (default) every agent terminates; ``"agent"`` terminates only the
+      colliding craft (it is removed from the world); ``"none"`` never terminates.
+    * Termination (mission complete): every remaining craft has gamma_i >= L - goal_tolerance.
+    * Truncation: the step limit (``max_steps``, default the scenario's).
+
+    **Missing actions.** With ``missing_action="hold"`` (default) a live agent absent from the
+    action dict keeps its previous references (zero-order hold; at the first step the mission
+    speed and zero yaw rate); ``"raise"`` makes that an error. Actions for unknown or dead
+    agents always raise ``ValueError``.
+
+    **Arguments.** ``parallel_env(scenario="paper_fig1", render_mode=None, **config)`` with
+    ``scenario`` a registered name or a :class:`Scenario`, and config keys the fields of
+    :class:`~marine_cas_env.env.config.EnvConfig`. ``reset(seed=...)`` seeds everything (a
+    :class:`numpy.random.SeedSequence` spawns independent streams for the scenario jitter,
+    radar, communication and trackers); no global RNG is touched.
+    """
+
+    metadata = {
+        "name": "marine_cas_v0",
+        "render_modes": ["human", "rgb_array"],
+        "is_parallelizable": True,
+        "render_fps": 10,
+    }
+
+    def __init__(self, scenario: str | Scenario = "paper_fig1", render_mode: str | None = None, **config: Any) -> None:
+        if isinstance(scenario, str):
+            scenario = get_scenario(scenario)
+        elif not isinstance(scenario, Scenario):
+            raise TypeError(f"scenario must be a registered name or a Scenario, got {type(scenario).__name__}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.config = EnvConfig.from_kwargs(**config)
+        self.scenario = self._apply_overrides(scenario, self.config)
+        self.render_mode = render_mode
+        n = self.scenario.n_vessels
+        self.possible_agents = [f"asc_{i}" for i in range(n)]
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self.max_steps = self.config.max_steps or self.scenario.max_steps
+        self.observation_layout = ObservationLayout(
+            self.config.n_obstacle_slots, self.config.n_teammate_slots, self.config.n_sectors, self.config.sector_range
+        )
+        obs_space = self.observation_layout.space()
+        act_space = action_space()
+        self.observation_spaces = {a: obs_space for a in self.possible_agents}
+        self.action_spaces = {a: act_space for a in self.possible_agents}
+        self._paths = build_paths(self.scenario)
+        self.nominal_path: Path = self._paths[0]
+        self.vessel_paths: tuple[Path, ...] = self._paths[1]
+        d = len(self.scenario.dynamic_obstacles)
+        self._state_size = 9 * n + 6 * d + 1
+        self.state_space = spaces.Box(-np.inf, np.inf, shape=(self._state_size,), dtype=np.float32)
+        self._missions = {
+            a: MissionInfo(
+                agent=a,
+                index=i,
+                path=self.vessel_paths[i],
+                nominal_path=self.nominal_path,
+                along_offset=spec.along_offset,
+                lateral_offset=spec.lateral_offset,
+                mission_speed=self.scenario.mission_speed,
+                vessel=spec.params,
+                goal_tolerance=self.scenario.goal_tolerance,
+                decision_period=self.scenario.decision_period,
+                teammates=tuple(b for b in self.possible_agents if b != a),
+                sensor_range=self.scenario.radar.max_range,
+                sensor_sigma=self.scenario.radar.noise_sigma,
+            )
+            for i, (a, spec) in enumerate(zip(self.possible_agents, self.scenario.vessels, strict=True))
+        }
+        self._world: World | None = None
+        self._master_rng: np.random.Generator | None = None
+        self.agents: list[str] = []
+        self._overlays: dict[str, object] = {}
+        self._renderer: Any = None
+
+    # ------------------------------------------------------------------ construction helpers
+    @staticmethod
+    def _apply_overrides(scenario: Scenario, config: EnvConfig) -> Scenario:
+        radar = scenario.radar
+        radar_changes = {
+            k: v
+            for k, v in (
+                ("noise_sigma", config.radar_noise_sigma),
+                ("max_range", config.radar_range),
+                ("detection_probability", config.detection_probability),
+            )
+            if v is not None
+        }
+        if radar_changes:
+            radar = RadarParams(**{**radar.__dict__, **radar_changes})
+        vessels = scenario.vessels
+        if config.dynamics is not None:
+            vessels = tuple(replace(v, params=replace(v.params, dynamics=config.dynamics)) for v in vessels)
+        return replace(scenario, radar=radar, vessels=vessels)
+
+    def observation_space(self, agent: str) -> spaces.Box:
+        """The (cached, identical) observation Box of ``agent``."""
+        return self.observation_spaces[self._check_agent_id(agent)]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        """The (cached, identical) action Box of ``agent``."""
+        return self.action_spaces[self._check_agent_id(agent)]
+
+    def _check_agent_id(self, agent: str) -> str:
+        if agent not in self._index:
+            raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+        return agent
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict, dict]:
+        """Start an episode; ``seed`` makes everything that follows reproducible."""
+        if seed is not None or self._master_rng is None:
+            self._master_rng = np.random.default_rng(seed)
+        episode_seq = np.random.SeedSequence(int(self._master_rng.integers(0, 2**63 - 1)))
+        scen_seq, radar_seq, comms_seq, tracker_seq = episode_seq.spawn(4)
+        self._radar_rng = np.random.default_rng(radar_seq)
+        self._comms_rng = np.random.default_rng(comms_seq)
+        built = build(self.scenario, np.random.default_rng(scen_seq), paths=self._paths)
+        self._world = world = built.world
+        world.reset(built.initial_eta, built.initial_nu)
+        n = world.n
+        self.agents = list(self.possible_agents)
+        self._alive = np.ones(n, dtype=bool)
+        self._steps = 0
+        self._path_length = np.array([p.length for p in self.vessel_paths])
+        self._gamma = np.array(
+            [p.project(world.eta[i, :2], s_hint=spec.start_gamma, window=PROJECTION_WINDOW).s
+             for i, (p, spec) in enumerate(zip(self.vessel_paths, self.scenario.vessels, strict=True))]
+        )
+        self._gamma_dot = np.full(n, self.scenario.mission_speed)
+        self._action = np.stack(
+            [encode_action(v.params, self.scenario.mission_speed * float(self.vessel_paths[i].speed_factor(self._gamma[i])), 0.0)
+             for i, v in enumerate(self.scenario.vessels)]
+        ).astype(float)
+        self._prev_action = self._action.copy()
+        context = TrackerContext(
+            sensor_range=self.scenario.radar.max_range,
+            measurement_sigma=self.scenario.radar.noise_sigma,
+            truth=lambda t: world.obstacle_states(t),
+        )
+        tracker_rngs = [np.random.default_rng(s) for s in tracker_seq.spawn(n)]
+        self._trackers: list[Tracker] = [make_tracker(self.config.tracker, context) for _ in range(n)]
+        for tracker, rng in zip(self._trackers, tracker_rngs, strict=True):
+            tracker.reset(rng)
+        self.metrics = EpisodeMetrics(agents=tuple(self.possible_agents), dt=world.dt)
+        self.metrics.start(self._gamma)
+        self._mission_completed = False
+        self._overlays = {}
+        self._update_path_state()
+        self._gamma_dot = np.full(n, self.scenario.mission_speed)
+        self._sense_and_communicate()
+        observations = self._observations(self.agents)
+        infos = self._infos(self.agents, report=None)
+        if self.render_mode == "human":
+            self.render()
+        return observations, infos
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        """Advance one decision period for all live agents (PettingZoo parallel API)."""
+        if self._world is None:
+            raise RuntimeError("step() called before reset(); call env.reset(seed=...) first")
+        if not self.agents:
+            raise RuntimeError("step() called after the episode ended (no live agents); call reset()")
+        world = self._world
+        self._validate_actions(actions)
+        for a in self.agents:
+            if a in actions:
+                self._action[self._index[a]] = np.clip(np.asarray(actions[a], dtype=float).reshape(2), -1.0, 1.0)
+        u_ref, r_ref = decode_actions(self._action, world.max_speed, world.max_yaw_rate)
+        acting = list(self.agents)
+        gamma_before = self._gamma.copy()
+        report = world.step(u_ref, r_ref)
+        self._steps += 1
+        self._update_path_state()
+        collided = report.collided & self._alive
+        clearance = np.minimum(np.minimum(report.clearance_obstacle, report.clearance_static), report.clearance_vessel)
+        cross_track = self._cross_track
+        self.metrics.record_step(
+            collided,
+            report.clearance_obstacle,
+            report.clearance_static,
+            report.clearance_vessel,
+            report.distance_travelled,
+            self._gamma,
+            cross_track,
+            self._alive,
+        )
+        terms = weighted_terms(
+            reward_terms(
+                gamma_before,
+                self._gamma,
+                cross_track,
+                collided,
+                clearance,
+                self._action,
+                self._prev_action,
+                self._alive,
+                self.scenario.mission_speed,
+                world.dt,
+                self.config.near_miss_distance,
+            ),
+            self.config.reward_weights,
+        )
+        total = sum(terms.values())
+        self._prev_action = self._action.copy()
+        # Episode end.
+        terminated = np.zeros(world.n, dtype=bool)
+        if self.config.collision_ends == "all" and collided.any():
+            terminated[:] = True
+        elif self.config.collision_ends == "agent":
+            terminated |= collided
+        finished = self._gamma >= self._path_length - self.scenario.goal_tolerance
+        survivors = self._alive & ~terminated
+        if survivors.any() and finished[survivors].all():
+            self._mission_completed = True
+            self.metrics.complete(world.time)
+            terminated[:] = True
+        truncated = self._steps >= self.max_steps
+        self._sense_and_communicate()
+        observations = self._observations(acting)
+        rewards = {a: float(total[self._index[a]]) for a in acting}
+        terminations = {a: bool(terminated[self._index[a]]) for a in acting}
+        truncations = {a: bool(truncated and not terminated[self._index[a]]) for a in acting}
+        infos = self._infos(acting, report=report, terms=terms, clearance=clearance, finished=finished)
+        gone = np.array([terminations[a] or truncations[a] for a in acting])
+        if self.config.collision_ends == "agent":
+            world.deactivate(collided)
+        for a, done in zip(acting, gone, strict=True):
+            if done:
+                self._alive[self._index[a]] = False
+        self.agents = [a for a, done in zip(acting, gone, strict=True) if not done]
+        if self.render_mode == "human":
+            self.render()
+        return observations, rewards, terminations, truncations, infos
+
+    def _validate_actions(self, actions: dict[str, Any]) -> None:
+        if not isinstance(actions, dict):
+            raise TypeError(f"actions must be a dict {{agent_id: array of shape (2,)}}, got {type(actions).__name__}")
+        live = set(self.agents)
+        for agent, action in actions.items():
+            if agent not in self._index:
+                raise ValueError(f"action for unknown agent {agent!r}; agents are {self.possible_agents}")
+            if agent not in live:
+                raise ValueError(f"action for agent {agent!r}, which is no longer live; live agents are {self.agents}")
+            a = np.asarray(action, dtype=float) if not isinstance(action, str) else None
+            if a is None or a.shape not in ((2,), (1, 2)):
+                shape = None if a is None else a.shape
+                raise ValueError(
+                    f"action for {agent!r} has shape {shape}; expected shape (2,) = [surge, yaw-rate] in [-1, 1]"
+                )
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"action for {agent!r} contains NaN or inf: {a.tolist()}; expected finite values in [-1, 1]")
+            if self.config.out_of_bounds == "raise" and np.any(np.abs(a) > 1.0 + 1e-6):
+                raise ValueError(
+                    f"action for {agent!r} is {a.tolist()}, outside the action space [-1, 1]^2 "
+                    "(pass out_of_bounds='clip' to clip instead)"
+                )
+        missing = [a for a in self.agents if a not in actions]
+        if missing and self.config.missing_action == "raise":
+            raise ValueError(f"no action for live agent(s) {missing} (missing_action='raise')")
+
+    # ------------------------------------------------------------------ state updates
+    def _update_path_state(self) -> None:
+        world = self._world
+        assert world is not None
+        n = world.n
+        gamma = self._gamma.copy()
+        cross = np.zeros(n)
+        heading_err = np.zeros(n)
+        curvature = np.zeros(n)
+        speed_factor = np.ones(n)
+        for i, path in enumerate(self.vessel_paths):
+            proj = path.project(world.eta[i, :2], s_hint=float(self._gamma[i]), window=PROJECTION_WINDOW)
+            gamma[i] = proj.s
+            cross[i] = proj.cross_track
+            heading_err[i] = world.eta[i, 2] - proj.heading
+            curvature[i] = proj.curvature
+            speed_factor[i] = proj.speed_factor
+        self._gamma_dot = (gamma - self._gamma) / world.dt
+        self._gamma = gamma
+        self._cross_track = cross
+        self._heading_error = heading_err
+        self._curvature = curvature
+        self._speed_factor = speed_factor
+
+    def _sense_and_communicate(self) -> None:
+        world = self._world
+        assert world is not None
+        self._contacts: list[list[RadarContact]] = world.scan_radar(self._radar_rng)
+        for i, tracker in enumerate(self._trackers):
+            if self._alive[i]:
+                tracker.update(world.time, self._contacts[i], world.eta[i, :2])
+        world.exchange_broadcasts(self._gamma, self._gamma_dot, self._comms_rng)
+
+    # ------------------------------------------------------------------ observations and infos
+    def _observations(self, agents: list[str]) -> dict[str, NDArray[np.float32]]:
+        world = self._world
+        assert world is not None
+        layout = self.observation_layout
+        xy = world.eta[:, :2]
+        headings = world.eta[:, 2]
+        velocities = world.velocities()
+        sectors = sector_ranges(xy, headings, layout.sector_angles, world._edge_a, world._edge_b, layout.sector_range)
+        out = {}
+        for a in agents:
+            i = self._index[a]
+            params = self.scenario.vessels[i].params
+            path = self.vessel_paths[i]
+            obs = np.zeros(layout.size)
+            own = obs[layout.own]
+            own[0:3] = world.nu[i]
+            own[3:5] = self._action[i]
+            own[5:8] = (params.max_speed, params.max_yaw_rate, params.radius)
+            own[8] = self._cross_track[i]
+            own[9] = math.sin(self._heading_error[i])
+            own[10] = math.cos(self._heading_error[i])
+            own[11] = self._curvature[i]
+            own[12] = float(path.curvature(min(self._gamma[i] + CURVATURE_LOOKAHEAD, path.length)))
+            own[13] = self._path_length[i] - self._gamma[i]
+            own[14] = self._gamma[i] / self._path_length[i]
+            inbox = world.comms.inbox[i]
+            mate_gammas = np.array([m.gamma for m in inbox.values()])
+            own[15] = float(np.sum(self._gamma[i] - mate_gammas)) if mate_gammas.size else 0.0
+            own[16] = self.scenario.mission_speed
+            own[17] = self._speed_factor[i]
+            tracks = self._trackers[i].tracks()
+            if tracks:
+                t_pos = np.array([t.position for t in tracks])
+                t_vel = np.array([t.velocity for t in tracks])
+                t_rad = np.array([t.radius for t in tracks])
+            else:
+                t_pos = t_vel = np.zeros((0, 2))
+                t_rad = np.zeros(0)
+            obs[layout.obstacles] = obstacle_features(
+                xy[i], headings[i], velocities[i], t_pos, t_vel, t_rad, layout.k
+            ).ravel()
+            if inbox:
+                msgs = list(inbox.values())
+                m_pos = np.array([m.position for m in msgs])
+                m_vel = np.array([[m.speed * math.cos(m.heading), m.speed * math.sin(m.heading)] for m in msgs])
+                obs[layout.teammates] = teammate_features(
+                    xy[i], headings[i], velocities[i], self._gamma[i], m_pos, m_vel, mate_gammas, layout.m
+                ).ravel()
+            obs[layout.sectors] = sectors[i]
+            out[a] = np.clip(obs, layout.low, layout.high).astype(np.float32)
+        return out
+
+    def _infos(
+        self,
+        agents: list[str],
+        report: StepReport | None,
+        terms: dict[str, FloatArray] | None = None,
+        clearance: FloatArray | None = None,
+        finished: NDArray[np.bool_] | None = None,
+    ) -> dict[str, dict[str, Any]]:
+        world = self._world
+        assert world is not None
+        statics = world.static_obstacles
+        out: dict[str, dict[str, Any]] = {}
+        for a in agents:
+            i = self._index[a]
+            info: dict[str, Any] = {
+                "time": world.time,
+                "mission": self._missions[a],
+                "own_state": np.concatenate([world.eta[i], world.nu[i]]),
+                "gamma": float(self._gamma[i]),
+                "gamma_dot": float(self._gamma_dot[i]),
+                "cross_track": float(self._cross_track[i]),
+                "radar_contacts": self._contacts[i],
+                "static_obstacles": {
+                    int(k): statics[k].vertices for k in np.flatnonzero(world.static_seen[i])
+                },
+                "broadcasts": {self.possible_agents[j]: m for j, m in world.comms.inbox[i].items()},
+                "tracks": self._trackers[i].tracks(),
+                "mission_completed": self._mission_completed,
+            }
+            if report is not None and terms is not None and clearance is not None and finished is not None:
+                info["reward_terms"] = {name: float(v[i]) for name, v in terms.items()}
+                info["collision"] = bool(report.collided[i])
+                info["collided_with"] = (
+                    "obstacle" if report.collided_obstacle[i]
+                    else "static" if report.collided_static[i]
+                    else "vessel" if report.collided_vessel[i]
+                    else None
+                )
+                info["clearance"] = float(clearance[i])
+                info["finished"] = bool(finished[i])
+            out[a] = info
+        return out
+
+    # ------------------------------------------------------------------ centralised state
+    def state(self) -> NDArray[np.float32]:
+        """Global state for centralised critics (ground truth; not for decentralised policies).
+
+        Layout: per craft [x, y, cos psi, sin psi, u, v, r, gamma / L, alive] (9 N), per dynamic
+        obstacle [x, y, cos theta, sin theta, v, omega] (6 D), then t / (max_steps dt).
+        """
+        if self._world is None:
+            raise RuntimeError("state() called before reset()")
+        world = self._world
+        craft = np.column_stack(
+            [
+                world.eta[:, :2],
+                np.cos(world.eta[:, 2]),
+                np.sin(world.eta[:, 2]),
+                world.nu,
+                self._gamma / self._path_length,
+                self._alive.astype(float),
+            ]
+        )
+        obs = world.obstacle_states()
+        obstacles = np.column_stack([obs[:, :2], np.cos(obs[:, 2]), np.sin(obs[:, 2]), obs[:, 3], obs[:, 4]])
+        t = np.array([world.time / (self.max_steps * world.dt)])
+        return np.concatenate([craft.ravel(), obstacles.ravel(), t]).astype(np.float32)
+
+    # ------------------------------------------------------------------ rendering
+    @property
+    def world(self) -> World:
+        """The simulation world (ground truth; for rendering, metrics and tests, not policies)."""
+        if self._world is None:
+            raise RuntimeError("the env has no world before reset()")
+        return self._world
+
+    def tracks(self, agent: str) -> list:
+        """The env tracker's current estimates for ``agent`` (what its observation is built from)."""
+        return self._trackers[self._index[self._check_agent_id(agent)]].tracks()
+
+    @property
+    def overlays(self) -> dict[str, object]:
+        """The overlays last set by :meth:`set_overlays`."""
+        return self._overlays
+
+    def set_overlays(self, overlays: dict[str, object]) -> None:
+        """Drawings a policy supplies for the next frames, keyed by agent id.
+
+        Each value is a :class:`marine_cas_env.rendering.overlay.Overlay`.
+        """
+        self._overlays = dict(overlays)
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """Draw the scene: an HxWx3 uint8 array (``rgb_array``) or a window (``human``)."""
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        if self._world is None:
+            raise RuntimeError("render() called before reset()")
+        from marine_cas_env.rendering.renderer import Renderer
+
+        if self._renderer is None:
+            self._renderer = Renderer(self.config.render_size, human=self.render_mode == "human")
+        frame = self._renderer.draw(self)
+        return frame if self.render_mode == "rgb_array" else None
+
+    def close(self) -> None:
+        """Release the renderer's figure."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def parallel_env(scenario: str | Scenario = "paper_fig1", render_mode: str | None = None, **config: Any) -> MarineCASParallelEnv:
+    """Create the parallel env (see :class:`MarineCASParallelEnv` for the arguments)."""
+    return MarineCASParallelEnv(scenario=scenario, render_mode=render_mode, **config)

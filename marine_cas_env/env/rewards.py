@@ -1,0 +1,70 @@
+"""Named reward terms (unweighted), computed for all craft at once.
+
+For craft i over one step of length dt (s):
+
+* ``progress = (gamma_i(t+dt) - gamma_i(t)) / (v_L dt)``: 1 when advancing at mission speed.
+* ``cross_track = -min(|e_i|, 50 m) / 10 m``: distance to its own path.
+* ``formation = -min(mean_j |gamma_i - gamma_j|, 50 m) / 10 m``: along-path spread to the
+  teammates (0 for a single craft).
+* ``collision = -1`` if the craft collided during the step, else 0.
+* ``near_miss = -(1 - c / d_nm)`` for clearance ``c`` to anything (obstacle, polygon,
+  teammate) below ``d_nm``, clipped to [-1, 0].
+* ``control_effort = -|a_t - a_{t-1}|^2 / 8`` in normalised action units (in [-1, 0]).
+
+The reward is ``sum_k w_k term_k`` with the weights of
+:class:`~marine_cas_env.env.config.RewardWeights`; ``infos[agent]["reward_terms"]`` holds
+each weighted term.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from marine_cas_env.env.config import RewardWeights
+
+FloatArray = NDArray[np.float64]
+
+REWARD_TERMS = ("progress", "cross_track", "formation", "collision", "near_miss", "control_effort")
+
+
+def reward_terms(
+    gamma_before: FloatArray,
+    gamma_after: FloatArray,
+    cross_track: FloatArray,
+    collided: NDArray[np.bool_],
+    clearance: FloatArray,
+    action: FloatArray,
+    previous_action: FloatArray,
+    active: NDArray[np.bool_],
+    mission_speed: float,
+    dt: float,
+    near_miss_distance: float,
+) -> dict[str, FloatArray]:
+    """Unweighted terms, each (N,). ``active`` selects the craft counted in the formation spread."""
+    n = gamma_after.shape[0]
+    progress = (gamma_after - gamma_before) / (mission_speed * dt)
+    cross = -np.minimum(np.abs(cross_track), 50.0) / 10.0
+    formation = np.zeros(n)
+    others = active.sum()
+    if others > 1:
+        diff = np.abs(gamma_after[:, None] - gamma_after[None, :])
+        diff = np.where(active[None, :], diff, 0.0)
+        formation = -np.minimum(diff.sum(axis=1) / (others - 1), 50.0) / 10.0
+    collision = -collided.astype(float)
+    near = -np.clip(1.0 - clearance / near_miss_distance, 0.0, 1.0)
+    effort = -np.sum((action - previous_action) ** 2, axis=1) / 8.0
+    return {
+        "progress": progress,
+        "cross_track": cross,
+        "formation": formation,
+        "collision": collision,
+        "near_miss": near,
+        "control_effort": effort,
+    }
+
+
+def weighted_terms(terms: dict[str, FloatArray], weights: RewardWeights) -> dict[str, FloatArray]:
+    """Each term times its weight."""
+    w = weights.as_dict()
+    return {name: w[name] * value for name, value in terms.items()}

@@ -1,0 +1,1 @@
+"""Paths, formation offsets, gamma coordination and path-following guidance (SPEC section 3)."""

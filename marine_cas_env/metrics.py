@@ -1,0 +1,129 @@
+"""Episode metrics (SPEC section 6), accumulated step by step by the env.
+
+Keys of :meth:`EpisodeMetrics.summary` (all JSON-serialisable):
+
+* ``collisions`` (int): collision events (a craft going from no contact to contact counts once).
+* ``collided_agents`` (list[str]): craft that collided at least once.
+* ``mission_completed`` (bool): every remaining craft reached the end of its path.
+* ``min_separation_m`` (float): smallest surface-to-surface clearance between any craft and
+  any obstacle, polygon or other craft over the episode (m; <= 0 means contact).
+* ``min_separation_obstacle_m``, ``min_separation_static_m``, ``min_separation_teammate_m``.
+* ``steps`` (int), ``time_s`` (float), ``completion_time_s`` (float or None).
+* ``mean_cross_track_m``, ``max_cross_track_m``: |e| over craft and steps.
+* ``mean_formation_error_m``, ``max_formation_error_m``: spread max_i gamma_i - min_i gamma_i.
+* ``final_formation_error_m``: that spread at the last step.
+* ``path_length_m`` (per agent), ``extra_path_length_ratio``: sailed length / gamma progress - 1,
+  averaged over craft.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+@dataclass
+class EpisodeMetrics:
+    """Running episode statistics of one env."""
+
+    agents: tuple[str, ...]
+    dt: float
+    collisions: int = 0
+    collided: set[str] = field(default_factory=set)
+    steps: int = 0
+    mission_completed: bool = False
+    completion_time: float | None = None
+    min_obstacle: float = math.inf
+    min_static: float = math.inf
+    min_teammate: float = math.inf
+    cross_track_sum: float = 0.0
+    cross_track_count: int = 0
+    cross_track_max: float = 0.0
+    formation_sum: float = 0.0
+    formation_max: float = 0.0
+    formation_last: float = 0.0
+    path_length: FloatArray = field(default_factory=lambda: np.zeros(0))
+    gamma_start: FloatArray = field(default_factory=lambda: np.zeros(0))
+    gamma_last: FloatArray = field(default_factory=lambda: np.zeros(0))
+    _in_contact: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+
+    def start(self, gammas: FloatArray) -> None:
+        """Begin an episode at the initial path parameters."""
+        n = len(self.agents)
+        self.path_length = np.zeros(n)
+        self.gamma_start = np.asarray(gammas, dtype=float).copy()
+        self.gamma_last = self.gamma_start.copy()
+        self._in_contact = np.zeros(n, dtype=bool)
+
+    def record_step(
+        self,
+        collided: NDArray[np.bool_],
+        clearance_obstacle: FloatArray,
+        clearance_static: FloatArray,
+        clearance_vessel: FloatArray,
+        distance: FloatArray,
+        gammas: FloatArray,
+        cross_track: FloatArray,
+        active: NDArray[np.bool_],
+    ) -> None:
+        """Fold one step in (arrays are (N,); inactive craft are ignored)."""
+        self.steps += 1
+        new = collided & ~self._in_contact & active
+        self.collisions += int(new.sum())
+        self.collided.update(a for a, c in zip(self.agents, collided & active, strict=True) if c)
+        self._in_contact = collided.copy()
+        self.min_obstacle = min(self.min_obstacle, float(np.min(clearance_obstacle, initial=math.inf)))
+        self.min_static = min(self.min_static, float(np.min(clearance_static, initial=math.inf)))
+        self.min_teammate = min(self.min_teammate, float(np.min(clearance_vessel, initial=math.inf)))
+        self.path_length += distance
+        if active.any():
+            e = np.abs(cross_track[active])
+            self.cross_track_sum += float(e.sum())
+            self.cross_track_count += int(e.size)
+            self.cross_track_max = max(self.cross_track_max, float(e.max()))
+            g = gammas[active]
+            spread = float(g.max() - g.min())
+            self.formation_sum += spread
+            self.formation_max = max(self.formation_max, spread)
+            self.formation_last = spread
+        self.gamma_last = np.where(active, gammas, self.gamma_last)
+
+    def complete(self, time: float) -> None:
+        """Mark the mission as completed at ``time`` (s)."""
+        if not self.mission_completed:
+            self.mission_completed = True
+            self.completion_time = time
+
+    def summary(self) -> dict[str, object]:
+        """JSON-ready summary (see the module docstring for the keys)."""
+        progress = np.maximum(self.gamma_last - self.gamma_start, 1e-9)
+        extra = self.path_length / progress - 1.0
+        min_all = min(self.min_obstacle, self.min_static, self.min_teammate)
+        return {
+            "collisions": int(self.collisions),
+            "collided_agents": sorted(self.collided),
+            "mission_completed": bool(self.mission_completed),
+            "min_separation_m": _finite_or_none(min_all),
+            "min_separation_obstacle_m": _finite_or_none(self.min_obstacle),
+            "min_separation_static_m": _finite_or_none(self.min_static),
+            "min_separation_teammate_m": _finite_or_none(self.min_teammate),
+            "steps": int(self.steps),
+            "time_s": float(self.steps * self.dt),
+            "completion_time_s": self.completion_time,
+            "mean_cross_track_m": self.cross_track_sum / max(self.cross_track_count, 1),
+            "max_cross_track_m": float(self.cross_track_max),
+            "mean_formation_error_m": self.formation_sum / max(self.steps, 1),
+            "max_formation_error_m": float(self.formation_max),
+            "final_formation_error_m": float(self.formation_last),
+            "path_length_m": {a: float(v) for a, v in zip(self.agents, self.path_length, strict=True)},
+            "extra_path_length_ratio": float(np.mean(extra)) if extra.size else 0.0,
+        }

@@ -1,0 +1,1 @@
+"""marine_cas_env package."""

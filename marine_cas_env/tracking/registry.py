@@ -1,0 +1,46 @@
+"""Tracker selection by name, as the env config does it (``tracker="kf"``)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from marine_cas_env.tracking.base import Tracker
+from marine_cas_env.tracking.kalman_cv import CVKalmanTracker
+from marine_cas_env.tracking.truth import TruthSource, TruthTracker
+
+
+@dataclass(frozen=True)
+class TrackerContext:
+    """What a tracker factory may use to build the tracker of one craft.
+
+    Attributes:
+        sensor_range: radar range (m).
+        measurement_sigma: radar position noise std per axis (m).
+        truth: true obstacle states by time; only the ``"truth"`` ablation may read it.
+    """
+
+    sensor_range: float
+    measurement_sigma: float
+    truth: TruthSource
+
+
+TrackerFactory = Callable[[TrackerContext], Tracker]
+
+TRACKERS: dict[str, TrackerFactory] = {
+    "truth": lambda ctx: TruthTracker(ctx.truth, ctx.sensor_range),
+    "kf": lambda ctx: CVKalmanTracker(ctx.sensor_range, ctx.measurement_sigma),
+}
+
+
+def make_tracker(name: str, context: TrackerContext) -> Tracker:
+    """Build the tracker ``name`` for one craft.
+
+    Raises:
+        ValueError: unknown name (the message lists the valid ones).
+    """
+    try:
+        factory = TRACKERS[name]
+    except KeyError:
+        raise ValueError(f"unknown tracker {name!r}; expected one of {sorted(TRACKERS)}") from None
+    return factory(context)

@@ -1,0 +1,89 @@
+"""The official PettingZoo checkers and the basic contract of the parallel env."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pettingzoo.test import api_test, parallel_api_test, render_test
+from pettingzoo.utils import parallel_to_aec
+
+import marine_cas_env
+from marine_cas_env import list_scenarios, parallel_env
+
+
+@pytest.mark.parametrize("scenario", ["paper_fig1", "paper_fig6", "paper_fig7"])
+def test_parallel_api(scenario: str) -> None:
+    parallel_api_test(parallel_env(scenario), num_cycles=200)
+
+
+def test_aec_api() -> None:
+    api_test(parallel_to_aec(parallel_env("paper_fig1")), num_cycles=100)
+
+
+def test_render_test() -> None:
+    render_test(lambda render_mode=None: parallel_to_aec(parallel_env("paper_fig1", render_mode=render_mode)))
+
+
+def test_agents_and_spaces() -> None:
+    env = parallel_env("paper_fig1")
+    assert env.possible_agents == ["asc_0", "asc_1", "asc_2"]
+    assert env.observation_space("asc_0") is env.observation_space("asc_0")
+    assert env.action_space("asc_1").shape == (2,)
+    obs, infos = env.reset(seed=3)
+    assert set(obs) == set(env.possible_agents) == set(infos)
+    for o in obs.values():
+        assert env.observation_space("asc_0").contains(o)
+    assert env.observation_layout.size == 18 + 8 * 5 + 6 * 3 + 16
+    state = env.state()
+    assert env.state_space.shape == state.shape
+
+
+def test_observations_stay_in_space_under_random_actions() -> None:
+    env = parallel_env("paper_fig1", collision_ends="none", tracker="kf")
+    obs, _ = env.reset(seed=1)
+    rng = np.random.default_rng(0)
+    space = env.observation_space("asc_0")
+    for _ in range(200):
+        obs, *_ = env.step({a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents})
+        for o in obs.values():
+            assert space.contains(o), o[~((o >= space.low) & (o <= space.high))]
+
+
+def test_every_scenario_resets() -> None:
+    for name in list_scenarios():
+        env = parallel_env(name)
+        obs, infos = env.reset(seed=0)
+        assert len(obs) == env.scenario.n_vessels
+
+
+def test_infos_expose_what_a_policy_needs() -> None:
+    env = parallel_env("paper_fig1")
+    _, infos = env.reset(seed=0)
+    info = infos["asc_0"]
+    for key in ("mission", "own_state", "radar_contacts", "static_obstacles", "broadcasts", "tracks", "gamma"):
+        assert key in info
+    assert set(info["broadcasts"]) == {"asc_1", "asc_2"}
+    assert info["mission"].vessel.radius == 1.2
+    assert info["radar_contacts"] == []  # fig1's traffic starts beyond the 300 m radar range
+    _, infos6 = parallel_env("paper_fig6").reset(seed=0)
+    (contact,) = infos6["asc_0"]["radar_contacts"]  # fig6's target starts 180 m away
+    assert contact.contact_id == 0 and contact.sigma == 2.0
+    _, _, _, _, infos = env.step({a: np.zeros(2, np.float32) for a in env.agents})
+    assert set(infos["asc_0"]["reward_terms"]) == {
+        "progress", "cross_track", "formation", "collision", "near_miss", "control_effort"
+    }
+
+
+def test_rewards_are_the_sum_of_the_reported_terms() -> None:
+    env = parallel_env("paper_fig1", reward_weights={"progress": 2.0})
+    env.reset(seed=0)
+    _, rewards, _, _, infos = env.step({a: np.array([0.0, 0.1], np.float32) for a in env.agents})
+    for a, r in rewards.items():
+        assert r == pytest.approx(sum(infos[a]["reward_terms"].values()))
+    assert infos["asc_0"]["reward_terms"]["progress"] > 1.0  # weight 2 at about mission speed
+
+
+def test_registry_and_module_level_constructor() -> None:
+    assert "paper_fig1_no_obstacles" in marine_cas_env.list_scenarios()
+    env = marine_cas_env.parallel_env(scenario="paper_fig6", tracker="truth")
+    assert env.possible_agents == ["asc_0"]
