@@ -249,6 +249,15 @@ def test_hint_and_window_keep_the_projection_on_the_current_leg() -> None:
         assert zero.distance == pytest.approx(math.hypot(20.0, 7.0))
 
 
+def test_zero_window_at_every_breakpoint_returns_that_point() -> None:
+    path = WaypointPath([[0, 0], [40, 0], [60, 30], [20, 50], [50, 80], [90, 60]], fillet_radius=6.0)
+    for path_ in (path, SampledPath(*path.resampled(0.5))):
+        for sb in path_.breakpoints():
+            proj = path_.project([30.0, 30.0], s_hint=float(sb), window=0.0)
+            assert proj.s == pytest.approx(sb, abs=1e-9)
+            np.testing.assert_allclose(proj.point, path_.point(sb), atol=1e-9)
+
+
 def test_projection_beyond_the_ends() -> None:
     path = WaypointPath([[0.0, 0.0], [10.0, 0.0]])
     proj = path.project([15.0, 2.0])

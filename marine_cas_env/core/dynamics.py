@@ -108,6 +108,43 @@ class Dynamics(Protocol):
         """
         ...
 
+    def advance(
+        self,
+        eta: FloatArray,
+        nu: FloatArray,
+        internal: FloatArray,
+        u_ref: FloatArray,
+        r_ref: FloatArray,
+        dt: float,
+        substeps: int,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Advance ``substeps`` fixed sub-steps of ``dt`` with the references held.
+
+        Returns:
+            ``(eta, nu, internal, samples)`` with ``samples`` (substeps + 1, n, 2) the positions
+            at the start and after every sub-step.
+        """
+        ...
+
+
+def advance_by_steps(
+    model: Dynamics,
+    eta: FloatArray,
+    nu: FloatArray,
+    internal: FloatArray,
+    u_ref: FloatArray,
+    r_ref: FloatArray,
+    dt: float,
+    substeps: int,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Generic :meth:`Dynamics.advance`: ``substeps`` calls of ``model.step``."""
+    samples = np.empty((substeps + 1, eta.shape[0], 2))
+    samples[0] = eta[:, :2]
+    for k in range(1, substeps + 1):
+        eta, nu, internal = model.step(eta, nu, internal, u_ref, r_ref, dt)
+        samples[k] = eta[:, :2]
+    return eta, nu, internal, samples
+
 
 def _limits(params: Sequence[VesselParams], model: str) -> tuple[FloatArray, FloatArray]:
     """Per-vessel (u_max, r_max) arrays, each (n,); checks the parameter types."""
@@ -248,6 +285,58 @@ class KinematicLagDynamics:
         nu_new[:, 0] = ur + du * a_u
         nu_new[:, 2] = rr + dr * a_r
         return eta_new, nu_new, np.zeros((self.n, 0))
+
+    def advance(
+        self,
+        eta: FloatArray,
+        nu: FloatArray,
+        internal: FloatArray,
+        u_ref: FloatArray,
+        r_ref: FloatArray,
+        dt: float,
+        substeps: int,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """``substeps`` sub-steps at once, vectorised over the sub-steps.
+
+        With the references held, the lag states are closed-form at every sub-step boundary
+        ``t_k = k dt``: ``u_k = u_ref + (u_0 - u_ref) a_u^k``, ``r_k = r_ref + (r_0 - r_ref) a_r^k``,
+        so the per-sub-step distances ``s_k`` and turns ``dpsi_k`` of :meth:`step` are computed for
+        all k together and the arc chords summed: the same discretisation as ``substeps`` calls of
+        :meth:`step` (equal to rounding), in a handful of array operations.
+        """
+        eta = np.asarray(eta, dtype=float)
+        nu = np.asarray(nu, dtype=float)
+        u_ref = np.asarray(u_ref, dtype=float)
+        r_ref = np.asarray(r_ref, dtype=float)
+        _check_inputs(self.name, self.n, 0, eta, nu, np.asarray(internal, dtype=float), u_ref, r_ref, dt)
+        a_u, a_r, b_u, b_r = self._coefficients(float(dt))
+        ur = np.minimum(np.maximum(u_ref, 0.0), self.u_max)
+        rr = np.minimum(np.maximum(r_ref, -self.r_max), self.r_max)
+        du0 = np.minimum(np.maximum(nu[:, 0], 0.0), self.u_max) - ur
+        dr0 = np.minimum(np.maximum(nu[:, 2], -self.r_max), self.r_max) - rr
+        k = np.arange(substeps + 1, dtype=float)[:, None]  # (K+1, 1)
+        pow_u = a_u[None, :] ** k  # (K+1, n)
+        pow_r = a_r[None, :] ** k
+        du = du0 * pow_u  # deviation from the reference at each boundary
+        dr = dr0 * pow_r
+        s_k = ur * dt + du[:-1] * b_u  # (K, n)
+        # Heading at each boundary: psi_0 + r_ref t_k + dr0 T_r (1 - a_r^k).
+        psi = eta[:, 2] + rr * (k * dt) + dr0 * (self.t_r * (1.0 - pow_r))
+        dpsi = np.diff(psi, axis=0)
+        half = 0.5 * dpsi
+        chord = s_k * np.sinc(half * (1.0 / math.pi))
+        mid = psi[:-1] + half
+        samples = np.empty((substeps + 1, self.n, 2))
+        samples[0] = eta[:, :2]
+        samples[1:, :, 0] = eta[:, 0] + np.cumsum(chord * np.cos(mid), axis=0)
+        samples[1:, :, 1] = eta[:, 1] + np.cumsum(chord * np.sin(mid), axis=0)
+        eta_new = np.empty_like(eta)
+        eta_new[:, :2] = samples[-1]
+        eta_new[:, 2] = wrap_angle(psi[-1])
+        nu_new = np.zeros_like(nu)
+        nu_new[:, 0] = ur + du[-1]
+        nu_new[:, 2] = rr + dr[-1]
+        return eta_new, nu_new, np.zeros((self.n, 0)), samples
 
 
 # ---------------------------------------------------------------------------------------------
@@ -603,6 +692,19 @@ class OtterDynamics:
         for _ in range(n_sub):
             eta, nu, internal = self._integrate(eta, nu, internal, self.control(nu, u_ref, r_ref), h)
         return eta, nu, internal
+
+    def advance(
+        self,
+        eta: FloatArray,
+        nu: FloatArray,
+        internal: FloatArray,
+        u_ref: FloatArray,
+        r_ref: FloatArray,
+        dt: float,
+        substeps: int,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """``substeps`` calls of :meth:`step` (the controller acts at every sub-step)."""
+        return advance_by_steps(self, eta, nu, internal, u_ref, r_ref, dt, substeps)
 
     def _split(self, dt: float) -> tuple[int, float]:
         """Number and length (s) of the integration steps that make up a sub-step ``dt``."""

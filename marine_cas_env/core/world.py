@@ -203,20 +203,20 @@ class World:
         r_ref = np.clip(r_ref, -self.max_yaw_rate, self.max_yaw_rate)
         h = self.dt / self.substeps
         samples = np.empty((self.substeps + 1, self.n, 2))
-        samples[0] = self.eta[:, :2]
         frozen = ~self.active
-        for k in range(1, self.substeps + 1):
-            for g, (idx, dyn) in enumerate(self._groups):
-                eta, nu, internal = dyn.step(
-                    self.eta[idx], self.nu[idx], self._internal[g], u_ref[idx], r_ref[idx], h
-                )
-                self.eta[idx] = eta
-                self.nu[idx] = nu
-                self._internal[g] = internal
-            if frozen.any():
-                self.eta[frozen, :2] = samples[k - 1, frozen]
-                self.nu[frozen] = 0.0
-            samples[k] = self.eta[:, :2]
+        start = self.eta.copy()
+        for g, (idx, dyn) in enumerate(self._groups):
+            eta, nu, internal, group_samples = dyn.advance(
+                self.eta[idx], self.nu[idx], self._internal[g], u_ref[idx], r_ref[idx], h, self.substeps
+            )
+            self.eta[idx] = eta
+            self.nu[idx] = nu
+            self._internal[g] = internal
+            samples[:, idx] = group_samples
+        if frozen.any():
+            self.eta[frozen] = start[frozen]
+            self.nu[frozen] = 0.0
+            samples[:, frozen] = start[frozen, :2]
         t0 = self.time
         self.time = t0 + self.dt
         times = t0 + h * np.arange(self.substeps + 1)
@@ -225,42 +225,46 @@ class World:
         return report
 
     def _collisions(self, samples: FloatArray, times: FloatArray) -> StepReport:
+        """Exact clearances over the sub-step samples ``samples`` (K, N, 2) at ``times`` (K,)."""
         n = self.n
         active = self.active
-        travelled = np.linalg.norm(np.diff(samples, axis=0), axis=2).sum(axis=0)
-        # Dynamic obstacles.
-        clearance_obs = np.full(n, np.inf)
+        steps = np.diff(samples, axis=0)
+        travelled = np.sqrt(steps[..., 0] ** 2 + steps[..., 1] ** 2).sum(axis=0)
+        inf = np.full(n, np.inf)
+        # Dynamic obstacles: min over time of the centre distance, then subtract the radii.
+        clearance_obs = inf
         if self.fleet.count:
-            obs = self.fleet.states_at(times)[:, :, :2]  # (K, D, 2)
-            d = np.linalg.norm(samples[:, :, None, :] - obs[:, None, :, :], axis=3)  # (K, N, D)
-            gap = d - self.radii[None, :, None] - self.fleet.radii[None, None, :]
-            clearance_obs = gap.min(axis=(0, 2))
+            obs = self.fleet.states_at(times)
+            dx = samples[:, :, None, 0] - obs[:, None, :, 0]  # (K, N, D)
+            dy = samples[:, :, None, 1] - obs[:, None, :, 1]
+            dmin = np.sqrt((dx * dx + dy * dy).min(axis=0))  # (N, D)
+            clearance_obs = (dmin - self.fleet.radii[None, :]).min(axis=1) - self.radii
         # Other craft.
-        clearance_ves = np.full(n, np.inf)
+        clearance_ves = inf
         if n > 1:
-            d = np.linalg.norm(samples[:, :, None, :] - samples[:, None, :, :], axis=3)  # (K, N, N)
-            gap = d - self.radii[None, :, None] - self.radii[None, None, :]
+            dx = samples[:, :, None, 0] - samples[:, None, :, 0]  # (K, N, N)
+            dy = samples[:, :, None, 1] - samples[:, None, :, 1]
+            gap = np.sqrt((dx * dx + dy * dy).min(axis=0)) - self.radii[:, None] - self.radii[None, :]
             pair_ok = active[:, None] & active[None, :]
             np.fill_diagonal(pair_ok, False)
-            gap = np.where(pair_ok[None], gap, np.inf)
-            clearance_ves = gap.min(axis=(0, 2))
+            clearance_ves = np.where(pair_ok, gap, np.inf).min(axis=1)
         # Static polygons: only edges of polygons that can be reached this step.
-        clearance_sta = np.full(n, np.inf)
+        clearance_sta = inf
         if self._edge_a.shape[0]:
             reach = self.max_speed * self.dt + self.radii + 1.0
-            near = (
-                np.linalg.norm(samples[0][:, None, :] - self._static_centroids[None], axis=2)
-                - self._static_radii[None]
-                <= reach[:, None]
-            )  # (N, S)
+            cx = samples[0, :, None, 0] - self._static_centroids[None, :, 0]
+            cy = samples[0, :, None, 1] - self._static_centroids[None, :, 1]
+            near = np.sqrt(cx * cx + cy * cy) - self._static_radii[None] <= reach[:, None]  # (N, S)
             if near.any():
                 edge_mask = near[:, self._edge_owner]  # (N, E)
                 d = point_segment_distance(samples[:, :, None, :], self._edge_a[None, None], self._edge_b[None, None])
                 d = np.where(edge_mask[None], d, np.inf)
                 clearance_sta = d.min(axis=(0, 2)) - self.radii
-        clearance_obs = np.where(active, clearance_obs, np.inf)
-        clearance_sta = np.where(active, clearance_sta, np.inf)
-        clearance_ves = np.where(active, clearance_ves, np.inf)
+        if not active.all():
+            clearance_obs = np.where(active, clearance_obs, np.inf)
+            clearance_sta = np.where(active, clearance_sta, np.inf)
+            clearance_ves = np.where(active, clearance_ves, np.inf)
+            travelled = np.where(active, travelled, 0.0)
         return StepReport(
             collided_obstacle=clearance_obs <= 0.0,
             collided_static=clearance_sta <= 0.0,
@@ -268,7 +272,7 @@ class World:
             clearance_obstacle=clearance_obs,
             clearance_static=clearance_sta,
             clearance_vessel=clearance_ves,
-            distance_travelled=np.where(active, travelled, 0.0),
+            distance_travelled=travelled,
         )
 
     # ------------------------------------------------------------------ sensing and comms

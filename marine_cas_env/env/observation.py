@@ -41,7 +41,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from marine_cas_env.core.geometry import cpa, ray_segment_ranges, world_to_body
+from marine_cas_env.core.geometry import cpa, ray_segment_ranges
 
 FloatArray = NDArray[np.float64]
 
@@ -156,52 +156,81 @@ class ObservationLayout:
         return "\n".join(lines)
 
 
-def obstacle_features(
-    own_xy: FloatArray, own_heading: float, own_velocity: FloatArray, positions: FloatArray, velocities: FloatArray, radii: FloatArray, k: int
-) -> FloatArray:
-    """(k, 8) obstacle block: nearest ``k`` of the tracked obstacles.
+def _nearest_block(
+    own_xy: FloatArray, own_heading: FloatArray, own_velocity: FloatArray,
+    positions: FloatArray, velocities: FloatArray, present: NDArray[np.bool_], k: int,
+) -> tuple[NDArray[np.intp], FloatArray, FloatArray, NDArray[np.bool_]]:
+    """Nearest ``k`` padded entries per craft, in body-frame relative coordinates.
 
-    ``positions``/``velocities`` (T, 2) world frame, ``radii`` (T,).
+    ``own_*`` (N, 2) / (N,); ``positions``/``velocities`` (N, T, 2) world frame; ``present`` (N, T).
+    Returns the chosen indices (N, k'), relative positions and velocities (N, k', 2) in the body
+    frame, and their presence (N, k'), with k' = min(k, T).
     """
-    out = np.zeros((k, len(OBSTACLE_FIELDS)))
-    if k == 0 or positions.shape[0] == 0:
+    rel_p = positions - own_xy[:, None, :]
+    rel_v = velocities - own_velocity[:, None, :]
+    d2 = np.where(present, rel_p[..., 0] ** 2 + rel_p[..., 1] ** 2, np.inf)
+    order = np.argsort(d2, axis=1, kind="stable")[:, :k]
+    rows = np.arange(own_xy.shape[0])[:, None]
+    rel_p = rel_p[rows, order]
+    rel_v = rel_v[rows, order]
+    mask = present[rows, order]
+    c = np.cos(own_heading)[:, None, None]
+    s = np.sin(own_heading)[:, None, None]
+    rot = np.concatenate([rel_p, rel_v], axis=-1)  # (N, k, 4): px, py, vx, vy
+    body = np.empty_like(rot)
+    body[..., 0::2] = c * rot[..., 0::2] + s * rot[..., 1::2]
+    body[..., 1::2] = -s * rot[..., 0::2] + c * rot[..., 1::2]
+    body_p = body[..., 0:2]
+    body_v = body[..., 2:4]
+    return order, body_p, body_v, mask
+
+
+def obstacle_block(
+    own_xy: FloatArray, own_heading: FloatArray, own_velocity: FloatArray,
+    positions: FloatArray, velocities: FloatArray, radii: FloatArray, present: NDArray[np.bool_], k: int,
+) -> FloatArray:
+    """(N, k, 8) obstacle slots for all craft: nearest ``k`` tracked obstacles of each.
+
+    ``positions``/``velocities`` (N, T, 2) world frame, ``radii`` (N, T), ``present`` (N, T)
+    mark the padded entries that hold a track. DCPA/TCPA by :func:`~marine_cas_env.core.geometry.cpa`
+    (frame-invariant, computed in the body frame).
+    """
+    n = own_xy.shape[0]
+    out = np.zeros((n, k, len(OBSTACLE_FIELDS)))
+    if k == 0 or positions.shape[1] == 0:
         return out
-    rel_p = positions - own_xy
-    rel_v = velocities - own_velocity
-    order = np.argsort(np.einsum("ti,ti->t", rel_p, rel_p), kind="stable")[:k]
-    rel_p, rel_v, r = rel_p[order], rel_v[order], radii[order]
-    tcpa, dcpa = cpa(rel_p, rel_v)
-    n = len(order)
-    out[:n, 0:2] = world_to_body(rel_p, own_heading)
-    out[:n, 2:4] = world_to_body(rel_v, own_heading)
-    out[:n, 4] = r
-    out[:n, 5] = dcpa
-    out[:n, 6] = tcpa
-    out[:n, 7] = 1.0
+    order, body_p, body_v, mask = _nearest_block(own_xy, own_heading, own_velocity, positions, velocities, present, k)
+    tcpa, dcpa = cpa(body_p, body_v)
+    kk = order.shape[1]
+    m = mask.astype(float)
+    out[:, :kk, 0:2] = body_p * m[..., None]
+    out[:, :kk, 2:4] = body_v * m[..., None]
+    out[:, :kk, 4] = radii[np.arange(n)[:, None], order] * m
+    out[:, :kk, 5] = dcpa * m
+    out[:, :kk, 6] = tcpa * m
+    out[:, :kk, 7] = m
     return out
 
 
-def teammate_features(
-    own_xy: FloatArray,
-    own_heading: float,
-    own_velocity: FloatArray,
-    own_gamma: float,
-    positions: FloatArray,
-    velocities: FloatArray,
-    gammas: FloatArray,
-    m: int,
+def teammate_block(
+    own_xy: FloatArray, own_heading: FloatArray, own_velocity: FloatArray, own_gamma: FloatArray,
+    positions: FloatArray, velocities: FloatArray, gammas: FloatArray, present: NDArray[np.bool_], m: int,
 ) -> FloatArray:
-    """(m, 6) teammate block from received broadcasts (nearest first)."""
-    out = np.zeros((m, len(TEAMMATE_FIELDS)))
-    if m == 0 or positions.shape[0] == 0:
+    """(N, m, 6) teammate slots for all craft from their received broadcasts (nearest first).
+
+    ``positions``/``velocities`` (N, T, 2), ``gammas`` (N, T), ``present`` (N, T).
+    """
+    n = own_xy.shape[0]
+    out = np.zeros((n, m, len(TEAMMATE_FIELDS)))
+    if m == 0 or positions.shape[1] == 0:
         return out
-    rel_p = positions - own_xy
-    order = np.argsort(np.einsum("ti,ti->t", rel_p, rel_p), kind="stable")[:m]
-    n = len(order)
-    out[:n, 0:2] = world_to_body(rel_p[order], own_heading)
-    out[:n, 2:4] = world_to_body(velocities[order] - own_velocity, own_heading)
-    out[:n, 4] = gammas[order] - own_gamma
-    out[:n, 5] = 1.0
+    order, body_p, body_v, mask = _nearest_block(own_xy, own_heading, own_velocity, positions, velocities, present, m)
+    kk = order.shape[1]
+    w = mask.astype(float)
+    out[:, :kk, 0:2] = body_p * w[..., None]
+    out[:, :kk, 2:4] = body_v * w[..., None]
+    out[:, :kk, 4] = (gammas[np.arange(n)[:, None], order] - own_gamma[:, None]) * w
+    out[:, :kk, 5] = w
     return out
 
 

@@ -20,9 +20,9 @@ from marine_cas_env.env.mission import MissionInfo
 from marine_cas_env.env.observation import (
     CURVATURE_LOOKAHEAD,
     ObservationLayout,
-    obstacle_features,
+    obstacle_block,
     sector_ranges,
-    teammate_features,
+    teammate_block,
 )
 from marine_cas_env.env.rewards import reward_terms, weighted_terms
 from marine_cas_env.guidance.path import Path
@@ -227,6 +227,7 @@ class MarineCASParallelEnv(ParallelEnv):
         self._alive = np.ones(n, dtype=bool)
         self._steps = 0
         self._path_length = np.array([p.length for p in self.vessel_paths])
+        self._own_limits = np.array([(v.params.max_speed, v.params.max_yaw_rate, v.params.radius) for v in self.scenario.vessels])
         self._gamma = np.array(
             [p.project(world.eta[i, :2], s_hint=spec.start_gamma, window=PROJECTION_WINDOW).s
              for i, (p, spec) in enumerate(zip(self.vessel_paths, self.scenario.vessels, strict=True))]
@@ -395,6 +396,7 @@ class MarineCASParallelEnv(ParallelEnv):
         for i, tracker in enumerate(self._trackers):
             if self._alive[i]:
                 tracker.update(world.time, self._contacts[i], world.eta[i, :2])
+        self._tracks = [tracker.tracks() for tracker in self._trackers]
         world.exchange_broadcasts(self._gamma, self._gamma_dot, self._comms_rng)
 
     # ------------------------------------------------------------------ observations and infos
@@ -402,53 +404,64 @@ class MarineCASParallelEnv(ParallelEnv):
         world = self._world
         assert world is not None
         layout = self.observation_layout
+        n = world.n
         xy = world.eta[:, :2]
         headings = world.eta[:, 2]
         velocities = world.velocities()
-        sectors = sector_ranges(xy, headings, layout.sector_angles, world._edge_a, world._edge_b, layout.sector_range)
-        out = {}
-        for a in agents:
-            i = self._index[a]
-            params = self.scenario.vessels[i].params
-            path = self.vessel_paths[i]
-            obs = np.zeros(layout.size)
-            own = obs[layout.own]
-            own[0:3] = world.nu[i]
-            own[3:5] = self._action[i]
-            own[5:8] = (params.max_speed, params.max_yaw_rate, params.radius)
-            own[8] = self._cross_track[i]
-            own[9] = math.sin(self._heading_error[i])
-            own[10] = math.cos(self._heading_error[i])
-            own[11] = self._curvature[i]
-            own[12] = float(path.curvature(min(self._gamma[i] + CURVATURE_LOOKAHEAD, path.length)))
-            own[13] = self._path_length[i] - self._gamma[i]
-            own[14] = self._gamma[i] / self._path_length[i]
-            inbox = world.comms.inbox[i]
-            mate_gammas = np.array([m.gamma for m in inbox.values()])
-            own[15] = float(np.sum(self._gamma[i] - mate_gammas)) if mate_gammas.size else 0.0
-            own[16] = self.scenario.mission_speed
-            own[17] = self._speed_factor[i]
-            tracks = self._trackers[i].tracks()
-            if tracks:
-                t_pos = np.array([t.position for t in tracks])
-                t_vel = np.array([t.velocity for t in tracks])
-                t_rad = np.array([t.radius for t in tracks])
-            else:
-                t_pos = t_vel = np.zeros((0, 2))
-                t_rad = np.zeros(0)
-            obs[layout.obstacles] = obstacle_features(
-                xy[i], headings[i], velocities[i], t_pos, t_vel, t_rad, layout.k
-            ).ravel()
-            if inbox:
-                msgs = list(inbox.values())
-                m_pos = np.array([m.position for m in msgs])
-                m_vel = np.array([[m.speed * math.cos(m.heading), m.speed * math.sin(m.heading)] for m in msgs])
-                obs[layout.teammates] = teammate_features(
-                    xy[i], headings[i], velocities[i], self._gamma[i], m_pos, m_vel, mate_gammas, layout.m
-                ).ravel()
-            obs[layout.sectors] = sectors[i]
-            out[a] = np.clip(obs, layout.low, layout.high).astype(np.float32)
-        return out
+        obs = np.zeros((n, layout.size))
+        own = obs[:, layout.own]
+        own[:, 0:3] = world.nu
+        own[:, 3:5] = self._action
+        own[:, 5:8] = self._own_limits
+        own[:, 8] = self._cross_track
+        own[:, 9] = np.sin(self._heading_error)
+        own[:, 10] = np.cos(self._heading_error)
+        own[:, 11] = self._curvature
+        own[:, 12] = [
+            float(p.curvature(min(g + CURVATURE_LOOKAHEAD, p.length)))
+            for p, g in zip(self.vessel_paths, self._gamma, strict=True)
+        ]
+        own[:, 13] = self._path_length - self._gamma
+        own[:, 14] = self._gamma / self._path_length
+        own[:, 16] = self.scenario.mission_speed
+        own[:, 17] = self._speed_factor
+        # Teammates, from each craft's inbox only.
+        inboxes = [list(world.comms.inbox[i].values()) for i in range(n)]
+        width = max((len(b) for b in inboxes), default=0)
+        m_pos = np.zeros((n, width, 2))
+        m_vel = np.zeros((n, width, 2))
+        m_gam = np.zeros((n, width))
+        m_ok = np.zeros((n, width), dtype=bool)
+        for i, msgs in enumerate(inboxes):
+            for j, msg in enumerate(msgs):
+                m_pos[i, j] = msg.position
+                m_vel[i, j] = (msg.speed * math.cos(msg.heading), msg.speed * math.sin(msg.heading))
+                m_gam[i, j] = msg.gamma
+                m_ok[i, j] = True
+        own[:, 15] = np.where(m_ok, self._gamma[:, None] - m_gam, 0.0).sum(axis=1)
+        obs[:, layout.teammates] = teammate_block(
+            xy, headings, velocities, self._gamma, m_pos, m_vel, m_gam, m_ok, layout.m
+        ).reshape(n, -1)
+        # Tracked obstacles, from each craft's own tracker.
+        width = max((len(t) for t in self._tracks), default=0)
+        t_pos = np.zeros((n, width, 2))
+        t_vel = np.zeros((n, width, 2))
+        t_rad = np.zeros((n, width))
+        t_ok = np.zeros((n, width), dtype=bool)
+        for i, tracks in enumerate(self._tracks):
+            for j, tr in enumerate(tracks):
+                t_pos[i, j] = tr.position
+                t_vel[i, j] = tr.velocity
+                t_rad[i, j] = tr.radius
+                t_ok[i, j] = True
+        obs[:, layout.obstacles] = obstacle_block(
+            xy, headings, velocities, t_pos, t_vel, t_rad, t_ok, layout.k
+        ).reshape(n, -1)
+        obs[:, layout.sectors] = sector_ranges(
+            xy, headings, layout.sector_angles, world._edge_a, world._edge_b, layout.sector_range
+        )
+        obs = np.clip(obs, layout.low, layout.high).astype(np.float32)
+        return {a: obs[self._index[a]] for a in agents}
 
     def _infos(
         self,
@@ -476,7 +489,7 @@ class MarineCASParallelEnv(ParallelEnv):
                     int(k): statics[k].vertices for k in np.flatnonzero(world.static_seen[i])
                 },
                 "broadcasts": {self.possible_agents[j]: m for j, m in world.comms.inbox[i].items()},
-                "tracks": self._trackers[i].tracks(),
+                "tracks": self._tracks[i],
                 "mission_completed": self._mission_completed,
             }
             if report is not None and terms is not None and clearance is not None and finished is not None:
@@ -528,7 +541,7 @@ class MarineCASParallelEnv(ParallelEnv):
 
     def tracks(self, agent: str) -> list:
         """The env tracker's current estimates for ``agent`` (what its observation is built from)."""
-        return self._trackers[self._index[self._check_agent_id(agent)]].tracks()
+        return self._tracks[self._index[self._check_agent_id(agent)]]
 
     @property
     def overlays(self) -> dict[str, object]:

@@ -371,12 +371,14 @@ class WaypointPath(Path):
         self._a_len = self._len[ai].copy()
         self._a_theta = self._a_len / self._a_r  # swept angle of each arc
         self._l_s0_list = self._l_s0.tolist()
-        self._l_end_list = (self._l_s0 + self._l_len).tolist()
+        seg_end = np.concatenate([self._s0[1:], [self._length]])
+        self._l_end_list = seg_end[li].tolist()
         self._a_s0_list = self._a_s0.tolist()
-        self._a_end_list = (self._a_s0 + self._a_len).tolist()
+        self._a_end_list = seg_end[ai].tolist()
         # Per-segment scalars for the few-segment (windowed) case.
         kap = np.where(is_arc, self._kappa, 1.0)
-        self._seg_end_list = (self._s0 + self._len).tolist()
+        # Segment ends as the next segment's start, so that the window lookup has no gaps.
+        self._seg_end_list = np.concatenate([self._s0[1:], [self._length]]).tolist()
         self._p0x_list = self._p0[:, 0].tolist()
         self._p0y_list = self._p0[:, 1].tolist()
         self._cos0_list = np.cos(self._psi0).tolist()
@@ -473,7 +475,8 @@ class WaypointPath(Path):
         turning sense ``sgn``): the angle of ``p`` about C measured from alpha in the turning
         sense, wrapped about the middle of the allowed sub-arc and clipped to it (the distance
         to a circle point grows with the angular separation, so this is the exact minimiser).
-        ``[a, b]`` is the segment's part inside the window (``a > b``: segment not searched).
+        ``[a, b]`` is the segment's part inside the window; only segments overlapping the window
+        (a contiguous index range, found by bisection) are searched.
         See :meth:`Path.project` for the arguments.
         """
         px, py = _finite_xy(p)
@@ -521,7 +524,7 @@ class WaypointPath(Path):
         best_q = (0.0, 0.0)
         for k in range(k0, k1):
             s0 = self._s0_list[k]
-            a = max(lo - s0, 0.0)
+            a = min(max(lo - s0, 0.0), self._len_list[k])
             b = min(hi - s0, self._len_list[k])
             if a > b:
                 continue
@@ -573,7 +576,7 @@ class WaypointPath(Path):
                 a = 0.0
                 b = self._l_len
             else:
-                a = np.maximum(lo - self._l_s0[j0:j1], 0.0)
+                a = np.minimum(np.maximum(lo - self._l_s0[j0:j1], 0.0), self._l_len[j0:j1])
                 b = np.minimum(hi - self._l_s0[j0:j1], self._l_len[j0:j1])
             ux = self._l_ux[j0:j1]
             uy = self._l_uy[j0:j1]
@@ -603,7 +606,7 @@ class WaypointPath(Path):
                 a = 0.0
                 b = self._a_theta[j0:j1]
             else:
-                a = np.maximum(lo - self._a_s0[j0:j1], 0.0) / r
+                a = np.minimum(np.maximum(lo - self._a_s0[j0:j1], 0.0), self._a_len[j0:j1]) / r
                 b = np.minimum(hi - self._a_s0[j0:j1], self._a_len[j0:j1]) / r
             mid = 0.5 * (a + b)
             x = sgn * (np.arctan2(py - cy, px - cx) - alpha) - mid

@@ -1,0 +1,87 @@
+"""Env speed: steps per second of ``paper_fig1`` (random actions) against PettingZoo's ``mpe2``
+``simple_spread_v3`` (3 agents, parallel API, random actions), measured in the same run.
+
+Usage::
+
+    python benchmarks/bench_env.py [--steps 3000] [--repeats 3] [--tracker kf]
+
+Prints a Markdown table with steps/s (median of the repeats) and the ratio to simple_spread.
+Both envs run in this process on one core; the machines are shared, so read the ratio.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+
+def _time_parallel_env(make: Callable[[], object], steps: int, seed: int = 0) -> float:
+    env = make()
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    # Pre-draw actions so the timing is the env's, not the sampler's.
+    spaces = {a: env.action_space(a) for a in env.possible_agents}
+    draws = [
+        {a: rng.uniform(sp.low, sp.high).astype(sp.dtype) if hasattr(sp, "low") else int(rng.integers(sp.n))
+         for a, sp in spaces.items()}
+        for _ in range(256)
+    ]
+    n = 0
+    t0 = time.perf_counter()
+    while n < steps:
+        if not env.agents:
+            env.reset()
+        acts = draws[n % 256]
+        env.step({a: acts[a] for a in env.agents})
+        n += 1
+    return steps / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--tracker", default="kf", help="tracker of the marine env (kf, truth, ...)")
+    args = parser.parse_args()
+
+    import marine_cas_env
+
+    cases: dict[str, Callable[[], object]] = {
+        f"marine_cas paper_fig1 (tracker={args.tracker})": lambda: marine_cas_env.parallel_env(
+            "paper_fig1", tracker=args.tracker, collision_ends="none"
+        ),
+        "marine_cas paper_fig1 (tracker=truth)": lambda: marine_cas_env.parallel_env(
+            "paper_fig1", tracker="truth", collision_ends="none"
+        ),
+        "marine_cas paper_fig1 (otter dynamics)": lambda: marine_cas_env.parallel_env(
+            "paper_fig1", tracker=args.tracker, collision_ends="none", dynamics="otter"
+        ),
+    }
+    try:
+        from mpe2 import simple_spread_v3
+
+        reference = "mpe2 simple_spread_v3 (N=3)"
+        cases = {reference: lambda: simple_spread_v3.parallel_env(N=3, max_cycles=25), **cases}
+    except ImportError:
+        reference = None
+        print("mpe2 is not installed: no reference (pip install mpe2)")
+    results: dict[str, float] = {}
+    for _ in range(args.repeats):  # interleave the cases so drift hits all of them alike
+        for name, make in cases.items():
+            results.setdefault(name, [])  # type: ignore[arg-type]
+            results[name].append(_time_parallel_env(make, args.steps))  # type: ignore[union-attr]
+    print(f"| env | steps/s (median of {args.repeats} x {args.steps} steps) | ratio to simple_spread |")
+    print("|---|---|---|")
+    ref = statistics.median(results[reference]) if reference else None  # type: ignore[arg-type]
+    for name, values in results.items():
+        med = statistics.median(values)  # type: ignore[arg-type]
+        ratio = f"{med / ref:.2f}" if ref else "n/a"
+        print(f"| {name} | {med:,.0f} | {ratio} |")
+
+
+if __name__ == "__main__":
+    main()
