@@ -57,7 +57,9 @@ class Policy:
         """The controller of ``agent`` (None before it first acted)."""
         return self._controllers.get(agent)
 
-    def act(self, observations: Mapping[str, NDArray[np.float32]], infos: Mapping[str, Mapping[str, Any]]) -> dict[str, Action]:
+    def act(
+        self, observations: Mapping[str, NDArray[np.float32]], infos: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, Action]:
         """Actions for every live agent present in ``observations``."""
         actions: dict[str, Action] = {}
         live = None if self._env is None else set(self._env.agents)

@@ -42,4 +42,6 @@ class PathFollowingController:
 
 def make_path_following(env: object, params: FollowerParams | None = None) -> Policy:
     """The ``path_following`` team policy."""
-    return Policy(lambda agent, info: PathFollowingController(info["mission"], params), name="path_following", env=env)
+    return Policy(
+        lambda agent, info: PathFollowingController(info["mission"], params), name="path_following", env=env
+    )

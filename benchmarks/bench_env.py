@@ -26,8 +26,12 @@ def _time_parallel_env(make: Callable[[], object], steps: int, seed: int = 0) ->
     # Pre-draw actions so the timing is the env's, not the sampler's.
     spaces = {a: env.action_space(a) for a in env.possible_agents}
     draws = [
-        {a: rng.uniform(sp.low, sp.high).astype(sp.dtype) if hasattr(sp, "low") else int(rng.integers(sp.n))
-         for a, sp in spaces.items()}
+        {
+            a: rng.uniform(sp.low, sp.high).astype(sp.dtype)
+            if hasattr(sp, "low")
+            else int(rng.integers(sp.n))
+            for a, sp in spaces.items()
+        }
         for _ in range(256)
     ]
     n = 0

@@ -37,7 +37,13 @@ def write_json_atomic(path: Path, payload: Any) -> None:
 
 
 def run_episode(
-    scenario: str, policy_name: str, seed: int | None, out: Path | None, gif: bool, quiet: bool = False, **config: Any
+    scenario: str,
+    policy_name: str,
+    seed: int | None,
+    out: Path | None,
+    gif: bool,
+    quiet: bool = False,
+    **config: Any,
 ) -> dict[str, Any]:
     """Run one episode of ``policy_name`` on ``scenario``; optionally write the outputs to ``out``."""
     from tqdm import tqdm
@@ -85,8 +91,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     metrics = run_episode(args.scenario, args.policy, args.seed, Path(args.out), args.gif, quiet=args.quiet)
     keys = ("collisions", "mission_completed", "min_separation_m", "steps", "mean_formation_error_m")
     print(json.dumps({k: metrics[k] for k in keys}))
-    print(f"wrote {Path(args.out) / 'metrics.json'} and {Path(args.out) / 'trajectory.png'}"
-          + (f" and {Path(args.out) / 'episode.gif'}" if args.gif else ""))
+    print(
+        f"wrote {Path(args.out) / 'metrics.json'} and {Path(args.out) / 'trajectory.png'}"
+        + (f" and {Path(args.out) / 'episode.gif'}" if args.gif else "")
+    )
     return 0
 
 

@@ -13,7 +13,10 @@ from marine_cas_env.cli import main
 
 def test_run_writes_metrics_and_picture(tmp_path) -> None:
     out = tmp_path / "fig6"
-    assert main(["run", "--scenario", "paper_fig6", "--policy", "path_following", "--out", str(out), "--quiet"]) == 0
+    assert (
+        main(["run", "--scenario", "paper_fig6", "--policy", "path_following", "--out", str(out), "--quiet"])
+        == 0
+    )
     metrics = json.loads((out / "metrics.json").read_text())
     assert isinstance(metrics["collisions"], int) and metrics["collisions"] == 1
     assert metrics["mission_completed"] is False
@@ -24,14 +27,27 @@ def test_run_writes_metrics_and_picture(tmp_path) -> None:
 
 def test_run_with_gif(tmp_path) -> None:
     out = tmp_path / "g"
-    args = ["run", "--scenario", "paper_fig6", "--policy", "path_following", "--out", str(out), "--gif", "--quiet"]
+    args = [
+        "run",
+        "--scenario",
+        "paper_fig6",
+        "--policy",
+        "path_following",
+        "--out",
+        str(out),
+        "--gif",
+        "--quiet",
+    ]
     assert main(args) == 0
     assert (out / "episode.gif").stat().st_size > 10_000
 
 
 @pytest.mark.parametrize(
     ("flag", "value", "expected"),
-    [("--scenario", "atlantis", "unknown scenario 'atlantis'; valid: paper_fig1"), ("--policy", "yolo", "unknown policy 'yolo'; valid:")],
+    [
+        ("--scenario", "atlantis", "unknown scenario 'atlantis'; valid: paper_fig1"),
+        ("--policy", "yolo", "unknown policy 'yolo'; valid:"),
+    ],
 )
 def test_unknown_names_give_one_line_error(tmp_path, capsys, flag, value, expected) -> None:
     assert main(["run", flag, value, "--out", str(tmp_path)]) == 2
@@ -40,5 +56,7 @@ def test_unknown_names_give_one_line_error(tmp_path, capsys, flag, value, expect
 
 
 def test_list_and_console_script() -> None:
-    out = subprocess.run([sys.executable, "-m", "marine_cas_env.cli", "list"], capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "marine_cas_env.cli", "list"], capture_output=True, text=True, check=True
+    )
     assert "paper_fig1" in out.stdout and "path_following" in out.stdout

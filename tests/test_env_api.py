@@ -60,7 +60,15 @@ def test_infos_expose_what_a_policy_needs() -> None:
     env = parallel_env("paper_fig1")
     _, infos = env.reset(seed=0)
     info = infos["asc_0"]
-    for key in ("mission", "own_state", "radar_contacts", "static_obstacles", "broadcasts", "tracks", "gamma"):
+    for key in (
+        "mission",
+        "own_state",
+        "radar_contacts",
+        "static_obstacles",
+        "broadcasts",
+        "tracks",
+        "gamma",
+    ):
         assert key in info
     assert set(info["broadcasts"]) == {"asc_1", "asc_2"}
     assert info["mission"].vessel.radius == 1.2
@@ -70,7 +78,12 @@ def test_infos_expose_what_a_policy_needs() -> None:
     assert contact.contact_id == 0 and contact.sigma == 2.0
     _, _, _, _, infos = env.step({a: np.zeros(2, np.float32) for a in env.agents})
     assert set(infos["asc_0"]["reward_terms"]) == {
-        "progress", "cross_track", "formation", "collision", "near_miss", "control_effort"
+        "progress",
+        "cross_track",
+        "formation",
+        "collision",
+        "near_miss",
+        "control_effort",
     }
 
 

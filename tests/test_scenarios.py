@@ -55,7 +55,9 @@ def test_formation_is_restored_after_a_perturbed_start() -> None:
     assert spreads[-50:].max() < 0.2
 
 
-@pytest.mark.parametrize(("scenario", "what"), [("paper_fig1", "static"), ("paper_fig6", "obstacle"), ("paper_fig7", "static")])
+@pytest.mark.parametrize(
+    ("scenario", "what"), [("paper_fig1", "static"), ("paper_fig6", "obstacle"), ("paper_fig7", "static")]
+)
 def test_path_following_collides_in_the_paper_scenarios(scenario: str, what: str) -> None:
     env = parallel_env(scenario)
     policy = make_policy("path_following", env)

@@ -68,12 +68,17 @@ def test_radar_noise_statistics_range_and_period() -> None:
 def test_radar_detection_probability() -> None:
     radar = Radar(RadarParams(detection_probability=0.6))
     rng = np.random.default_rng(1)
-    hits = sum(len(radar.scan(float(k), np.zeros((1, 2)), np.array([[10.0, 0.0]]), np.ones(1), rng)[0]) for k in range(3000))
+    hits = sum(
+        len(radar.scan(float(k), np.zeros((1, 2)), np.array([[10.0, 0.0]]), np.ones(1), rng)[0])
+        for k in range(3000)
+    )
     assert hits / 3000 == pytest.approx(0.6, abs=0.03)
 
 
 def _msg(i: int, t: float) -> Broadcast:
-    return Broadcast(sender=i, time=t, gamma=float(i), gamma_dot=1.0, position=(0.0, 0.0), heading=0.0, speed=1.0)
+    return Broadcast(
+        sender=i, time=t, gamma=float(i), gamma_dot=1.0, position=(0.0, 0.0), heading=0.0, speed=1.0
+    )
 
 
 def test_comms_delay_and_topology() -> None:
@@ -128,7 +133,9 @@ def test_world_detects_a_corner_graze_between_samples_of_steps() -> None:
         world = make_world(static=[square])
         y = 4.0 + offset  # passing above the top edge, heading east
         world.reset(np.array([[-10.0, y, 0.0]]), np.array([[1.5, 0.0, 0.0]]))
-        collided = any(bool(world.step(np.array([1.5]), np.array([0.0])).collided_static[0]) for _ in range(20))
+        collided = any(
+            bool(world.step(np.array([1.5]), np.array([0.0])).collided_static[0]) for _ in range(20)
+        )
         assert collided is expected
 
 

@@ -58,7 +58,9 @@ class CommsParams:
 
     def __post_init__(self) -> None:
         if self.topology not in ("all_to_all", "ring", "line"):
-            raise ValueError(f"CommsParams.topology must be 'all_to_all', 'ring' or 'line', got {self.topology!r}")
+            raise ValueError(
+                f"CommsParams.topology must be 'all_to_all', 'ring' or 'line', got {self.topology!r}"
+            )
         if not (0.0 <= self.loss_probability < 1.0) or not math.isfinite(self.loss_probability):
             raise ValueError(f"CommsParams.loss_probability must be in [0, 1), got {self.loss_probability!r}")
         if not (isinstance(self.delay_steps, int) and self.delay_steps >= 0):
@@ -69,7 +71,9 @@ class CommsParams:
         if self.adjacency is not None:
             adj = np.asarray(self.adjacency, dtype=bool)
             if adj.shape != (n, n):
-                raise ValueError(f"CommsParams.adjacency must be {n}x{n} for {n} craft, got shape {adj.shape}")
+                raise ValueError(
+                    f"CommsParams.adjacency must be {n}x{n} for {n} craft, got shape {adj.shape}"
+                )
         elif self.topology == "all_to_all":
             adj = np.ones((n, n), dtype=bool)
         else:

@@ -35,7 +35,9 @@ class StaticObstacle:
     def __init__(self, obstacle_id: int, vertices: ArrayLike) -> None:
         v = np.asarray(vertices, dtype=float)
         if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3:
-            raise ValueError(f"static obstacle {obstacle_id}: vertices must have shape (V>=3, 2), got {v.shape}")
+            raise ValueError(
+                f"static obstacle {obstacle_id}: vertices must have shape (V>=3, 2), got {v.shape}"
+            )
         if not np.all(np.isfinite(v)):
             raise ValueError(f"static obstacle {obstacle_id}: vertices contain NaN or inf")
         if segments_self_intersect(v):

@@ -123,7 +123,9 @@ class Radar:
         return out
 
 
-def static_in_range(vessel_xy: FloatArray, obstacles: Sequence[StaticObstacle], max_range: float) -> NDArray[np.bool_]:
+def static_in_range(
+    vessel_xy: FloatArray, obstacles: Sequence[StaticObstacle], max_range: float
+) -> NDArray[np.bool_]:
     """(N, S) mask: is static obstacle s within ``max_range`` of craft n (exact polygon distance)?
 
     A bounding-circle test rules out far obstacles before the exact distance is computed.

@@ -157,15 +157,23 @@ class World:
         for k, obstacle in enumerate(self.static_obstacles):
             bad = polygon_distance(xy, obstacle.vertices) <= self.radii
             if np.any(bad):
-                raise ValueError(f"craft {int(np.flatnonzero(bad)[0])} starts in contact with static obstacle {k}")
+                raise ValueError(
+                    f"craft {int(np.flatnonzero(bad)[0])} starts in contact with static obstacle {k}"
+                )
         obstacles = self.obstacle_states()
         if obstacles.shape[0]:
-            gap = np.linalg.norm(xy[:, None] - obstacles[None, :, :2], axis=2) - self.radii[:, None] - self.fleet.radii
+            gap = (
+                np.linalg.norm(xy[:, None] - obstacles[None, :, :2], axis=2)
+                - self.radii[:, None]
+                - self.fleet.radii
+            )
             if np.any(gap <= 0.0):
                 i, k = np.argwhere(gap <= 0.0)[0]
                 raise ValueError(f"craft {int(i)} starts in contact with dynamic obstacle {int(k)}")
         if self.n > 1:
-            gap = np.linalg.norm(xy[:, None] - xy[None, :], axis=2) - self.radii[:, None] - self.radii[None, :]
+            gap = (
+                np.linalg.norm(xy[:, None] - xy[None, :], axis=2) - self.radii[:, None] - self.radii[None, :]
+            )
             np.fill_diagonal(gap, np.inf)
             if np.any(gap <= 0.0):
                 i, j = np.argwhere(gap <= 0.0)[0]
@@ -257,7 +265,9 @@ class World:
             near = np.sqrt(cx * cx + cy * cy) - self._static_radii[None] <= reach[:, None]  # (N, S)
             if near.any():
                 edge_mask = near[:, self._edge_owner]  # (N, E)
-                d = point_segment_distance(samples[:, :, None, :], self._edge_a[None, None], self._edge_b[None, None])
+                d = point_segment_distance(
+                    samples[:, :, None, :], self._edge_a[None, None], self._edge_b[None, None]
+                )
                 d = np.where(edge_mask[None], d, np.inf)
                 clearance_sta = d.min(axis=(0, 2)) - self.radii
         if not active.all():
@@ -288,7 +298,9 @@ class World:
         contacts = self.radar.scan(self.time, xy, obstacles[:, :2], self.fleet.radii, rng)
         return [c if self.active[i] else [] for i, c in enumerate(contacts)]
 
-    def exchange_broadcasts(self, gammas: FloatArray, gamma_dots: FloatArray, rng: np.random.Generator) -> None:
+    def exchange_broadcasts(
+        self, gammas: FloatArray, gamma_dots: FloatArray, rng: np.random.Generator
+    ) -> None:
         """Every active craft broadcasts its coordination state; due messages are delivered."""
         messages: list[Broadcast | None] = []
         for i in range(self.n):

@@ -23,7 +23,9 @@ def action_space() -> spaces.Box:
     return spaces.Box(low=-1.0, high=1.0, shape=(2,), dtype=np.float32)
 
 
-def decode_actions(actions: FloatArray, max_speed: FloatArray, max_yaw_rate: FloatArray) -> tuple[FloatArray, FloatArray]:
+def decode_actions(
+    actions: FloatArray, max_speed: FloatArray, max_yaw_rate: FloatArray
+) -> tuple[FloatArray, FloatArray]:
     """(N, 2) normalised actions -> (u_ref, r_ref), each (N,), in m/s and rad/s."""
     a = np.clip(actions, -1.0, 1.0)
     return 0.5 * (a[:, 0] + 1.0) * max_speed, a[:, 1] * max_yaw_rate

@@ -101,7 +101,9 @@ class ObservationRow:
 class ObservationLayout:
     """Index layout, bounds and documentation of the observation vector for a config."""
 
-    def __init__(self, n_obstacle_slots: int, n_teammate_slots: int, n_sectors: int, sector_range: float) -> None:
+    def __init__(
+        self, n_obstacle_slots: int, n_teammate_slots: int, n_sectors: int, sector_range: float
+    ) -> None:
         self.k = n_obstacle_slots
         self.m = n_teammate_slots
         self.s = n_sectors
@@ -126,7 +128,12 @@ class ObservationLayout:
             bearing = 360.0 * k / max(self.s, 1)
             rows.append(
                 ObservationRow(
-                    len(rows), f"sector[{k}]", f"free range at {bearing:.1f} deg CCW from the bow", "m", 0.0, sector_range
+                    len(rows),
+                    f"sector[{k}]",
+                    f"free range at {bearing:.1f} deg CCW from the bow",
+                    "m",
+                    0.0,
+                    sector_range,
                 )
             )
         self.sectors = slice(start, len(rows))
@@ -152,13 +159,20 @@ class ObservationLayout:
     def table(self) -> str:
         """The layout as a Markdown table (index, name, meaning, unit, low, high)."""
         lines = ["| index | name | meaning | unit | low | high |", "|---|---|---|---|---|---|"]
-        lines += [f"| {r.index} | `{r.name}` | {r.meaning} | {r.unit} | {r.low:g} | {r.high:g} |" for r in self.rows]
+        lines += [
+            f"| {r.index} | `{r.name}` | {r.meaning} | {r.unit} | {r.low:g} | {r.high:g} |" for r in self.rows
+        ]
         return "\n".join(lines)
 
 
 def _nearest_block(
-    own_xy: FloatArray, own_heading: FloatArray, own_velocity: FloatArray,
-    positions: FloatArray, velocities: FloatArray, present: NDArray[np.bool_], k: int,
+    own_xy: FloatArray,
+    own_heading: FloatArray,
+    own_velocity: FloatArray,
+    positions: FloatArray,
+    velocities: FloatArray,
+    present: NDArray[np.bool_],
+    k: int,
 ) -> tuple[NDArray[np.intp], FloatArray, FloatArray, NDArray[np.bool_]]:
     """Nearest ``k`` padded entries per craft, in body-frame relative coordinates.
 
@@ -186,8 +200,14 @@ def _nearest_block(
 
 
 def obstacle_block(
-    own_xy: FloatArray, own_heading: FloatArray, own_velocity: FloatArray,
-    positions: FloatArray, velocities: FloatArray, radii: FloatArray, present: NDArray[np.bool_], k: int,
+    own_xy: FloatArray,
+    own_heading: FloatArray,
+    own_velocity: FloatArray,
+    positions: FloatArray,
+    velocities: FloatArray,
+    radii: FloatArray,
+    present: NDArray[np.bool_],
+    k: int,
 ) -> FloatArray:
     """(N, k, 8) obstacle slots for all craft: nearest ``k`` tracked obstacles of each.
 
@@ -199,7 +219,9 @@ def obstacle_block(
     out = np.zeros((n, k, len(OBSTACLE_FIELDS)))
     if k == 0 or positions.shape[1] == 0:
         return out
-    order, body_p, body_v, mask = _nearest_block(own_xy, own_heading, own_velocity, positions, velocities, present, k)
+    order, body_p, body_v, mask = _nearest_block(
+        own_xy, own_heading, own_velocity, positions, velocities, present, k
+    )
     tcpa, dcpa = cpa(body_p, body_v)
     kk = order.shape[1]
     m = mask.astype(float)
@@ -213,8 +235,15 @@ def obstacle_block(
 
 
 def teammate_block(
-    own_xy: FloatArray, own_heading: FloatArray, own_velocity: FloatArray, own_gamma: FloatArray,
-    positions: FloatArray, velocities: FloatArray, gammas: FloatArray, present: NDArray[np.bool_], m: int,
+    own_xy: FloatArray,
+    own_heading: FloatArray,
+    own_velocity: FloatArray,
+    own_gamma: FloatArray,
+    positions: FloatArray,
+    velocities: FloatArray,
+    gammas: FloatArray,
+    present: NDArray[np.bool_],
+    m: int,
 ) -> FloatArray:
     """(N, m, 6) teammate slots for all craft from their received broadcasts (nearest first).
 
@@ -224,7 +253,9 @@ def teammate_block(
     out = np.zeros((n, m, len(TEAMMATE_FIELDS)))
     if m == 0 or positions.shape[1] == 0:
         return out
-    order, body_p, body_v, mask = _nearest_block(own_xy, own_heading, own_velocity, positions, velocities, present, m)
+    order, body_p, body_v, mask = _nearest_block(
+        own_xy, own_heading, own_velocity, positions, velocities, present, m
+    )
     kk = order.shape[1]
     w = mask.astype(float)
     out[:, :kk, 0:2] = body_p * w[..., None]
@@ -235,7 +266,12 @@ def teammate_block(
 
 
 def sector_ranges(
-    xy: FloatArray, headings: FloatArray, angles: FloatArray, seg_a: FloatArray, seg_b: FloatArray, max_range: float
+    xy: FloatArray,
+    headings: FloatArray,
+    angles: FloatArray,
+    seg_a: FloatArray,
+    seg_b: FloatArray,
+    max_range: float,
 ) -> FloatArray:
     """(N, S) free range along each sector ray, for all craft at once (m)."""
     if angles.shape[0] == 0:

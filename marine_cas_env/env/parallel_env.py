@@ -126,13 +126,19 @@ class MarineCASParallelEnv(ParallelEnv):
         "render_fps": 10,
     }
 
-    def __init__(self, scenario: str | Scenario = "paper_fig1", render_mode: str | None = None, **config: Any) -> None:
+    def __init__(
+        self, scenario: str | Scenario = "paper_fig1", render_mode: str | None = None, **config: Any
+    ) -> None:
         if isinstance(scenario, str):
             scenario = get_scenario(scenario)
         elif not isinstance(scenario, Scenario):
-            raise TypeError(f"scenario must be a registered name or a Scenario, got {type(scenario).__name__}")
+            raise TypeError(
+                f"scenario must be a registered name or a Scenario, got {type(scenario).__name__}"
+            )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
         self.config = EnvConfig.from_kwargs(**config)
         self.scenario = self._apply_overrides(scenario, self.config)
         self.render_mode = render_mode
@@ -141,7 +147,10 @@ class MarineCASParallelEnv(ParallelEnv):
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self.max_steps = self.config.max_steps or self.scenario.max_steps
         self.observation_layout = ObservationLayout(
-            self.config.n_obstacle_slots, self.config.n_teammate_slots, self.config.n_sectors, self.config.sector_range
+            self.config.n_obstacle_slots,
+            self.config.n_teammate_slots,
+            self.config.n_sectors,
+            self.config.sector_range,
         )
         obs_space = self.observation_layout.space()
         act_space = action_space()
@@ -227,15 +236,25 @@ class MarineCASParallelEnv(ParallelEnv):
         self._alive = np.ones(n, dtype=bool)
         self._steps = 0
         self._path_length = np.array([p.length for p in self.vessel_paths])
-        self._own_limits = np.array([(v.params.max_speed, v.params.max_yaw_rate, v.params.radius) for v in self.scenario.vessels])
+        self._own_limits = np.array(
+            [(v.params.max_speed, v.params.max_yaw_rate, v.params.radius) for v in self.scenario.vessels]
+        )
         self._gamma = np.array(
-            [p.project(world.eta[i, :2], s_hint=spec.start_gamma, window=PROJECTION_WINDOW).s
-             for i, (p, spec) in enumerate(zip(self.vessel_paths, self.scenario.vessels, strict=True))]
+            [
+                p.project(world.eta[i, :2], s_hint=spec.start_gamma, window=PROJECTION_WINDOW).s
+                for i, (p, spec) in enumerate(zip(self.vessel_paths, self.scenario.vessels, strict=True))
+            ]
         )
         self._gamma_dot = np.full(n, self.scenario.mission_speed)
         self._action = np.stack(
-            [encode_action(v.params, self.scenario.mission_speed * float(self.vessel_paths[i].speed_factor(self._gamma[i])), 0.0)
-             for i, v in enumerate(self.scenario.vessels)]
+            [
+                encode_action(
+                    v.params,
+                    self.scenario.mission_speed * float(self.vessel_paths[i].speed_factor(self._gamma[i])),
+                    0.0,
+                )
+                for i, v in enumerate(self.scenario.vessels)
+            ]
         ).astype(float)
         self._prev_action = self._action.copy()
         context = TrackerContext(
@@ -271,7 +290,9 @@ class MarineCASParallelEnv(ParallelEnv):
         self._validate_actions(actions)
         for a in self.agents:
             if a in actions:
-                self._action[self._index[a]] = np.clip(np.asarray(actions[a], dtype=float).reshape(2), -1.0, 1.0)
+                self._action[self._index[a]] = np.clip(
+                    np.asarray(actions[a], dtype=float).reshape(2), -1.0, 1.0
+                )
         u_ref, r_ref = decode_actions(self._action, world.max_speed, world.max_yaw_rate)
         acting = list(self.agents)
         gamma_before = self._gamma.copy()
@@ -279,7 +300,9 @@ class MarineCASParallelEnv(ParallelEnv):
         self._steps += 1
         self._update_path_state()
         collided = report.collided & self._alive
-        clearance = np.minimum(np.minimum(report.clearance_obstacle, report.clearance_static), report.clearance_vessel)
+        clearance = np.minimum(
+            np.minimum(report.clearance_obstacle, report.clearance_static), report.clearance_vessel
+        )
         cross_track = self._cross_track
         self.metrics.record_step(
             collided,
@@ -341,13 +364,17 @@ class MarineCASParallelEnv(ParallelEnv):
 
     def _validate_actions(self, actions: dict[str, Any]) -> None:
         if not isinstance(actions, dict):
-            raise TypeError(f"actions must be a dict {{agent_id: array of shape (2,)}}, got {type(actions).__name__}")
+            raise TypeError(
+                f"actions must be a dict {{agent_id: array of shape (2,)}}, got {type(actions).__name__}"
+            )
         live = set(self.agents)
         for agent, action in actions.items():
             if agent not in self._index:
                 raise ValueError(f"action for unknown agent {agent!r}; agents are {self.possible_agents}")
             if agent not in live:
-                raise ValueError(f"action for agent {agent!r}, which is no longer live; live agents are {self.agents}")
+                raise ValueError(
+                    f"action for agent {agent!r}, which is no longer live; live agents are {self.agents}"
+                )
             a = np.asarray(action, dtype=float) if not isinstance(action, str) else None
             if a is None or a.shape not in ((2,), (1, 2)):
                 shape = None if a is None else a.shape
@@ -355,7 +382,9 @@ class MarineCASParallelEnv(ParallelEnv):
                     f"action for {agent!r} has shape {shape}; expected shape (2,) = [surge, yaw-rate] in [-1, 1]"
                 )
             if not np.all(np.isfinite(a)):
-                raise ValueError(f"action for {agent!r} contains NaN or inf: {a.tolist()}; expected finite values in [-1, 1]")
+                raise ValueError(
+                    f"action for {agent!r} contains NaN or inf: {a.tolist()}; expected finite values in [-1, 1]"
+                )
             if self.config.out_of_bounds == "raise" and np.any(np.abs(a) > 1.0 + 1e-6):
                 raise ValueError(
                     f"action for {agent!r} is {a.tolist()}, outside the action space [-1, 1]^2 "
@@ -496,9 +525,12 @@ class MarineCASParallelEnv(ParallelEnv):
                 info["reward_terms"] = {name: float(v[i]) for name, v in terms.items()}
                 info["collision"] = bool(report.collided[i])
                 info["collided_with"] = (
-                    "obstacle" if report.collided_obstacle[i]
-                    else "static" if report.collided_static[i]
-                    else "vessel" if report.collided_vessel[i]
+                    "obstacle"
+                    if report.collided_obstacle[i]
+                    else "static"
+                    if report.collided_static[i]
+                    else "vessel"
+                    if report.collided_vessel[i]
                     else None
                 )
                 info["clearance"] = float(clearance[i])
@@ -560,7 +592,9 @@ class MarineCASParallelEnv(ParallelEnv):
         if self.render_mode is None:
             import gymnasium
 
-            gymnasium.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            gymnasium.logger.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' or 'human'"
+            )
             return None
         if self._world is None:
             raise RuntimeError("render() called before reset()")
@@ -578,6 +612,8 @@ class MarineCASParallelEnv(ParallelEnv):
             self._renderer = None
 
 
-def parallel_env(scenario: str | Scenario = "paper_fig1", render_mode: str | None = None, **config: Any) -> MarineCASParallelEnv:
+def parallel_env(
+    scenario: str | Scenario = "paper_fig1", render_mode: str | None = None, **config: Any
+) -> MarineCASParallelEnv:
     """Create the parallel env (see :class:`MarineCASParallelEnv` for the arguments)."""
     return MarineCASParallelEnv(scenario=scenario, render_mode=render_mode, **config)

@@ -90,14 +90,18 @@ class CooperativePathFollower:
         """Forget the projection hint (``gamma`` seeds it, e.g. the start parameter)."""
         self._hint = gamma
 
-    def project(self, position: FloatArray, path: Path | None = None, hint: float | None = None) -> PathProjection:
+    def project(
+        self, position: FloatArray, path: Path | None = None, hint: float | None = None
+    ) -> PathProjection:
         """Projection on ``path`` (default the formation path, whose hint is remembered)."""
         target = path or self.path
         if target is self.path:
             proj = target.project(position, s_hint=self._hint, window=self.params.projection_window)
             self._hint = proj.s
             return proj
-        return target.project(position, s_hint=hint, window=None if hint is None else self.params.projection_window)
+        return target.project(
+            position, s_hint=hint, window=None if hint is None else self.params.projection_window
+        )
 
     def command(
         self,

@@ -45,13 +45,17 @@ def build_paths(scenario: Scenario) -> tuple[Path, tuple[Path, ...]]:
     """The nominal path and each craft's formation path."""
     nominal = WaypointPath(np.array(scenario.path.waypoints, dtype=float), scenario.path.fillet_radius)
     paths = tuple(
-        formation_path(nominal, v.along_offset, v.lateral_offset) if (v.along_offset or v.lateral_offset) else nominal
+        formation_path(nominal, v.along_offset, v.lateral_offset)
+        if (v.along_offset or v.lateral_offset)
+        else nominal
         for v in scenario.vessels
     )
     return nominal, paths
 
 
-def build(scenario: Scenario, rng: np.random.Generator, paths: tuple[Path, tuple[Path, ...]] | None = None) -> BuiltScenario:
+def build(
+    scenario: Scenario, rng: np.random.Generator, paths: tuple[Path, tuple[Path, ...]] | None = None
+) -> BuiltScenario:
     """Build the world and initial state of ``scenario``, drawing its jitter from ``rng``.
 
     Args:
@@ -73,7 +77,9 @@ def build(scenario: Scenario, rng: np.random.Generator, paths: tuple[Path, tuple
         speed = scenario.mission_speed if spec.start_speed is None else spec.start_speed
         nu[i, 0] = speed * float(path.speed_factor(s0))
     eta[:, 2] = np.arctan2(np.sin(eta[:, 2]), np.cos(eta[:, 2]))
-    statics = [StaticObstacle(k, np.array(o.vertices, dtype=float)) for k, o in enumerate(scenario.static_obstacles)]
+    statics = [
+        StaticObstacle(k, np.array(o.vertices, dtype=float)) for k, o in enumerate(scenario.static_obstacles)
+    ]
     poses = np.array(
         [
             [

@@ -136,9 +136,13 @@ class Scenario:
             if not (ok and math.isfinite(value)):
                 raise ValueError(f"scenario {self.name!r}: invalid {name} = {value!r}")
         if not (isinstance(self.substeps, int) and self.substeps >= 1):
-            raise ValueError(f"scenario {self.name!r}: substeps must be an integer >= 1, got {self.substeps!r}")
+            raise ValueError(
+                f"scenario {self.name!r}: substeps must be an integer >= 1, got {self.substeps!r}"
+            )
         if not (isinstance(self.max_steps, int) and self.max_steps >= 1):
-            raise ValueError(f"scenario {self.name!r}: max_steps must be an integer >= 1, got {self.max_steps!r}")
+            raise ValueError(
+                f"scenario {self.name!r}: max_steps must be an integer >= 1, got {self.max_steps!r}"
+            )
         for i, v in enumerate(self.vessels):
             if self.mission_speed > v.params.max_speed:
                 raise ValueError(

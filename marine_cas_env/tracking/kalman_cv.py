@@ -51,7 +51,9 @@ class CVKalmanParams:
 class CVKalmanTracker:
     """Batched constant-velocity Kalman tracker of one craft."""
 
-    def __init__(self, sensor_range: float, measurement_sigma: float, params: CVKalmanParams | None = None) -> None:
+    def __init__(
+        self, sensor_range: float, measurement_sigma: float, params: CVKalmanParams | None = None
+    ) -> None:
         self.params = params or CVKalmanParams()
         self.sensor_range = sensor_range
         self.sigma = max(measurement_sigma, 1e-3)

@@ -38,7 +38,9 @@ class TruthTracker:
         self._radius.clear()
         self._time = 0.0
 
-    def update(self, time: float, contacts: Sequence[RadarContact], own_position: NDArray[np.float64]) -> None:
+    def update(
+        self, time: float, contacts: Sequence[RadarContact], own_position: NDArray[np.float64]
+    ) -> None:
         """Mark the contacts of this step as seen and drop stale tracks."""
         self._time = time
         for c in contacts:
