@@ -2,7 +2,8 @@
 
 ``marine-cas run --scenario NAME --policy NAME --out DIR [--gif] [--seed S]`` runs one episode
 and writes ``DIR/metrics.json``, ``DIR/trajectory.png`` and, with ``--gif``, ``DIR/episode.gif``.
-``marine-cas list`` lists scenarios and policies.
+``marine-cas list`` lists scenarios, policies and suites; ``marine-cas validate FILE...`` checks
+scenario files; ``marine-cas export NAME FILE`` writes a built-in scenario to a file.
 """
 
 from __future__ import annotations
@@ -51,8 +52,12 @@ def run_episode(
     from baselines import list_policies, make_policy
     from marine_cas_env import list_scenarios, parallel_env
 
-    if scenario not in list_scenarios():
-        raise CLIError(f"unknown scenario {scenario!r}; valid: {', '.join(list_scenarios())}")
+    from marine_cas_env.scenarios.registry import SCENARIO_FILE_SUFFIXES
+
+    if scenario not in list_scenarios() and not scenario.endswith(SCENARIO_FILE_SUFFIXES):
+        raise CLIError(
+            f"unknown scenario {scenario!r}; valid: {', '.join(list_scenarios())} or a .yaml/.json file"
+        )
     if policy_name not in list_policies():
         raise CLIError(f"unknown policy {policy_name!r}; valid: {', '.join(list_policies())}")
     env = parallel_env(scenario, render_mode="rgb_array" if gif else None, **config)
@@ -108,6 +113,36 @@ def _cmd_list(args: argparse.Namespace) -> int:
     print("policies:")
     for name in list_policies():
         print(f"  {name}")
+    from marine_cas_env.scenarios.suites import get_suite, list_suites
+
+    print("suites:")
+    for name in list_suites():
+        suite = get_suite(name)
+        print(f"  {name:26s} {len(suite.episode_ids):4d} episodes  {suite.description}")
+    return 0
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from marine_cas_env.scenarios.io import validate_file
+
+    failed = 0
+    for path in args.files:
+        problems = validate_file(path)
+        if problems:
+            failed += 1
+            for line in problems:
+                print(line, file=sys.stderr)
+        else:
+            print(f"{path}: ok")
+    return 1 if failed else 0
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from marine_cas_env import get_scenario
+    from marine_cas_env.scenarios.io import save_scenario
+
+    save_scenario(get_scenario(args.scenario), args.path)
+    print(f"wrote {args.path}")
     return 0
 
 
@@ -123,8 +158,15 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--gif", action="store_true", help="also write an animated GIF of the episode")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=_cmd_run)
-    lst = sub.add_parser("list", help="list scenarios and policies")
+    lst = sub.add_parser("list", help="list scenarios, policies and suites")
     lst.set_defaults(func=_cmd_list)
+    val = sub.add_parser("validate", help="check scenario files (.yaml/.json) against the schema")
+    val.add_argument("files", nargs="+")
+    val.set_defaults(func=_cmd_validate)
+    exp = sub.add_parser("export", help="write a built-in scenario to a .yaml/.json file")
+    exp.add_argument("scenario")
+    exp.add_argument("path")
+    exp.set_defaults(func=_cmd_export)
     return parser
 
 

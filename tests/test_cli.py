@@ -60,3 +60,27 @@ def test_list_and_console_script() -> None:
         [sys.executable, "-m", "marine_cas_env.cli", "list"], capture_output=True, text=True, check=True
     )
     assert "paper_fig1" in out.stdout and "path_following" in out.stdout
+
+
+def test_export_validate_and_run_a_scenario_file(tmp_path, capsys) -> None:
+    path = tmp_path / "fig6.yaml"
+    assert main(["export", "paper_fig6", str(path)]) == 0
+    assert main(["validate", str(path)]) == 0
+    out = tmp_path / "run"
+    assert (
+        main(["run", "--scenario", str(path), "--policy", "path_following", "--out", str(out), "--quiet"])
+        == 0
+    )
+    assert json.loads((out / "metrics.json").read_text())["collisions"] == 1
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(path.read_text().replace("radius: 1.2", "radius: -1.2"))
+    capsys.readouterr()
+    assert main(["validate", str(bad)]) == 1
+    assert "vessels[0].params.radius" in capsys.readouterr().err
+
+
+def test_imazu_cases_are_registered() -> None:
+    from marine_cas_env import get_scenario, list_scenarios
+
+    names = [n for n in list_scenarios() if n.startswith("imazu_")]
+    assert len(names) == 22 and get_scenario("imazu_01").n_vessels == 1
