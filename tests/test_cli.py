@@ -45,7 +45,7 @@ def test_run_with_gif(tmp_path) -> None:
 @pytest.mark.parametrize(
     ("flag", "value", "expected"),
     [
-        ("--scenario", "atlantis", "unknown scenario 'atlantis'; valid: paper_fig1"),
+        ("--scenario", "atlantis", "unknown scenario 'atlantis'; valid: imazu_01"),
         ("--policy", "yolo", "unknown policy 'yolo'; valid:"),
     ],
 )
