@@ -64,6 +64,15 @@ def relative_bearing(own_xy: ArrayLike, own_heading: float, target_xy: ArrayLike
     return wrap_angle(-ccw)
 
 
+def nautical_to_project(x_north: float, y_east: float, psi: float) -> tuple[float, float, float]:
+    """Nautical (X north, Y east, psi clockwise from north, rad) to the project frame.
+
+    ``x = Y, y = X, theta = wrap(pi/2 - psi)`` (SPEC section 1): the one frame conversion of
+    the project. Getting it wrong mirrors port and starboard (tests check a crossing case).
+    """
+    return float(y_east), float(x_north), float(wrap_angle(math.pi / 2 - psi))
+
+
 def point_segment_distance(points: ArrayLike, a: ArrayLike, b: ArrayLike) -> FloatArray:
     """Euclidean distance from points to segments, broadcast.
 

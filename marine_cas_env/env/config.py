@@ -47,9 +47,10 @@ class EnvConfig:
     """Options of :class:`~marine_cas_env.env.parallel_env.MarineCASParallelEnv`.
 
     Attributes:
-        tracker: obstacle tracker behind the observation's obstacle features: ``"kf"``
-            (constant-velocity Kalman filter, default), ``"truth"`` (ablation), or any name
-            registered in :mod:`marine_cas_env.tracking.registry`.
+        tracker: obstacle tracker behind the observation's obstacle features: ``"imm"``
+            (batched IMM of EKFs, SPEC 4.1, default), ``"imm_filterpy"`` (the filterpy
+            reference backend), ``"kf"`` (constant-velocity Kalman filter), ``"truth"``
+            (ablation), or any name registered in :mod:`marine_cas_env.tracking.registry`.
         n_obstacle_slots: K, number of nearest tracked obstacles in the observation.
         n_teammate_slots: number of nearest teammates in the observation.
         n_sectors: number of static-obstacle range sectors around the craft.
@@ -70,7 +71,7 @@ class EnvConfig:
         render_size: (width, height) of rendered frames in pixels.
     """
 
-    tracker: str = "kf"
+    tracker: str = "imm"
     n_obstacle_slots: int = 5
     n_teammate_slots: int = 3
     n_sectors: int = 16

@@ -79,7 +79,8 @@ class MarineCASParallelEnv(ParallelEnv):
     =========  ==================================================================  ============
 
     Tracked-obstacle features come from the craft's own tracker (``tracker`` config:
-    ``"kf"`` constant-velocity Kalman filter by default, ``"truth"`` for ablations). No feature
+    ``"imm"``, the batched IMM of EKFs of SPEC 4.1, by default; ``"imm_filterpy"``, ``"kf"``
+    (constant velocity) and ``"truth"`` for ablations). No feature
     uses obstacle ground truth unless ``tracker="truth"``.
 
     **What a policy may also read (``infos[agent]``).** ``"mission"``: :class:`MissionInfo`

@@ -36,8 +36,10 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+from marine_cas_env.cas.right_of_way import Encounter, RightOfWayParams
+from marine_cas_env.cas.right_of_way import classify_encounter as right_of_way_class
 from marine_cas_env.core.comms import CommsParams
-from marine_cas_env.core.geometry import relative_bearing
+from marine_cas_env.core.geometry import nautical_to_project, relative_bearing
 from marine_cas_env.core.obstacles import ObstacleLeg
 from marine_cas_env.core.sensor import RadarParams
 from marine_cas_env.core.vessel import VesselParams
@@ -101,39 +103,31 @@ def imazu_cases() -> list[int]:
     return sorted(IMAZU_TABLE)
 
 
-def nautical_to_project(x_north: float, y_east: float, psi: float) -> tuple[float, float, float]:
-    """Nautical (X north, Y east, psi clockwise from north, rad) to the project frame.
-
-    Returns ``(x, y, theta)`` with x east, y north and theta counter-clockwise from east:
-    ``x = Y, y = X, theta = pi/2 - psi`` wrapped to (-pi, pi] (SPEC section 1). This is the only
-    frame conversion of this module.
-    """
-    theta = math.pi / 2 - psi
-    theta = math.atan2(math.sin(theta), math.cos(theta))
-    if theta == -math.pi:
-        theta = math.pi
-    return float(y_east), float(x_north), theta
+_ENCOUNTER_LABELS = {
+    Encounter.HEAD_ON: "head-on",
+    Encounter.OVERTAKING: "overtaking",
+    Encounter.OVERTAKEN: "overtaken",
+    Encounter.CROSSING_GIVE_WAY: "crossing-starboard",
+    Encounter.CROSSING_STAND_ON: "crossing-port",
+}
 
 
 def classify_encounter(
     own_xy: tuple[float, float], own_heading: float, target_xy: tuple[float, float], target_heading: float
 ) -> str:
-    """COLREG class of a target seen from the own ship, from the two relative bearings (SPEC 4.6).
+    """COLREG class of a target seen from the own ship, as a label (SPEC 4.6).
 
-    ``head-on`` when each ship is within :data:`HEAD_ON_SECTOR` of the other's bow;
-    ``overtaking`` when the target is ahead of the own beam and the own ship is more than 22.5 deg
-    abaft the target's beam; ``overtaken`` the reverse; otherwise ``crossing-starboard`` (target on
-    the own starboard side: give way) or ``crossing-port`` (stand on). Headings in rad (CCW from x).
+    The geometry is :func:`marine_cas_env.cas.right_of_way.classify_encounter`'s (with this
+    module's 10 deg head-on sector): ``head-on``, ``overtaking``, ``overtaken``,
+    ``crossing-starboard`` (target on the own starboard side: give way) or ``crossing-port``
+    (stand on). Headings in rad (CCW from x).
     """
-    beta_own = float(relative_bearing(own_xy, own_heading, target_xy))  # target seen from own
-    beta_tgt = float(relative_bearing(target_xy, target_heading, own_xy))  # own seen from target
-    if abs(beta_own) <= HEAD_ON_SECTOR and abs(beta_tgt) <= HEAD_ON_SECTOR:
-        return "head-on"
-    if abs(beta_tgt) > ABAFT_BEAM and abs(beta_own) < math.pi - ABAFT_BEAM:
-        return "overtaking"
-    if abs(beta_own) > ABAFT_BEAM and abs(beta_tgt) < math.pi - ABAFT_BEAM:
-        return "overtaken"
-    return "crossing-starboard" if beta_own > 0.0 else "crossing-port"
+    params = RightOfWayParams(head_on_sector=HEAD_ON_SECTOR, head_on_course_tolerance=2 * HEAD_ON_SECTOR)
+    encounter = right_of_way_class(own_xy, own_heading, target_xy, target_heading, params)
+    if encounter is Encounter.NONE:
+        beta = float(relative_bearing(own_xy, own_heading, target_xy))
+        return "crossing-starboard" if beta > 0.0 else "crossing-port"
+    return _ENCOUNTER_LABELS[encounter]
 
 
 def imazu_scenario(

@@ -27,10 +27,27 @@ class TrackerContext:
 
 TrackerFactory = Callable[[TrackerContext], Tracker]
 
+def _imm(ctx: TrackerContext) -> Tracker:
+    from marine_cas_env.tracking.imm import IMMTracker
+
+    return IMMTracker(ctx.sensor_range, ctx.measurement_sigma)
+
+
+def _imm_filterpy(ctx: TrackerContext) -> Tracker:
+    from marine_cas_env.tracking.imm_filterpy import FilterpyIMMTracker
+
+    return FilterpyIMMTracker(ctx.sensor_range, ctx.measurement_sigma)
+
+
 TRACKERS: dict[str, TrackerFactory] = {
-    "truth": lambda ctx: TruthTracker(ctx.truth, ctx.sensor_range),
+    "imm": _imm,
+    "imm_filterpy": _imm_filterpy,
     "kf": lambda ctx: CVKalmanTracker(ctx.sensor_range, ctx.measurement_sigma),
+    "truth": lambda ctx: TruthTracker(ctx.truth, ctx.sensor_range),
 }
+"""Trackers by name: ``imm`` (batched IMM of EKFs, SPEC 4.1, the default), ``imm_filterpy``
+(the same IMM on filterpy 2.0, the reference; needs ``pip install filterpy``), ``kf``
+(constant-velocity Kalman filter), ``truth`` (ablation: exact states of detected obstacles)."""
 
 
 def make_tracker(name: str, context: TrackerContext) -> Tracker:

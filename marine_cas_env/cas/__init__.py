@@ -1,0 +1,1 @@
+"""The collision avoidance system of the paper (SPEC section 4)."""
