@@ -51,7 +51,6 @@ def run_episode(
 
     from baselines import list_policies, make_policy
     from marine_cas_env import list_scenarios, parallel_env
-
     from marine_cas_env.scenarios.registry import SCENARIO_FILE_SUFFIXES
 
     if scenario not in list_scenarios() and not scenario.endswith(SCENARIO_FILE_SUFFIXES):
@@ -146,6 +145,14 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_figure(args: argparse.Namespace) -> int:
+    from marine_cas_env.figures.registry import make_figure
+
+    for path in make_figure(args.name, Path(args.out), seed=args.seed):
+        print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``marine-cas``."""
     parser = argparse.ArgumentParser(prog="marine-cas", description=__doc__.split("\n")[0])
@@ -167,6 +174,11 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("scenario")
     exp.add_argument("path")
     exp.set_defaults(func=_cmd_export)
+    fig = sub.add_parser("figure", help="reproduce one of the paper's figures (fig6, ...)")
+    fig.add_argument("name")
+    fig.add_argument("--out", required=True, help="output directory")
+    fig.add_argument("--seed", type=int, default=0)
+    fig.set_defaults(func=_cmd_figure)
     return parser
 
 

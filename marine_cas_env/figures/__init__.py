@@ -1,0 +1,1 @@
+"""Reproductions of the source paper's figures (``marine-cas figure NAME --out DIR``)."""

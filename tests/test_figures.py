@@ -1,0 +1,23 @@
+"""The paper's figures are reproduced by commands and show what the paper reports."""
+
+from __future__ import annotations
+
+import json
+
+from marine_cas_env.cli import main
+
+
+def test_fig6_tracking_figure(tmp_path) -> None:
+    assert main(["figure", "fig6", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "fig6_tracking.png").stat().st_size > 50_000
+    errors = json.loads((tmp_path / "fig6_tracking.json").read_text())
+    # The IMM in the env (7 models, default parameters, sigma = 2 m fixes) follows the
+    # paper's target: v = 1.5723 m/s, omega = 0.0312 rad/s.
+    assert errors["after_60s"]["speed_rmse_mps"] < 0.1
+    assert errors["after_60s"]["turn_rate_rmse_radps"] < 0.02
+    assert errors["after_60s"]["position_error_mean_m"] < 2.0
+
+
+def test_unknown_figure(capsys) -> None:
+    assert main(["figure", "fig99", "--out", "/tmp/unused"]) == 2
+    assert "unknown figure 'fig99'; valid:" in capsys.readouterr().err
