@@ -8,9 +8,34 @@ from typing import Any
 from baselines.base import Policy
 from baselines.path_following import make_path_following
 
+
+def _cas(env: Any) -> Policy:
+    from baselines.cas import make_cas
+
+    return make_cas(env)
+
+
+def _velocity_obstacle(env: Any) -> Policy:
+    from baselines.velocity_obstacle import make_velocity_obstacle
+
+    return make_velocity_obstacle(env)
+
+
+def _naive_apf(env: Any) -> Policy:
+    from baselines.potential_field_naive import make_naive_apf
+
+    return make_naive_apf(env)
+
+
 POLICIES: dict[str, Callable[[Any], Policy]] = {
+    "cas": _cas,
+    "naive_apf": _naive_apf,
     "path_following": make_path_following,
+    "velocity_obstacle": _velocity_obstacle,
 }
+"""Policies by name: ``cas`` (the paper's collision avoidance system), ``path_following``
+(no avoidance: the lower bound), and the reference avoiders ``velocity_obstacle`` and
+``naive_apf``."""
 
 
 def list_policies() -> list[str]:

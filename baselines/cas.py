@@ -1,0 +1,367 @@
+"""``cas``: the source paper's collision avoidance system as a decentralised scripted policy.
+
+One :class:`CASController` per craft, reading only that craft's observation and info. Each
+decision step (SPEC 4, "track -> predict -> decide -> act -> supervise"):
+
+1. **Track.** The craft's own IMM (:class:`~marine_cas_env.tracking.imm.IMMTracker`) fuses
+   the raw radar contacts of ``info["radar_contacts"]``; teammates come from their broadcasts.
+2. **Predict.** The plan being executed (formation path at the coordinated rate, the speed
+   correction's virtual-vehicle rate, or the re-planned local path) is checked over the
+   time-varying dynamic window against every track it gives way to
+   (:func:`~marine_cas_env.cas.prediction.predict_conflicts`: all non-team vessels, and the
+   teammates that :func:`~marine_cas_env.cas.right_of_way.team_priority` says it yields to), and
+   against the known static polygons (:mod:`~marine_cas_env.cas.static_conflict`).
+3. **Decide.** The :class:`~marine_cas_env.cas.supervisor.Supervisor` (the paper's Petri net)
+   picks MISSION, AVOID_SPEED (``Delta_t_ob < 15 s``) or AVOID_REPLAN (``>= 15 s``, SPEC 4.3).
+4. **Act.** Speed correction: the virtual vehicle on the path parameter
+   (:class:`~marine_cas_env.cas.speed_correction.SpeedCorrection`). Re-planning: a static
+   virtual obstacle (the obstacle's predicted sweep over ``[t_i, t_f]`` inflated by ``eps``),
+   the known polygons inflated by ``R_vh`` + margin, and a streamline of the harmonic
+   potential field (:func:`~marine_cas_env.cas.potential_field.plan_local_path`) to a rejoin
+   point beyond the conflict; if no path is found, a speed correction (or a stop) instead.
+5. **Supervise.** Back to MISSION once the maneuver is complete and the handled obstacles are
+   harmless. Gamma coordination runs in every state, so teammates slow or wait and the
+   formation is restored after a maneuver.
+
+Overlays (tracks' predicted trajectories, virtual obstacle, re-planned path, state) are exposed
+for rendering, and each controller reports its state in ``infos[agent]["cas"]`` (the policy
+writes it into the info dict it was given).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from dataclasses import field as dataclass_field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from baselines.base import Action, Policy
+from marine_cas_env.cas.potential_field import (
+    FieldParams,
+    inflate_polygon,
+    plan_local_path,
+    swept_disk_polygon,
+)
+from marine_cas_env.cas.prediction import ConflictPrediction, OwnPlan, PredictionParams, predict_conflicts
+from marine_cas_env.cas.right_of_way import team_priority
+from marine_cas_env.cas.speed_correction import SpeedCorrection, SpeedCorrectionParams
+from marine_cas_env.cas.static_conflict import predict_static_conflicts, static_track_id
+from marine_cas_env.cas.supervisor import Supervisor, SupervisorState, Transition, is_harmless
+from marine_cas_env.env.actions import encode_action
+from marine_cas_env.env.mission import MissionInfo
+from marine_cas_env.guidance.follower import CooperativePathFollower, FollowerParams
+from marine_cas_env.guidance.path import SampledPath
+from marine_cas_env.rendering.overlay import Overlay
+from marine_cas_env.tracking.base import TrackEstimate
+from marine_cas_env.tracking.imm import IMMParams, IMMTracker
+
+FloatArray = NDArray[np.float64]
+
+TEAMMATE_TRACK_OFFSET = 1_000_000
+"""Track ids of teammates in the supervisor: ``TEAMMATE_TRACK_OFFSET + index``."""
+
+
+@dataclass(frozen=True)
+class CASParams:
+    """Settings of the CAS policy.
+
+    Attributes:
+        prediction: TVDW settings (safety horizon zeta, margin, k_sigma, time step).
+        threshold: Delta_t_thr (s): shorter conflicts get speed correction, longer re-planning.
+        speed_correction: virtual-vehicle gain and margins.
+        potential_field: harmonic potential field settings.
+        follower: path-following and coordination gains.
+        imm: the craft's own IMM settings.
+        static_margin: margin added to R_vh when inflating static polygons (m).
+        rejoin_margin: how far beyond the conflict's end (gamma_f) the re-planned path rejoins (m).
+        max_replan_length: largest path length searched around obstacles (m).
+        local_path_done: the re-planned path is complete within this distance of its end (m).
+    """
+
+    prediction: PredictionParams = field(default_factory=PredictionParams)
+    threshold: float = 15.0
+    speed_correction: SpeedCorrectionParams = field(default_factory=SpeedCorrectionParams)
+    potential_field: FieldParams = dataclass_field(default_factory=FieldParams)
+    follower: FollowerParams = field(default_factory=FollowerParams)
+    imm: IMMParams = field(default_factory=IMMParams)
+    static_margin: float = 2.0
+    rejoin_margin: float = 15.0
+    local_path_done: float = 3.0
+
+
+@dataclass
+class _Maneuver:
+    """The avoidance maneuver being executed."""
+
+    kind: str  # "speed" or "replan"
+    speed: SpeedCorrection | None = None
+    local_path: SampledPath | None = None
+    local_hint: float = 0.0
+    rejoin_gamma: float = 0.0
+    virtual_obstacles: list[FloatArray] = field(default_factory=list)
+    goal: FloatArray | None = None
+
+
+class CASController:
+    """The paper's CAS for one craft, acting through the env's action space."""
+
+    def __init__(self, mission: MissionInfo, params: CASParams | None = None) -> None:
+        self.mission = mission
+        self.params = params or CASParams()
+        vessel = mission.vessel
+        self.follower = CooperativePathFollower(
+            mission.path, mission.mission_speed, vessel.max_speed, vessel.max_yaw_rate, self.params.follower
+        )
+        self.tracker = IMMTracker(mission.sensor_range, max(mission.sensor_sigma, 0.1), self.params.imm)
+        self.supervisor = Supervisor(threshold=self.params.threshold)
+        self._path_points, self._path_gammas = mission.path.resampled(1.0)
+        self._inflated: dict[int, FloatArray] = {}
+        self.maneuver: _Maneuver | None = None
+        self.last_predictions: list[ConflictPrediction] = []
+        self.last_transition: Transition | None = None
+        self.decision_times: list[float] = []
+
+    def reset(self, seed: int | None) -> None:
+        """Forget tracks, maneuvers and the supervisor's history."""
+        self.follower.reset()
+        self.tracker.reset(np.random.default_rng(seed))
+        self.supervisor.reset(0.0)
+        self._inflated = {}
+        self.maneuver = None
+        self.last_predictions = []
+        self.last_transition = None
+        self.decision_times = []
+
+    # ------------------------------------------------------------------ helpers
+    def _known_polygons(self, info: Mapping[str, Any]) -> dict[int, FloatArray]:
+        margin = self.mission.vessel.radius + self.params.static_margin
+        for oid, vertices in info["static_obstacles"].items():
+            if oid not in self._inflated:
+                self._inflated[oid] = inflate_polygon(vertices, margin)
+        return self._inflated
+
+    def _teammate_tracks(self, info: Mapping[str, Any], own_state: FloatArray) -> list[TrackEstimate]:
+        out = []
+        for agent, msg in info["broadcasts"].items():
+            if not team_priority(own_state[:2], float(own_state[2]), np.array(msg.position), msg.heading):
+                continue
+            index = int(agent.rsplit("_", 1)[-1])
+            out.append(
+                TrackEstimate(
+                    track_id=TEAMMATE_TRACK_OFFSET + index,
+                    time=msg.time,
+                    position=np.array(msg.position),
+                    velocity=np.array([msg.speed * math.cos(msg.heading), msg.speed * math.sin(msg.heading)]),
+                    position_cov=np.zeros((2, 2)),
+                    radius=self.mission.vessel.radius,
+                )
+            )
+        return out
+
+    def _plan(self, gamma: float, rate: float, position: FloatArray) -> OwnPlan:
+        m = self.maneuver
+        if m is not None and m.kind == "replan" and m.local_path is not None:
+            s = m.local_path.project(position, s_hint=m.local_hint, window=30.0).s
+            return OwnPlan(m.local_path, s, max(rate, 0.0))
+        if m is not None and m.kind == "speed" and m.speed is not None:
+            return OwnPlan(self.mission.path, gamma, max(m.speed.v_d, 0.0))
+        return OwnPlan(self.mission.path, gamma, max(rate, 0.0))
+
+    def _maneuver_complete(self, t: float, position: FloatArray) -> bool:
+        m = self.maneuver
+        if m is None:
+            return True
+        if m.kind == "speed" and m.speed is not None:
+            return m.speed.finished(t)
+        if m.local_path is not None:
+            s = m.local_path.project(position, s_hint=m.local_hint, window=30.0).s
+            m.local_hint = s
+            return m.local_path.length - s <= self.params.local_path_done
+        return True
+
+    def _build(self, transition: Transition, t: float, gamma: float, own_state: FloatArray) -> None:
+        pred = transition.prediction
+        rate_max = self.mission.vessel.max_speed
+        if transition.action == "speed" and pred is not None:
+            self.maneuver = _Maneuver(
+                "speed",
+                speed=SpeedCorrection.from_prediction(pred, t, gamma, rate_max, self.params.speed_correction),
+            )
+            return
+        if transition.action != "replan":
+            self.maneuver = None
+            return
+        obstacles = list(self._inflated.values())
+        virtual: list[FloatArray] = []
+        rejoin = gamma + self.params.rejoin_margin
+        for p in self.last_predictions:
+            if not p.collision:
+                continue
+            if p.track_id >= 0 and p.conflict_obstacle_positions.shape[0] >= 1:
+                virtual.append(swept_disk_polygon(p.conflict_obstacle_positions, p.eps))
+            if p.gamma_f is not None:
+                rejoin = max(rejoin, p.gamma_f + self.params.rejoin_margin)
+        plan = plan_local_path(
+            own_state[:2],
+            float(own_state[2]),
+            self._path_points,
+            self._path_gammas,
+            min(rejoin, self.mission.path.length),
+            obstacles + virtual,
+            self.params.potential_field,
+        )
+        if plan.fallback or not plan.reached or len(plan.points) < 2:
+            fallback = pred
+            if fallback is not None and fallback.track_id >= 0:
+                tr = self.supervisor.switch(
+                    t, "speed", f"re-plan failed ({plan.reason}): speed correction", fallback
+                )
+                self.last_transition = tr
+                self.maneuver = _Maneuver(
+                    "speed",
+                    speed=SpeedCorrection.from_prediction(
+                        fallback, t, gamma, rate_max, self.params.speed_correction
+                    ),
+                )
+            else:
+                # Static obstacle and no path: stop and wait (SPEC 4.4 fallback).
+                self.maneuver = _Maneuver("speed", speed=SpeedCorrection.stop(t, gamma, t + 10.0, rate_max))
+            return
+        points = np.asarray(plan.points)
+        rejoin_point = self.mission.path.point(plan.rejoin_gamma)
+        if np.linalg.norm(points[-1] - rejoin_point) > 1e-6:
+            points = np.vstack([points, rejoin_point])
+        keep = np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-6])
+        self.maneuver = _Maneuver(
+            "replan",
+            local_path=SampledPath(points[keep]),
+            rejoin_gamma=plan.rejoin_gamma,
+            virtual_obstacles=virtual,
+            goal=np.asarray(plan.goal),
+        )
+
+    # ------------------------------------------------------------------ decision
+    def act(self, observation: NDArray[np.float32], info: Mapping[str, Any]) -> Action:
+        """One decision: track, predict, decide, act, supervise."""
+        started = time.perf_counter()
+        t = float(info["time"])
+        own = np.asarray(info["own_state"], dtype=float)
+        position = own[:2]
+        vessel = self.mission.vessel
+        self.tracker.update(t, info["radar_contacts"], position)
+        tracks = self.tracker.tracks()
+        mates = [b.gamma for b in info["broadcasts"].values()]
+        mission_cmd = self.follower.command(own, mates)
+        gamma = mission_cmd.projection.s
+        rate = self.mission.mission_speed + mission_cmd.coordination_speed
+        plan = self._plan(gamma, rate, position)
+        speed = max(float(own[3]), 0.0)
+        predictions = predict_conflicts(
+            tracks + self._teammate_tracks(info, own),
+            plan,
+            t,
+            speed,
+            vessel.radius,
+            vessel.max_deceleration,
+            self.params.prediction,
+        )
+        polygons = self._known_polygons(info)
+        raw = info["static_obstacles"]
+        predictions += predict_static_conflicts(
+            raw, plan, t, speed, vessel.radius, vessel.max_deceleration, self.params.prediction
+        )
+        self.last_predictions = predictions
+        velocity = np.array([own[3] * math.cos(own[2]), own[3] * math.sin(own[2])])
+        by_id = {p.track_id: p for p in predictions if p.collision}
+        harmless = {tr.track_id: is_harmless(position, velocity, tr) for tr in tracks}
+        for oid in polygons:
+            sid = static_track_id(oid)
+            harmless[sid] = sid not in by_id
+        transition = self.supervisor.update(t, by_id, harmless, self._maneuver_complete(t, position))
+        if transition is not None:
+            self.last_transition = transition
+            self._build(transition, t, gamma, own)
+        state = self.supervisor.state
+        m = self.maneuver
+        if state is SupervisorState.AVOID_SPEED and m is not None and m.speed is not None:
+            h = float(self.mission.path.speed_factor(gamma))
+            cmd = self.follower.command(own, mates, speed_override=h * m.speed.rate(t, gamma))
+        elif state is SupervisorState.AVOID_REPLAN and m is not None and m.local_path is not None:
+            cmd = self.follower.command(own, mates, local_path=m.local_path, local_hint=m.local_hint)
+            m.local_hint = cmd.projection.s
+        else:
+            if state is SupervisorState.MISSION:
+                self.maneuver = None
+            cmd = mission_cmd
+        self.decision_times.append(time.perf_counter() - started)
+        return encode_action(vessel, cmd.surge, cmd.yaw_rate)
+
+    # ------------------------------------------------------------------ reporting
+    def report(self) -> dict[str, Any]:
+        """State for ``infos[agent]["cas"]``: supervisor state, last transition, maneuver."""
+        tr = self.last_transition
+        return {
+            "state": self.supervisor.state.value,
+            "last_transition": None if tr is None else tr.as_dict(),
+            "n_replans": self.supervisor.n_replans,
+            "n_speed_corrections": self.supervisor.n_speed_corrections,
+            "conflicts": [p.track_id for p in self.last_predictions if p.collision],
+        }
+
+    def summary(self) -> dict[str, Any]:
+        """Episode counters: time per state, maneuver counts, decision cost."""
+        out = self.supervisor.summary()
+        out.pop("transitions", None)
+        times = np.array(self.decision_times) * 1e3
+        out["decision_ms_median"] = float(np.median(times)) if times.size else 0.0
+        out["decision_ms_p95"] = float(np.percentile(times, 95)) if times.size else 0.0
+        return out
+
+    def overlay(self) -> Overlay:
+        """Drawings for the renderer: predictions, virtual obstacles, re-planned path, state."""
+        ov = Overlay(label=self.supervisor.state.value.upper().replace("_", " "))
+        for p in self.last_predictions:
+            if p.track_id < 0:
+                continue
+            ov.polylines.append((np.asarray(p.obstacle_positions), "predicted"))
+            if p.collision:
+                ov.polylines.append((np.asarray(p.own_positions), "plan"))
+        m = self.maneuver
+        if m is not None:
+            for poly in m.virtual_obstacles:
+                ov.polygons.append((poly, "virtual_obstacle"))
+            if m.local_path is not None:
+                ov.polylines.append((m.local_path.points, "replanned"))
+            if m.goal is not None:
+                ov.points.append((m.goal.reshape(1, 2), "goal"))
+        return ov
+
+
+class CASPolicy(Policy):
+    """The team of :class:`CASController`; writes each controller's report to ``infos[a]["cas"]``."""
+
+    def act(
+        self, observations: Mapping[str, NDArray[np.float32]], infos: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, Action]:
+        """Actions for every live agent; also annotates the given infos with the CAS state."""
+        actions = super().act(observations, infos)
+        for agent in actions:
+            ctrl = self.controller(agent)
+            info = infos[agent]
+            if ctrl is not None and isinstance(info, dict):
+                info["cas"] = ctrl.report()
+        return actions
+
+    def summary(self) -> dict[str, Any]:
+        """Per-agent CAS counters, for the episode metrics."""
+        return {a: c.summary() for a, c in self._controllers.items() if hasattr(c, "summary")}
+
+
+def make_cas(env: object, params: CASParams | None = None) -> CASPolicy:
+    """The ``cas`` team policy."""
+    return CASPolicy(lambda agent, info: CASController(info["mission"], params), name="cas", env=env)

@@ -1,0 +1,89 @@
+"""Collision prediction against known static polygons (islands, piers, buoys).
+
+The TVDW of :mod:`marine_cas_env.cas.prediction` treats obstacles as disks moving by model (1).
+A static polygon is the nearly-static case of SPEC 4.2 with a polygonal shape: the own plan's
+predicted positions ``P_v(t)``, ``t in W = [t0, t0 + delta]``, collide with polygon ``S`` when
+
+    dist(P_v(t), S) < R_vh + m          (m: safety margin)
+
+for some sample. The conflict interval starts at the first such sample ``t_i`` and, the
+obstacle being static, ends at ``t_f = t0 + delta`` (SPEC 4.2's rule), so ``Delta_t_ob`` is long
+and :func:`~marine_cas_env.cas.prediction.choose_action` picks path re-planning. ``gamma_i`` and
+``gamma_f`` are the first and last own path parameters inside the margin. The result is a
+:class:`~marine_cas_env.cas.prediction.ConflictPrediction` whose ``track_id`` is
+:func:`static_track_id` of the polygon's id (negative, so it never clashes with radar ids).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+from numpy.typing import NDArray
+
+from marine_cas_env.cas.prediction import ConflictPrediction, OwnPlan, PredictionParams, window_length
+from marine_cas_env.core.geometry import polygon_distance
+
+FloatArray = NDArray[np.float64]
+
+
+def static_track_id(obstacle_id: int) -> int:
+    """Track id used for static polygon ``obstacle_id``: ``-(obstacle_id + 1)``."""
+    return -(int(obstacle_id) + 1)
+
+
+def predict_static_conflicts(
+    polygons: Mapping[int, FloatArray],
+    plan: OwnPlan,
+    t0: float,
+    own_speed: float,
+    own_radius: float,
+    max_deceleration: float,
+    params: PredictionParams = PredictionParams(),
+) -> list[ConflictPrediction]:
+    """Predictions of the own plan against each known polygon (id -> (V, 2) vertices)."""
+    if not polygons:
+        return []
+    delta = window_length(own_speed, max_deceleration, params.zeta)
+    taus = np.arange(0.0, delta + 1e-9, params.time_step)
+    times = t0 + taus
+    own = plan.positions(taus)
+    gammas = np.array([plan.gamma_at(float(tau)) for tau in taus])
+    eps = own_radius + params.safety_margin
+    out: list[ConflictPrediction] = []
+    for oid, vertices in polygons.items():
+        d = polygon_distance(own, vertices)
+        inside = d < eps
+        k = int(np.argmin(d))
+        common = {
+            "track_id": static_track_id(oid),
+            "eps": eps,
+            "t0": t0,
+            "delta": delta,
+            "times": times,
+            "own_positions": own,
+            "obstacle_positions": np.repeat(own[k : k + 1], len(taus), axis=0),
+            "distances": d,
+            "min_distance": float(d[k]),
+            "t_min": float(times[k]),
+            "nearly_static": True,
+        }
+        if not inside.any():
+            out.append(ConflictPrediction(collision=False, **common))
+            continue
+        idx = np.flatnonzero(inside)
+        t_i = float(times[idx[0]])
+        t_f = float(t0 + delta)
+        out.append(
+            ConflictPrediction(
+                collision=True,
+                t_collision=t_i,
+                t_i=t_i,
+                t_f=t_f,
+                delta_t_ob=t_f - t_i,
+                gamma_i=float(gammas[idx[0]]),
+                gamma_f=float(gammas[idx[-1]]),
+                **common,
+            )
+        )
+    return out
