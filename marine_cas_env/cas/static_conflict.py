@@ -39,11 +39,12 @@ def predict_static_conflicts(
     own_speed: float,
     own_radius: float,
     max_deceleration: float,
-    params: PredictionParams = PredictionParams(),
+    params: PredictionParams | None = None,
 ) -> list[ConflictPrediction]:
     """Predictions of the own plan against each known polygon (id -> (V, 2) vertices)."""
     if not polygons:
         return []
+    params = params or PredictionParams()
     delta = window_length(own_speed, max_deceleration, params.zeta)
     taus = np.arange(0.0, delta + 1e-9, params.time_step)
     times = t0 + taus
