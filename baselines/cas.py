@@ -65,6 +65,19 @@ FloatArray = NDArray[np.float64]
 TEAMMATE_TRACK_OFFSET = 1_000_000
 """Track ids of teammates in the supervisor: ``TEAMMATE_TRACK_OFFSET + index``."""
 
+_INFLATED_CACHE: dict[tuple[bytes, float], FloatArray] = {}
+"""Inflated polygons by (vertex bytes, margin): a pure function of its key, shared by controllers."""
+
+
+def _inflate_cached(vertices: FloatArray, margin: float) -> FloatArray:
+    key = (np.ascontiguousarray(vertices, dtype=float).tobytes(), float(margin))
+    out = _INFLATED_CACHE.get(key)
+    if out is None:
+        if len(_INFLATED_CACHE) > 4096:
+            _INFLATED_CACHE.clear()
+        out = _INFLATED_CACHE[key] = inflate_polygon(vertices, margin)
+    return out
+
 
 @dataclass(frozen=True)
 class CASParams:
@@ -142,7 +155,7 @@ class CASController:
         margin = self.mission.vessel.radius + self.params.static_margin
         for oid, vertices in info["static_obstacles"].items():
             if oid not in self._inflated:
-                self._inflated[oid] = inflate_polygon(vertices, margin)
+                self._inflated[oid] = _inflate_cached(vertices, margin)
         return self._inflated
 
     def _teammate_tracks(self, info: Mapping[str, Any], own_state: FloatArray) -> list[TrackEstimate]:

@@ -1,0 +1,63 @@
+"""End to end, seeded: the paper's CAS avoids what plain path following hits, and restores formation."""
+
+from __future__ import annotations
+
+import pytest
+
+from baselines import make_policy
+from marine_cas_env import parallel_env
+
+
+def run(scenario: str, policy_name: str, seed: int = 0):
+    env = parallel_env(scenario)
+    policy = make_policy(policy_name, env)
+    obs, infos = env.reset(seed=seed)
+    policy.reset(seed)
+    states: set[str] = set()
+    while env.agents:
+        actions = policy.act(obs, infos)
+        states |= {i["cas"]["state"] for i in infos.values() if "cas" in i}
+        obs, _, _, _, infos = env.step(actions)
+    return env, policy, env.metrics.summary(), states
+
+
+@pytest.mark.parametrize(
+    ("scenario", "maneuvers"),
+    [("paper_fig1", {"avoid_replan"}), ("paper_fig6", {"avoid_replan"}), ("paper_fig7", {"avoid_replan"})],
+)
+def test_cas_avoids_completes_and_restores_formation(scenario: str, maneuvers: set[str]) -> None:
+    env, policy, m, states = run(scenario, "cas")
+    assert m["collisions"] == 0, m
+    assert m["mission_completed"], m
+    assert m["min_separation_m"] > 0.0
+    assert maneuvers <= states  # the avoidance really happened (not a lucky miss)
+    assert "mission" in states
+    # Formation restored: the gamma spread at the end is back to (almost) zero.
+    assert m["final_formation_error_m"] < 1.0
+    summary = policy.summary()
+    assert all(s["state"] == "mission" for s in summary.values())  # every craft resumed its mission
+
+
+@pytest.mark.parametrize("scenario", ["paper_fig1", "paper_fig6"])
+def test_path_following_collides_where_cas_does_not(scenario: str) -> None:
+    _, _, m, _ = run(scenario, "path_following")
+    assert m["collisions"] >= 1 and not m["mission_completed"]
+
+
+def test_fig6_conflict_is_long_and_triggers_a_static_virtual_obstacle() -> None:
+    env = parallel_env("paper_fig6")
+    policy = make_policy("cas", env)
+    obs, infos = env.reset(seed=0)
+    policy.reset(0)
+    first = None
+    while env.agents:
+        actions = policy.act(obs, infos)
+        ctrl = policy.controller("asc_0")
+        if ctrl.maneuver is not None and ctrl.maneuver.kind == "replan":
+            first = ctrl
+            break
+        obs, _, _, _, infos = env.step(actions)
+    assert first is not None
+    conflict = [p for p in first.last_predictions if p.collision and p.track_id == 0][0]
+    assert conflict.delta_t_ob >= 15.0  # long conflict (the paper: > Delta_t_thr = 15 s)
+    assert first.maneuver.virtual_obstacles  # the static virtual obstacle was built
