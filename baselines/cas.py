@@ -120,6 +120,22 @@ class _Maneuver:
     goal: FloatArray | None = None
 
 
+def _thin(points: FloatArray, spacing: float) -> FloatArray:
+    """Keep polyline points at least ``spacing`` apart (the ends always kept).
+
+    The swept-disk polygon of a sweep sampled every ``eps / 2`` differs from the exact sweep by
+    less than ``eps (1 - cos(asin(1/4)))``, about 3 % of ``eps``, and is much cheaper to build.
+    """
+    if len(points) <= 2:
+        return points
+    keep = [0]
+    for k in range(1, len(points) - 1):
+        if np.hypot(*(points[k] - points[keep[-1]])) >= spacing:
+            keep.append(k)
+    keep.append(len(points) - 1)
+    return points[keep]
+
+
 class CASController:
     """The paper's CAS for one craft, acting through the env's action space."""
 
@@ -216,7 +232,8 @@ class CASController:
             if not p.collision:
                 continue
             if p.track_id >= 0 and p.conflict_obstacle_positions.shape[0] >= 1:
-                virtual.append(swept_disk_polygon(p.conflict_obstacle_positions, p.eps))
+                sweep = _thin(np.asarray(p.conflict_obstacle_positions), 0.5 * p.eps)
+                virtual.append(swept_disk_polygon(sweep, p.eps))
             if p.gamma_f is not None:
                 rejoin = max(rejoin, p.gamma_f + self.params.rejoin_margin)
         plan = plan_local_path(

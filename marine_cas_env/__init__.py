@@ -7,6 +7,14 @@ Create the PettingZoo parallel env with :func:`parallel_env`::
     observations, infos = env.reset(seed=0)
 """
 
+import os
+
+# Every matrix in the env and the CAS is small (4x4 filters, a few hundred panels): OpenBLAS
+# threads only add overhead and oversubscribe the cores under multi-process evaluation (a
+# 300-panel solve measured 176 ms threaded against 0.8 ms single-threaded on a busy 2-core
+# machine). Takes effect only if numpy is not imported yet; a user's setting wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 from marine_cas_env.env.parallel_env import MarineCASParallelEnv, parallel_env
 from marine_cas_env.scenarios.registry import get_scenario, list_scenarios
 

@@ -1,0 +1,111 @@
+"""Benchmark: the harmonic potential field (panel method) and its streamlines (SPEC 4.4).
+
+Scene: three round obstacles (regular 16-gons of radius 4 m, so 16 panels each, 48 in all)
+between a start and a goal 60 m apart. Rows:
+
+* panel geometry: :func:`build_panels` (union clipping, thickness rule) for the 3 polygons;
+* panel solve: assembling the 48 x 48 influence matrix and solving it for the automatic
+  ``V_i`` (two right-hand sides) on fixed panels, without leak refinement;
+* full field build: :class:`HarmonicField` with the defaults (geometry, solve, leak rounds);
+* field velocity at 1 and at 1000 points;
+* one streamline from the start to the goal (RK2, 0.5 m step, resampled);
+* 100 streamlines integrated as one batch;
+* :func:`plan_local_path`: goal search on the path, field build and streamline.
+
+Each figure is the median over ``--repeats`` timings of ``--number`` calls. BLAS runs on one
+thread (``OPENBLAS_NUM_THREADS=1`` etc., set before numpy loads unless already set): the CAS
+solves one small system per craft and re-plan, and multi-threaded OpenBLAS on a busy machine
+makes a 126 x 126 solve 100x slower.
+
+Usage::
+
+    python benchmarks/bench_cas_field.py [--repeats 15] [--number 20]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import math  # noqa: E402
+import statistics  # noqa: E402
+import timeit  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from marine_cas_env.cas.potential_field import (  # noqa: E402
+    FieldParams,
+    HarmonicField,
+    build_panels,
+    plan_local_path,
+    streamline,
+    streamlines,
+)
+
+
+def scene() -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+    """Three 16-gons (radius 4 m), a goal and a start 60 m west of it."""
+    ang = np.linspace(0.0, 2.0 * math.pi, 16, endpoint=False)
+    centres = [(-12.0, 1.0), (2.0, 7.0), (6.0, -8.0)]
+    obstacles = [np.column_stack([cx + 4.0 * np.cos(ang), cy + 4.0 * np.sin(ang)]) for cx, cy in centres]
+    return obstacles, np.array([30.0, 0.0]), np.array([-30.0, 0.5])
+
+
+def median_seconds(fn: Callable[[], object], repeats: int, number: int) -> float:
+    """Median seconds per call over ``repeats`` timings of ``number`` calls."""
+    fn()
+    return statistics.median(t / number for t in timeit.repeat(fn, repeat=repeats, number=number))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=15)
+    parser.add_argument("--number", type=int, default=20)
+    args = parser.parse_args()
+    obstacles, goal, start = scene()
+    panels = build_panels(obstacles)
+    bare = FieldParams(leak_refinements=0)
+    field = HarmonicField(obstacles, goal)
+    rng = np.random.default_rng(0)
+    many = rng.uniform([-40.0, -30.0], [40.0, 30.0], (1000, 2))
+    starts = rng.uniform([-40.0, -30.0], [-20.0, 30.0], (100, 2))
+    path = np.array([[-40.0, 0.0], [40.0, 0.0]])
+    gammas = np.array([0.0, 80.0])
+    one = streamline(field, start)
+    r, n = args.repeats, args.number
+    rows = [
+        (f"panel geometry ({panels.count} panels)", median_seconds(lambda: build_panels(obstacles), r, n)),
+        (
+            f"panel solve ({panels.count} panels)",
+            median_seconds(lambda: HarmonicField(obstacles, goal, bare, panels=panels), r, n),
+        ),
+        (
+            f"full field build ({field.panels.count} panels after leak refinement)",
+            median_seconds(lambda: HarmonicField(obstacles, goal), r, n),
+        ),
+        ("field velocity, 1 point", median_seconds(lambda: field.velocity(start), r, 10 * n)),
+        ("field velocity, 1000 points", median_seconds(lambda: field.velocity(many), r, n)),
+        (
+            f"one streamline ({one.length:.0f} m, {len(one.points)} points)",
+            median_seconds(lambda: streamline(field, start), r, max(1, n // 4)),
+        ),
+        ("100 streamlines, one batch", median_seconds(lambda: streamlines(field, starts), max(3, r // 3), 1)),
+        (
+            "plan_local_path (goal search + build + streamline)",
+            median_seconds(
+                lambda: plan_local_path(start, 0.0, path, gammas, 70.0, obstacles), r, max(1, n // 4)
+            ),
+        ),
+    ]
+    print("| case | median time |")
+    print("|---|---:|")
+    for label, sec in rows:
+        print(f"| {label} | {sec * 1e3:.3f} ms |")
+
+
+if __name__ == "__main__":
+    main()
