@@ -102,7 +102,7 @@ class CASParams:
     potential_field: FieldParams = dataclass_field(default_factory=FieldParams)
     follower: FollowerParams = field(default_factory=FollowerParams)
     imm: IMMParams = field(default_factory=IMMParams)
-    static_margin: float = 2.0
+    static_margin: float = 4.0
     rejoin_margin: float = 15.0
     local_path_done: float = 3.0
 
@@ -150,6 +150,9 @@ class CASController:
         self.supervisor = Supervisor(threshold=self.params.threshold)
         self._path_points, self._path_gammas = mission.path.resampled(1.0)
         self._inflated: dict[int, FloatArray] = {}
+        self._raw_polygons: Mapping[int, FloatArray] = {}
+        self.team_yield: SpeedCorrection | None = None
+        self._yield_to: int | None = None
         self.maneuver: _Maneuver | None = None
         self.last_predictions: list[ConflictPrediction] = []
         self.last_transition: Transition | None = None
@@ -161,6 +164,9 @@ class CASController:
         self.tracker.reset(np.random.default_rng(seed))
         self.supervisor.reset(0.0)
         self._inflated = {}
+        self._raw_polygons = {}
+        self.team_yield = None
+        self._yield_to = None
         self.maneuver = None
         self.last_predictions = []
         self.last_transition = None
@@ -228,7 +234,19 @@ class CASController:
         obstacles = list(self._inflated.values())
         virtual: list[FloatArray] = []
         rejoin = gamma + self.params.rejoin_margin
-        for p in self.last_predictions:
+        # Rejoin beyond every polygon that blocks the formation path ahead, whatever plan is executing.
+        vessel = self.mission.vessel
+        mission_plan = OwnPlan(self.mission.path, gamma, self.mission.mission_speed)
+        blocking = predict_static_conflicts(
+            self._raw_polygons,
+            mission_plan,
+            t,
+            vessel.cruise_speed,
+            vessel.radius,
+            vessel.max_deceleration,
+            self.params.prediction,
+        )
+        for p in blocking + self.last_predictions:
             if not p.collision:
                 continue
             if p.track_id >= 0 and p.conflict_obstacle_positions.shape[0] >= 1:
@@ -291,8 +309,9 @@ class CASController:
         rate = self.mission.mission_speed + mission_cmd.coordination_speed
         plan = self._plan(gamma, rate, position)
         speed = max(float(own[3]), 0.0)
+        mate_tracks = self._teammate_tracks(info, own)
         predictions = predict_conflicts(
-            tracks + self._teammate_tracks(info, own),
+            tracks + mate_tracks,
             plan,
             t,
             speed,
@@ -300,8 +319,10 @@ class CASController:
             vessel.max_deceleration,
             self.params.prediction,
         )
+        self._update_team_yield(t, gamma, predictions, mate_tracks, position, own)
+        predictions = [p for p in predictions if p.track_id < TEAMMATE_TRACK_OFFSET]
         polygons = self._known_polygons(info)
-        raw = info["static_obstacles"]
+        raw = self._raw_polygons = info["static_obstacles"]
         predictions += predict_static_conflicts(
             raw, plan, t, speed, vessel.radius, vessel.max_deceleration, self.params.prediction
         )
@@ -328,8 +349,42 @@ class CASController:
             if state is SupervisorState.MISSION:
                 self.maneuver = None
             cmd = mission_cmd
+        surge = cmd.surge
+        if self.team_yield is not None:
+            h = float(self.mission.path.speed_factor(gamma))
+            surge = min(surge, h * self.team_yield.rate(t, gamma))
         self.decision_times.append(time.perf_counter() - started)
-        return encode_action(vessel, cmd.surge, cmd.yaw_rate)
+        return encode_action(vessel, surge, cmd.yaw_rate)
+
+    def _update_team_yield(
+        self,
+        t: float,
+        gamma: float,
+        predictions: list[ConflictPrediction],
+        mate_tracks: list[TrackEstimate],
+        position: FloatArray,
+        own: FloatArray,
+    ) -> None:
+        """Velocity control between team members (the paper's Fig. 7 bottleneck, SPEC 4.6).
+
+        A craft that must give way to a teammate (the one on its starboard side has priority)
+        slows down along its path with a speed correction timed on the teammate's passage,
+        whatever its supervisor state; re-planning is kept for non-team obstacles.
+        """
+        velocity = np.array([own[3] * math.cos(own[2]), own[3] * math.sin(own[2])])
+        if self.team_yield is not None:
+            mate = next((m for m in mate_tracks if m.track_id == self._yield_to), None)
+            if mate is None or is_harmless(position, velocity, mate) or self.team_yield.finished(t):
+                self.team_yield = None
+                self._yield_to = None
+        if self.team_yield is None:
+            conflicts = [p for p in predictions if p.collision and p.track_id >= TEAMMATE_TRACK_OFFSET]
+            if conflicts:
+                first = min(conflicts, key=lambda p: p.t_i if p.t_i is not None else math.inf)
+                self.team_yield = SpeedCorrection.from_prediction(
+                    first, t, gamma, self.mission.vessel.max_speed, self.params.speed_correction
+                )
+                self._yield_to = first.track_id
 
     # ------------------------------------------------------------------ reporting
     def report(self) -> dict[str, Any]:
@@ -341,6 +396,9 @@ class CASController:
             "n_replans": self.supervisor.n_replans,
             "n_speed_corrections": self.supervisor.n_speed_corrections,
             "conflicts": [p.track_id for p in self.last_predictions if p.collision],
+            "yielding_to_teammate": None
+            if self._yield_to is None
+            else self._yield_to - TEAMMATE_TRACK_OFFSET,
         }
 
     def summary(self) -> dict[str, Any]:

@@ -21,3 +21,14 @@ def test_fig6_tracking_figure(tmp_path) -> None:
 def test_unknown_figure(capsys) -> None:
     assert main(["figure", "fig99", "--out", "/tmp/unused"]) == 2
     assert "unknown figure 'fig99'; valid:" in capsys.readouterr().err
+
+
+def test_fig5_fig6_prediction_and_fig7(tmp_path) -> None:
+    for name, files in (
+        ("fig5", ["fig5_potential_field.png"]),
+        ("fig6_prediction", ["fig6_prediction.png", "fig6_cas_run.png"]),
+        ("fig7", ["fig7_bottleneck.png", "fig7_formation_error.png"]),
+    ):
+        assert main(["figure", name, "--out", str(tmp_path)]) == 0
+        for f in files:
+            assert (tmp_path / f).stat().st_size > 30_000, f

@@ -280,7 +280,7 @@ def test_hundred_random_streamlines_reach_the_goal(name: str) -> None:
 
 def test_integrator_never_crosses_an_obstacle_edge() -> None:
     # A deliberately coarse, leaky field (2 m panels on a 0.2 m plate, no refinement): streamlines
-    # that head for a leak are stopped as blocked, never let through the plate.
+    # that head for a leak are stopped (blocked, or stuck), never let through the plate.
     params = FieldParams(leak_refinements=0, thickness_factor=1e6)
     field = HarmonicField([PLATE], [15.0, 0.0], params)
     ys = np.linspace(-9.5, 9.5, 40)
@@ -288,7 +288,7 @@ def test_integrator_never_crosses_an_obstacle_edge() -> None:
     lines = streamlines(field, starts)
     assert any(not ln.reached for ln in lines)
     for ln in lines:
-        assert ln.reached or ln.reason.startswith("blocked")
+        assert ln.reached or ln.reason.startswith(("blocked", "stagnation"))
         _assert_clear(ln.points, [PLATE])
 
 

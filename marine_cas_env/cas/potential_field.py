@@ -912,8 +912,9 @@ def streamlines(
     Stops when ``|p - goal| <= goal_tolerance`` (the goal is appended) or when the length
     budget ``length_budget_factor |goal - start| + length_budget_margin`` is spent.
 
-    Stagnation (``|v| < stagnation_speed_fraction * |lambda_g| / (2 pi |start - goal|)``, or the
-    direction still reversing at the smallest step): the point is pushed
+    Stagnation (``|v| < stagnation_speed_fraction * |lambda_g| / (2 pi |start - goal|)``, the
+    direction still reversing at the smallest step, or a step turning back on the previous
+    one, i.e. jumping over a saddle): the point is pushed
     ``stagnation_perturbation`` across the direction to the goal, to its right, unless the
     craft's starboard side is the other one: its heading ``headings`` (S,) on the first step
     when given, its last direction of travel later. If that push would cross an obstacle edge,
@@ -1017,6 +1018,7 @@ def streamlines(
         h = np.full(len(act), step)
         d1 = v1 / np.maximum(s1, 1e-300)[:, None]
         moved = stag.copy()
+        pushed = stag.copy()
         if stag.any():
             sidx = np.flatnonzero(stag)
             new[sidx] = push(act[sidx], q[sidx])
@@ -1061,12 +1063,23 @@ def streamlines(
                 if len(rev_idx):
                     new[rev_idx] = push(act[rev_idx], q[rev_idx])
                     moved[rev_idx] = True
+                    pushed[rev_idx] = True
                 for k in last[blk & ~rev]:
                     stop(int(act[k]), False, "blocked: the streamline would enter an obstacle")
                 break
             todo = todo[bad]
             h[todo] *= 0.5
             level += 1
+        # A step that turns back on the previous one has jumped over a saddle: push instead.
+        stepped = np.flatnonzero(moved & ~pushed)
+        if len(stepped):
+            before = prev_pos[act[stepped]]
+            fwd = new[stepped] - q[stepped]
+            back = ((fwd * (q[stepped] - before)).sum(axis=1) < 0.0) & ~np.isnan(before[:, 0])
+            if back.any():
+                b_idx = stepped[back]
+                length[act[b_idx]] -= np.hypot(fwd[back, 0], fwd[back, 1])
+                new[b_idx] = push(act[b_idx], q[b_idx])
         moved_idx = act[moved]
         prev_pos[moved_idx] = q[moved]
         pos[moved_idx] = new[moved]

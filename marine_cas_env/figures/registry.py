@@ -17,9 +17,32 @@ def _fig6(out: Path, seed: int) -> list[Path]:
     return [png, out / "fig6_tracking.json"]
 
 
+def _fig5(out: Path, seed: int) -> list[Path]:
+    from marine_cas_env.figures.cas_figures import figure5
+
+    return figure5(out)
+
+
+def _fig6_prediction(out: Path, seed: int) -> list[Path]:
+    from marine_cas_env.figures.cas_figures import figure6_prediction
+
+    return figure6_prediction(out, seed)
+
+
+def _fig7(out: Path, seed: int) -> list[Path]:
+    from marine_cas_env.figures.cas_figures import figure7
+
+    return figure7(out, seed)
+
+
 FIGURES: dict[str, Callable[[Path, int], list[Path]]] = {
+    "fig5": _fig5,
     "fig6": _fig6,
+    "fig6_prediction": _fig6_prediction,
+    "fig7": _fig7,
 }
+"""``fig5``: potential field; ``fig6``: IMM tracking; ``fig6_prediction``: the CAS's prediction,
+virtual obstacle and re-plan; ``fig7``: the team through the bottleneck."""
 
 
 def list_figures() -> list[str]:

@@ -10,8 +10,9 @@ are timed so that plain path following meets each obstacle (the scenarios are re
 * ``paper_fig6``: one ASC going east and a vessel on a constant turn (v = 1.5723 m/s,
   omega = 0.0312 rad/s, radius 50.4 m) whose arc becomes head-on and stays within the
   safety distance of the ASC's path for about 36 s (> Delta_t_thr = 15 s).
-* ``paper_fig7``: three ASCs in a wide triangle meet two islands with a 20 m gap (a bottleneck)
-  centred on the path; the wing craft must re-plan into the gap where the centre craft is.
+* ``paper_fig7``: three ASCs in a wide triangle meet two long islands (150 m each side) with a
+  20 m gap (a bottleneck) centred on the path; the wing craft must re-plan into the gap, where
+  the centre craft is, and speed coordination must keep them apart in single file.
 """
 
 from __future__ import annotations
@@ -139,10 +140,10 @@ def paper_fig6() -> Scenario:
 def paper_fig7() -> Scenario:
     """Fig. 7: a team in a wide triangle meets a bottleneck between two islands."""
     north = StaticObstacleSpec(
-        vertices=((180.0, 10.0), (260.0, 10.0), (255.0, 70.0), (185.0, 75.0)), name="north island"
+        vertices=((180.0, 10.0), (260.0, 10.0), (250.0, 160.0), (190.0, 165.0)), name="north island"
     )
     south = StaticObstacleSpec(
-        vertices=((182.0, -10.0), (186.0, -72.0), (250.0, -68.0), (262.0, -10.0)), name="south island"
+        vertices=((182.0, -10.0), (188.0, -160.0), (252.0, -158.0), (262.0, -10.0)), name="south island"
     )
     return Scenario(
         name="paper_fig7",
