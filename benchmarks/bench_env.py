@@ -3,7 +3,7 @@
 
 Usage::
 
-    python benchmarks/bench_env.py [--steps 3000] [--repeats 3] [--tracker kf]
+    python benchmarks/bench_env.py [--steps 3000] [--repeats 3] [--tracker imm]
 
 Prints a Markdown table with steps/s (median of the repeats) and the ratio to simple_spread.
 Both envs run in this process on one core; the machines are shared, so read the ratio.
@@ -49,7 +49,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--tracker", default="kf", help="tracker of the marine env (kf, truth, ...)")
+    parser.add_argument("--tracker", default="imm", help="tracker of the marine env (imm, kf, truth, ...)")
     args = parser.parse_args()
 
     import marine_cas_env
@@ -57,6 +57,9 @@ def main() -> None:
     cases: dict[str, Callable[[], object]] = {
         f"marine_cas paper_fig1 (tracker={args.tracker})": lambda: marine_cas_env.parallel_env(
             "paper_fig1", tracker=args.tracker, collision_ends="none"
+        ),
+        "marine_cas paper_fig1 (tracker=kf)": lambda: marine_cas_env.parallel_env(
+            "paper_fig1", tracker="kf", collision_ends="none"
         ),
         "marine_cas paper_fig1 (tracker=truth)": lambda: marine_cas_env.parallel_env(
             "paper_fig1", tracker="truth", collision_ends="none"

@@ -3,7 +3,7 @@
 Create the PettingZoo parallel env with :func:`parallel_env`::
 
     import marine_cas_env
-    env = marine_cas_env.parallel_env(scenario="paper_fig1", tracker="kf")
+    env = marine_cas_env.parallel_env(scenario="paper_fig1", tracker="imm")
     observations, infos = env.reset(seed=0)
 """
 

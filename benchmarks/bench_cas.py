@@ -1,0 +1,78 @@
+"""CAS cost: decision time per craft per step, env step cost, real-time factor of a full episode.
+
+Usage::
+
+    python benchmarks/bench_cas.py [--scenario paper_fig1] [--repeats 3]
+
+Runs a whole seeded episode with the ``cas`` policy driving every craft and reports, from the
+same run: the CAS decision time per craft per step (median and 95th percentile, measured inside
+each controller), the env step time, and the real-time factor (simulated seconds per wall
+second on one core). ``path_following`` on the same scenario is the reference decision cost.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+
+def run(scenario: str, policy_name: str, seed: int = 0) -> dict[str, float]:
+    import marine_cas_env
+    from baselines import make_policy
+
+    env = marine_cas_env.parallel_env(scenario)
+    policy = make_policy(policy_name, env)
+    obs, infos = env.reset(seed=seed)
+    policy.reset(seed)
+    decide = []
+    step = []
+    t_start = time.perf_counter()
+    while env.agents:
+        t0 = time.perf_counter()
+        actions = policy.act(obs, infos)
+        t1 = time.perf_counter()
+        obs, _, _, _, infos = env.step(actions)
+        t2 = time.perf_counter()
+        decide.append((t1 - t0) / max(len(actions), 1))
+        step.append(t2 - t1)
+    wall = time.perf_counter() - t_start
+    m = env.metrics.summary()
+    d = np.array(decide) * 1e3
+    return {
+        "decision_ms_median": float(np.median(d)),
+        "decision_ms_p95": float(np.percentile(d, 95)),
+        "env_step_ms_median": float(np.median(step) * 1e3),
+        "realtime_factor": float(m["time_s"] / wall),
+        "collisions": float(m["collisions"]),
+        "steps": float(m["steps"]),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--scenario", default="paper_fig1")
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    rows: dict[str, list[dict[str, float]]] = {"cas": [], "path_following": []}
+    for _ in range(args.repeats):
+        for name in rows:
+            rows[name].append(run(args.scenario, name))
+    print(
+        f"| policy on {args.scenario} | decision ms/craft/step (median) | p95 | env step ms (median) | "
+        f"real-time factor | collisions | steps |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for name, rs in rows.items():
+        med = {k: statistics.median(r[k] for r in rs) for k in rs[0]}
+        print(
+            f"| {name} | {med['decision_ms_median']:.3f} | {med['decision_ms_p95']:.3f} | "
+            f"{med['env_step_ms_median']:.3f} | {med['realtime_factor']:.0f}x | {med['collisions']:.0f} | "
+            f"{med['steps']:.0f} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
