@@ -17,6 +17,20 @@ from numpy.typing import NDArray
 Action = NDArray[np.float32]
 
 
+def mission_follower(mission: Any, params: Any = None) -> Any:
+    """The cooperative path follower of a craft's mission (``info["mission"]``, a MissionInfo).
+
+    Every baseline steers with it: along the craft's formation path at the coordinated speed,
+    within the craft's own limits.
+    """
+    from marine_cas_env.guidance.follower import CooperativePathFollower
+
+    vessel = mission.vessel
+    return CooperativePathFollower(
+        mission.path, mission.mission_speed, vessel.max_speed, vessel.max_yaw_rate, params
+    )
+
+
 class AgentController(Protocol):
     """Decision-maker of one agent."""
 

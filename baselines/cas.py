@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines.base import Action, Policy
+from baselines.base import Action, Policy, mission_follower
 from marine_cas_env.cas.potential_field import (
     FieldParams,
     inflate_polygon,
@@ -54,7 +54,7 @@ from marine_cas_env.cas.static_conflict import predict_static_conflicts, static_
 from marine_cas_env.cas.supervisor import Supervisor, SupervisorState, Transition, is_harmless
 from marine_cas_env.env.actions import encode_action
 from marine_cas_env.env.mission import MissionInfo
-from marine_cas_env.guidance.follower import CooperativePathFollower, FollowerParams
+from marine_cas_env.guidance.follower import FollowerParams
 from marine_cas_env.guidance.path import SampledPath
 from marine_cas_env.rendering.overlay import Overlay
 from marine_cas_env.tracking.base import TrackEstimate
@@ -142,10 +142,7 @@ class CASController:
     def __init__(self, mission: MissionInfo, params: CASParams | None = None) -> None:
         self.mission = mission
         self.params = params or CASParams()
-        vessel = mission.vessel
-        self.follower = CooperativePathFollower(
-            mission.path, mission.mission_speed, vessel.max_speed, vessel.max_yaw_rate, self.params.follower
-        )
+        self.follower = mission_follower(mission, self.params.follower)
         self.tracker = IMMTracker(mission.sensor_range, max(mission.sensor_sigma, 0.1), self.params.imm)
         self.supervisor = Supervisor(threshold=self.params.threshold)
         self._path_points, self._path_gammas = mission.path.resampled(1.0)

@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines.base import Action, Policy
+from baselines.base import Action, Policy, mission_follower
 from marine_cas_env.env.actions import encode_action
 from marine_cas_env.env.mission import MissionInfo
-from marine_cas_env.guidance.follower import CooperativePathFollower, FollowerParams
+from marine_cas_env.guidance.follower import FollowerParams
 
 
 class PathFollowingController:
@@ -25,9 +25,7 @@ class PathFollowingController:
 
     def __init__(self, mission: MissionInfo, params: FollowerParams | None = None) -> None:
         self.mission = mission
-        self.follower = CooperativePathFollower(
-            mission.path, mission.mission_speed, mission.vessel.max_speed, mission.vessel.max_yaw_rate, params
-        )
+        self.follower = mission_follower(mission, params)
 
     def reset(self, seed: int | None) -> None:
         """Forget the projection hint."""

@@ -52,11 +52,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines.base import Action, Policy
+from baselines.base import Action, Policy, mission_follower
 from marine_cas_env.core.geometry import wrap_angle
 from marine_cas_env.env.actions import encode_action
 from marine_cas_env.env.mission import MissionInfo
-from marine_cas_env.guidance.follower import CooperativePathFollower, FollowerParams
+from marine_cas_env.guidance.follower import FollowerParams
 
 FloatArray = NDArray[np.float64]
 
@@ -177,9 +177,7 @@ class NaiveAPFController:
         self.mission = mission
         self.params = params or APFParams()
         vessel = mission.vessel
-        self.follower = CooperativePathFollower(
-            mission.path, mission.mission_speed, vessel.max_speed, vessel.max_yaw_rate, self.params.follower
-        )
+        self.follower = mission_follower(mission, self.params.follower)
         self._team_radius = (
             vessel.radius if self.params.teammate_radius is None else self.params.teammate_radius
         )

@@ -81,11 +81,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines.base import Action, Policy
+from baselines.base import Action, Policy, mission_follower
 from marine_cas_env.core.geometry import wrap_angle
 from marine_cas_env.env.actions import encode_action
 from marine_cas_env.env.mission import MissionInfo
-from marine_cas_env.guidance.follower import CooperativePathFollower, FollowerParams
+from marine_cas_env.guidance.follower import FollowerParams
 from marine_cas_env.guidance.los import los_course
 from marine_cas_env.tracking.base import TrackEstimate
 
@@ -368,9 +368,7 @@ class VelocityObstacleController:
         self.mission = mission
         self.params = params or VOParams()
         vessel = mission.vessel
-        self.follower = CooperativePathFollower(
-            mission.path, mission.mission_speed, vessel.max_speed, vessel.max_yaw_rate, self.params.follower
-        )
+        self.follower = mission_follower(mission, self.params.follower)
         p = self.params
         self._speeds = np.linspace(0.0, vessel.max_speed, p.n_speeds)
         self._half_window = min(math.pi, vessel.max_yaw_rate * p.turn_time)
