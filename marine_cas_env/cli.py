@@ -179,6 +179,9 @@ def build_parser() -> argparse.ArgumentParser:
     fig.add_argument("--out", required=True, help="output directory")
     fig.add_argument("--seed", type=int, default=0)
     fig.set_defaults(func=_cmd_figure)
+    from training.cli_commands import add_evaluate_arguments
+
+    add_evaluate_arguments(sub)
     return parser
 
 

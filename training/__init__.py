@@ -1,1 +1,1 @@
-"""marine_cas_env package."""
+"""RL training, evaluation harness and the learned-versus-scripted benchmark."""

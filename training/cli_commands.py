@@ -1,0 +1,115 @@
+"""The ``marine-cas evaluate`` and ``marine-cas compare`` subcommands.
+
+``marine_cas_env.cli.build_parser`` registers both with ``add_evaluate_arguments(sub)``::
+
+    marine-cas evaluate --suite S --policy P --out DIR [--workers N] [--backend local|ray]
+                        [--episodes K] [--ray-address ADDR] [--worst-plots K] [--quiet]
+    marine-cas compare DIR... [--png FILE] [--out FILE.md]
+
+Unknown suite or policy names raise ``ValueError`` with a one-line message listing the valid
+ones (the CLI prints it and exits with code 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+
+def configure_evaluate_parser(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add the options of ``evaluate`` to ``parser`` (also used by ``python -m training.evaluate``)."""
+    parser.add_argument("--suite", required=True, help="suite name (marine-cas list shows them)")
+    parser.add_argument("--policy", required=True, help="policy name, or PREFIX:ARG (e.g. ppo:PATH)")
+    parser.add_argument("--out", required=True, help="output directory (an existing run is resumed)")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="parallel episodes: worker processes, or Ray tasks in flight (default 1)",
+    )
+    parser.add_argument(
+        "--backend", choices=("local", "ray"), default="local", help="local processes or Ray tasks"
+    )
+    parser.add_argument(
+        "--episodes", type=int, default=None, help="run only the first K episodes of the suite"
+    )
+    parser.add_argument(
+        "--ray-address", default=None, help="Ray cluster address (default: start Ray locally)"
+    )
+    parser.add_argument(
+        "--worst-plots", type=int, default=3, help="plot the trajectories of the K worst episodes (default 3)"
+    )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(func=cmd_evaluate)
+    return parser
+
+
+def configure_compare_parser(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add the options of ``compare`` to ``parser``."""
+    parser.add_argument("dirs", nargs="+", help="evaluation output directories")
+    parser.add_argument("--png", default=None, help="also write bar plots of the main metrics to this PNG")
+    parser.add_argument("--out", default=None, help="also write the table to this Markdown file")
+    parser.set_defaults(func=cmd_compare)
+    return parser
+
+
+def add_evaluate_arguments(subparsers: Any) -> None:
+    """Register the ``evaluate`` and ``compare`` subcommands on ``subparsers`` (from ``add_subparsers``)."""
+    configure_evaluate_parser(
+        subparsers.add_parser(
+            "evaluate", help="run a policy on every episode of a suite (resumable; local processes or Ray)"
+        )
+    )
+    configure_compare_parser(
+        subparsers.add_parser("compare", help="side-by-side table and plots of evaluations")
+    )
+
+
+def _validate_names(suite: str, policy: str) -> None:
+    from marine_cas_env.scenarios.suites import list_suites
+    from training.evaluate import check_policy_spec
+
+    if suite not in list_suites():
+        raise ValueError(f"unknown suite {suite!r}; valid: {', '.join(list_suites())}")
+    check_policy_spec(policy)
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    """Run ``evaluate`` from parsed arguments; print the summary table and the written files."""
+    from training.compare import markdown_table
+    from training.evaluate import evaluate
+
+    _validate_names(args.suite, args.policy)
+    result = evaluate(
+        args.suite,
+        args.policy,
+        Path(args.out),
+        workers=args.workers,
+        backend=args.backend,
+        episodes=args.episodes,
+        ray_address=args.ray_address,
+        progress=not args.quiet,
+        worst_plots=args.worst_plots,
+    )
+    print(markdown_table([(str(result.out_dir), result.summary)]))
+    print(
+        f"{result.ran} episode(s) run, {result.resumed} resumed, in {result.wall_time_s:.1f} s; "
+        f"wrote {result.episodes_path} and {result.summary_path}"
+    )
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    """Print the comparison table of ``args.dirs``; write ``--png`` plots and ``--out`` Markdown."""
+    from training.compare import compare
+    from training.evaluate import write_text_atomic
+
+    table = compare(args.dirs, out_png=args.png)
+    print(table)
+    if args.out:
+        write_text_atomic(Path(args.out), table + "\n")
+        print(f"wrote {args.out}")
+    if args.png:
+        print(f"wrote {args.png}")
+    return 0

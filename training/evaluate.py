@@ -1,0 +1,834 @@
+"""Evaluation harness: run every episode of a named suite with a policy, resumably, locally or on Ray.
+
+``evaluate(suite, policy, out_dir)`` runs the episodes of ``suite``
+(:mod:`marine_cas_env.scenarios.suites`) and writes into ``out_dir``:
+
+* ``run.json``: the arguments (suite, policy, episodes, backend, workers, package version).
+  A directory whose ``run.json`` names another suite or policy is refused.
+* ``episodes.jsonl``: one JSON object per finished episode (see :func:`run_suite_episode` for
+  the fields), appended as each episode finishes. Each line is written whole and fsync'ed, so a
+  run killed at any moment (even SIGKILL) leaves complete lines plus at most one partial last
+  line; rerun with the same arguments, the partial line is dropped (the file is rewritten
+  cleanly through a temporary file and ``os.replace``), the finished episodes are skipped and
+  the others run. The final set of lines (compared by ``episode_id``) is the same as that of an
+  uninterrupted run, since every episode is deterministic from ``(suite, episode_id, policy)``.
+* ``summary.json``, ``summary.csv``, ``summary.md``: aggregates over the selected episodes
+  (:func:`summarize`), written atomically at the end. Episodes of an earlier, longer run of the
+  same directory stay in ``episodes.jsonl`` but are not summarised.
+* ``worst/*.png`` (when ``worst_plots > 0``): trajectories of the worst episodes, re-run in the
+  parent process (they are deterministic, so the re-run is the recorded episode).
+
+Backends: ``"local"`` runs in this process (``workers=1``) or in a spawn-context
+:class:`~concurrent.futures.ProcessPoolExecutor` (``workers > 1``, one task per episode id);
+``"ray"`` runs one ``@ray.remote`` task per episode (``ray.init()`` locally, or
+``ray_address=`` for a cluster, whose workers need this package installed), at most
+``workers`` in flight. In every backend the parent process alone writes the files, and the
+per-episode results are bit-identical across backends (only the timing fields differ, see
+:data:`TIMING_FIELDS`).
+
+Policies are given as specs resolved by :func:`resolve_policy`: a registered name
+(``baselines.list_policies()``) or ``PREFIX:ARGUMENT`` for a prefix registered with
+:func:`register_policy_prefix` (``ppo:PATH`` for learned checkpoints).
+
+Command line (same options as ``marine-cas evaluate``)::
+
+    python -m training.evaluate --suite paper --policy path_following --out runs/paper_pf [--workers 2]
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib
+import io
+import json
+import math
+import multiprocessing
+import os
+import statistics
+import sys
+import tempfile
+import time
+import warnings
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any, Literal
+
+Record = dict[str, Any]
+"""One line of ``episodes.jsonl``."""
+
+Backend = Literal["local", "ray"]
+
+BACKENDS: tuple[str, ...] = ("local", "ray")
+"""Valid values of ``backend``."""
+
+EPISODES_FILE = "episodes.jsonl"
+RUN_FILE = "run.json"
+SUMMARY_JSON = "summary.json"
+SUMMARY_CSV = "summary.csv"
+SUMMARY_MD = "summary.md"
+WORST_DIR = "worst"
+
+TIMING_FIELDS: tuple[str, ...] = ("wall_time_s", "decision_time_ms_mean", "decision_time_ms_max")
+"""Fields of an episode record measured with a clock: they differ between runs and backends."""
+
+POLICY_PREFIXES: dict[str, str] = {"ppo": "training.ppo_policy:load_ppo_policy"}
+"""``PREFIX -> "module:function"``: resolvers of ``PREFIX:ARGUMENT`` policy specs.
+
+``ppo:PATH``: a stable-baselines3 PPO checkpoint (:func:`training.ppo_policy.load_ppo_policy`;
+needs the ``train`` extra).
+
+The function is called as ``function(argument, env) -> Policy``. Resolvers are import strings,
+not callables, so that worker processes (spawned or Ray) can resolve the same spec: the parent
+sends its table with every episode task, so registering in the parent process is enough.
+"""
+
+
+class EvaluationError(ValueError):
+    """A user error of an evaluation (mismatched output directory, missing Ray, bad arguments)."""
+
+
+# --------------------------------------------------------------------------- policies
+
+
+def register_policy_prefix(prefix: str, target: str) -> None:
+    """Register ``target`` (``"package.module:function"``) as the resolver of ``prefix:...`` specs.
+
+    Args:
+        prefix: the part before the first ``:`` of a policy spec (letters, digits, ``_``).
+        target: import string of ``function(argument: str, env) -> Policy``.
+
+    Raises:
+        ValueError: malformed prefix or target.
+    """
+    if not prefix or not prefix.replace("_", "").isalnum():
+        raise ValueError(f"policy prefix must be letters, digits and '_', got {prefix!r}")
+    module, sep, attr = target.partition(":")
+    if not (module and sep and attr):
+        raise ValueError(f"policy prefix target must look like 'package.module:function', got {target!r}")
+    POLICY_PREFIXES[prefix] = target
+
+
+def _load_resolver(target: str) -> Callable[[str, Any], Any]:
+    module, _, attr = target.partition(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def check_policy_spec(spec: str) -> None:
+    """Check that ``spec`` names a registered policy or a registered prefix (no env needed).
+
+    Raises:
+        ValueError: one line listing the valid policy names and prefixes.
+    """
+    from baselines import list_policies
+
+    if not isinstance(spec, str) or not spec:
+        raise ValueError(f"policy must be a non-empty string, got {spec!r}")
+    prefix, sep, _ = spec.partition(":")
+    if sep:
+        if prefix not in POLICY_PREFIXES:
+            prefixes = ", ".join(f"{p}:..." for p in sorted(POLICY_PREFIXES)) or "none registered"
+            raise ValueError(
+                f"unknown policy prefix {prefix!r} in {spec!r}; valid prefixes: {prefixes}; "
+                f"valid policies: {', '.join(list_policies())}"
+            )
+    elif spec not in list_policies():
+        prefixes = "".join(f", {p}:..." for p in sorted(POLICY_PREFIXES))
+        raise ValueError(f"unknown policy {spec!r}; valid: {', '.join(list_policies())}{prefixes}")
+
+
+def resolve_policy(spec: str, env: Any) -> Any:
+    """Build the policy named by ``spec`` for ``env``.
+
+    Args:
+        spec: a registered policy name (:func:`baselines.make_policy`), or ``PREFIX:ARGUMENT``
+            with ``PREFIX`` registered in :data:`POLICY_PREFIXES` (e.g. ``ppo:runs/ppo/model.zip``).
+        env: the env the policy acts in.
+
+    Returns:
+        A :class:`baselines.Policy` (``reset(seed)``, ``act(observations, infos)``).
+
+    Raises:
+        ValueError: unknown name or prefix (the message lists the valid ones).
+    """
+    from baselines import make_policy
+
+    check_policy_spec(spec)
+    prefix, sep, argument = spec.partition(":")
+    if sep:
+        return _load_resolver(POLICY_PREFIXES[prefix])(argument, env)
+    return make_policy(spec, env)
+
+
+# --------------------------------------------------------------------------- one episode
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def suite_subgroup(suite: str, index: int, scenario: Any) -> str | None:
+    """The stratum of episode ``index`` of ``suite`` that summaries break down by (None: none).
+
+    ``random-200``: its traffic-density bin (:func:`~marine_cas_env.scenarios.suites.random_200_params`);
+    ``imazu``: the number of target ships; other suites: None.
+    """
+    if suite == "random-200":
+        from marine_cas_env.scenarios.suites import random_200_params
+
+        lo, hi = random_200_params(index).traffic_density
+        return f"traffic {lo:g}-{hi:g} vessels/km"
+    if suite == "imazu":
+        n = len(scenario.dynamic_obstacles)
+        return f"{n} target ship{'s' if n != 1 else ''}"
+    return None
+
+
+def run_suite_episode(
+    suite: str, policy: str, episode_id: str, prefixes: Mapping[str, str] | None = None
+) -> Record:
+    """Run one episode of ``suite`` and return its ``episodes.jsonl`` record.
+
+    ``prefixes`` (the caller's :data:`POLICY_PREFIXES`) are registered first, so a worker process
+    resolves ``PREFIX:ARGUMENT`` specs the way the parent does.
+
+    The episode is fully determined by ``(suite, episode_id, policy)``: the scenario and env
+    seed come from the suite, the policy is reset with the env seed.
+
+    Record fields: ``suite``, ``policy``, ``episode_id``, ``episode_index`` (position in the
+    suite), ``scenario`` (name), ``env_seed``, ``version`` (package), ``n_agents``,
+    ``n_dynamic_obstacles``, ``n_static_obstacles``, ``subgroup`` (:func:`suite_subgroup`), every key of
+    :meth:`marine_cas_env.metrics.EpisodeMetrics.summary`, and the timing fields
+    (:data:`TIMING_FIELDS`): ``wall_time_s`` (whole episode, env construction included),
+    ``decision_time_ms_mean`` / ``decision_time_ms_max`` (time of one ``policy.act`` call for
+    the whole team, per env step).
+    """
+    import marine_cas_env
+    from marine_cas_env.scenarios.suites import get_suite
+
+    t0 = time.perf_counter()
+    for prefix, target in (prefixes or {}).items():
+        register_policy_prefix(prefix, target)
+    the_suite = get_suite(suite)
+    scenario, env_seed = the_suite.episode_by_id(episode_id)
+    env = marine_cas_env.parallel_env(scenario)
+    try:
+        observations, infos = env.reset(seed=env_seed)
+        agent_policy = resolve_policy(policy, env)
+        agent_policy.reset(env_seed)
+        decision_times: list[float] = []
+        while env.agents:
+            t_act = time.perf_counter()
+            actions = agent_policy.act(observations, infos)
+            decision_times.append(time.perf_counter() - t_act)
+            observations, _, _, _, infos = env.step(actions)
+        metrics = env.metrics.summary()
+    finally:
+        env.close()
+    record: Record = {
+        "suite": suite,
+        "policy": policy,
+        "episode_id": episode_id,
+        "episode_index": the_suite.episode_ids.index(episode_id),
+        "scenario": scenario.name,
+        "env_seed": int(env_seed),
+        "version": marine_cas_env.__version__,
+        "n_agents": len(scenario.vessels),
+        "n_dynamic_obstacles": len(scenario.dynamic_obstacles),
+        "n_static_obstacles": len(scenario.static_obstacles),
+        "subgroup": suite_subgroup(suite, the_suite.episode_ids.index(episode_id), scenario),
+    }
+    record.update(metrics)
+    ms = [1000.0 * t for t in decision_times]
+    record["decision_time_ms_mean"] = _finite(statistics.fmean(ms)) if ms else None
+    record["decision_time_ms_max"] = max(ms) if ms else None
+    record["wall_time_s"] = time.perf_counter() - t0
+    return _jsonable(record)
+
+
+def _jsonable(value: Any) -> Any:
+    """``value`` with numpy scalars made Python numbers and non-finite floats made None."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (bool, str)) or value is None:
+        return value
+    if isinstance(value, int):
+        return int(value)
+    if isinstance(value, float):
+        return _finite(value)
+    if hasattr(value, "item"):
+        return _jsonable(value.item())
+    return value
+
+
+def deterministic_part(record: Mapping[str, Any]) -> Record:
+    """``record`` without its timing fields: what must be identical between runs and backends."""
+    return {k: v for k, v in record.items() if k not in TIMING_FIELDS}
+
+
+# --------------------------------------------------------------------------- files
+
+
+def _fsync_dir(path: Path) -> None:
+    """Make a rename in ``path`` durable (best effort; not every platform allows it)."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def write_bytes_atomic(path: Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file, fsync and ``os.replace``; return ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    _fsync_dir(path.parent)
+    return path
+
+
+def write_text_atomic(path: Path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically (:func:`write_bytes_atomic`)."""
+    return write_bytes_atomic(path, text.encode("utf-8"))
+
+
+def write_json_atomic(path: Path, payload: Any) -> Path:
+    """Write ``payload`` as indented, key-sorted JSON to ``path`` atomically."""
+    return write_text_atomic(path, json.dumps(payload, indent=2, sort_keys=True, allow_nan=False) + "\n")
+
+
+def _record_line(record: Mapping[str, Any]) -> str:
+    return json.dumps(record, sort_keys=True, allow_nan=False) + "\n"
+
+
+def read_episodes(path: Path, repair: bool = False) -> list[Record]:
+    """The complete records of an ``episodes.jsonl`` (a missing file has none).
+
+    A trailing line without its newline (a write cut short) and lines that are not a JSON
+    object with an ``episode_id`` are dropped, with a warning; a repeated ``episode_id`` keeps
+    its first record. With ``repair=True`` and anything dropped, the file is rewritten with the
+    kept records only (temporary file + ``os.replace``), so appends continue a clean file.
+    """
+    path = Path(path)
+    if not path.exists():
+        return []
+    data = path.read_bytes()
+    chunks = data.split(b"\n")
+    tail = chunks.pop()  # b"" when the file ends with a newline
+    records: list[Record] = []
+    seen: set[str] = set()
+    dropped = 1 if tail else 0
+    for chunk in chunks:
+        try:
+            record = json.loads(chunk)
+        except ValueError:
+            record = None
+        if not (isinstance(record, dict) and isinstance(record.get("episode_id"), str)):
+            dropped += 1
+            continue
+        if record["episode_id"] in seen:
+            dropped += 1
+            continue
+        seen.add(record["episode_id"])
+        records.append(record)
+    if dropped:
+        warnings.warn(
+            f"{path}: dropped {dropped} incomplete or duplicate line(s) (an interrupted write)",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        if repair:
+            write_text_atomic(path, "".join(_record_line(r) for r in records))
+    return records
+
+
+class EpisodeWriter:
+    """Appends records to ``episodes.jsonl``, one whole line per write, flushed and fsync'ed."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self._fh: IO[str] = open(self.path, "a", encoding="utf-8", newline="")
+
+    def write(self, record: Mapping[str, Any]) -> None:
+        """Append ``record`` as one line and make it durable before returning."""
+        self._fh.write(_record_line(record))
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def close(self) -> None:
+        """Close the file."""
+        self._fh.close()
+
+    def __enter__(self) -> EpisodeWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+# --------------------------------------------------------------------------- aggregation
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float] | None:
+    """Wilson score interval of a proportion (95 % by default); None when ``n == 0``."""
+    if n <= 0:
+        return None
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    lo = 0.0 if successes <= 0 else max(0.0, centre - half)
+    hi = 1.0 if successes >= n else min(1.0, centre + half)
+    return (lo, hi)
+
+
+def _mean(xs: Sequence[float]) -> float | None:
+    return statistics.fmean(xs) if xs else None
+
+
+def _median(xs: Sequence[float]) -> float | None:
+    return float(statistics.median(xs)) if xs else None
+
+
+def _percentile(xs: Sequence[float], q: float) -> float | None:
+    """Linear-interpolated percentile ``q`` in [0, 100]."""
+    if not xs:
+        return None
+    s = sorted(xs)
+    pos = (len(s) - 1) * q / 100.0
+    lo = math.floor(pos)
+    hi = min(lo + 1, len(s) - 1)
+    return float(s[lo] + (s[hi] - s[lo]) * (pos - lo))
+
+
+def _values(records: Iterable[Mapping[str, Any]], key: str) -> list[float]:
+    return [
+        float(r[key])
+        for r in records
+        if isinstance(r.get(key), (int, float)) and not isinstance(r[key], bool)
+    ]
+
+
+def aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Aggregate metrics of a list of episode records.
+
+    Keys: ``episodes``; ``collision_episodes``, ``collision_rate`` (fraction of episodes with at
+    least one collision) and ``collision_rate_ci95`` (Wilson); ``collisions_total``;
+    ``completion_rate`` and ``completion_rate_ci95``; ``mean_completion_time_s`` /
+    ``median_completion_time_s`` (over completed episodes); ``mean_time_s``;
+    ``mean_min_separation_m``, ``min_separation_p5_m``, ``min_separation_median_m``,
+    ``worst_min_separation_m``; ``mean_extra_path_length_ratio``; ``mean_formation_error_m``,
+    ``mean_max_formation_error_m``; ``mean_cross_track_m``, ``mean_max_cross_track_m``;
+    ``mean_decision_time_ms``; ``total_wall_time_s``. Means over no value are None.
+    """
+    n = len(records)
+    collided = sum(1 for r in records if int(r.get("collisions", 0)) > 0)
+    completed = [r for r in records if r.get("mission_completed")]
+    min_sep = _values(records, "min_separation_m")
+    return {
+        "episodes": n,
+        "collision_episodes": collided,
+        "collision_rate": collided / n if n else None,
+        "collision_rate_ci95": wilson_interval(collided, n),
+        "collisions_total": sum(int(r.get("collisions", 0)) for r in records),
+        "completion_rate": len(completed) / n if n else None,
+        "completion_rate_ci95": wilson_interval(len(completed), n),
+        "mean_completion_time_s": _mean(_values(completed, "completion_time_s")),
+        "median_completion_time_s": _median(_values(completed, "completion_time_s")),
+        "mean_time_s": _mean(_values(records, "time_s")),
+        "mean_min_separation_m": _mean(min_sep),
+        "min_separation_p5_m": _percentile(min_sep, 5.0),
+        "min_separation_median_m": _median(min_sep),
+        "worst_min_separation_m": min(min_sep) if min_sep else None,
+        "mean_extra_path_length_ratio": _mean(_values(records, "extra_path_length_ratio")),
+        "mean_formation_error_m": _mean(_values(records, "mean_formation_error_m")),
+        "mean_max_formation_error_m": _mean(_values(records, "max_formation_error_m")),
+        "mean_cross_track_m": _mean(_values(records, "mean_cross_track_m")),
+        "mean_max_cross_track_m": _mean(_values(records, "max_cross_track_m")),
+        "mean_decision_time_ms": _mean(_values(records, "decision_time_ms_mean")),
+        "total_wall_time_s": sum(_values(records, "wall_time_s")),
+    }
+
+
+GROUP_FIELDS: tuple[str, ...] = ("n_agents", "subgroup")
+"""Record fields the summary is broken down by (team size, the suite's stratum)."""
+
+
+def _group_order(value: Any) -> tuple[float, str]:
+    """Numeric order of group values (``"traffic 1.5-3 vessels/km"`` by its first number)."""
+    if isinstance(value, (int, float)):
+        return (float(value), "")
+    head = str(value).lstrip("abcdefghijklmnopqrstuvwxyz ").split("-")[0].split(" ")[0]
+    try:
+        return (float(head), str(value))
+    except ValueError:
+        return (math.inf, str(value))
+
+
+def summarize(records: Sequence[Mapping[str, Any]], suite: str, policy: str) -> dict[str, Any]:
+    """``summary.json``: :func:`aggregate` of all records, plus ``suite``, ``policy`` and ``groups``.
+
+    ``groups`` maps ``"FIELD=VALUE"`` to the aggregate of the records with that value, for each
+    field of :data:`GROUP_FIELDS` taking more than one value in the suite (e.g. team sizes and
+    traffic-density bins of ``random-200``, number of targets of ``imazu``), in numeric order. The result is JSON-ready (intervals are lists).
+    """
+    summary: dict[str, Any] = {"suite": suite, "policy": policy, **aggregate(records)}
+    groups: dict[str, Any] = {}
+    for field in GROUP_FIELDS:
+        values = sorted({r[field] for r in records if r.get(field) is not None}, key=_group_order)
+        if len(values) > 1:
+            for v in values:
+                groups[f"{field}={v}"] = aggregate([r for r in records if r.get(field) == v])
+    summary["groups"] = groups
+    return _jsonable(summary)
+
+
+def _summary_csv(summary: Mapping[str, Any]) -> str:
+    rows: list[tuple[str, Mapping[str, Any]]] = [("all", summary)]
+    rows += list(summary.get("groups", {}).items())
+    keys = [k for k in summary if k not in ("suite", "policy", "groups")]
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(["suite", "policy", "group", *keys])
+    for group, agg in rows:
+        cells = []
+        for k in keys:
+            v = agg.get(k)
+            cells.append(
+                "" if v is None else (" ".join(f"{x:.6g}" for x in v) if isinstance(v, (list, tuple)) else v)
+            )
+        writer.writerow([summary["suite"], summary["policy"], group, *cells])
+    return buf.getvalue()
+
+
+# --------------------------------------------------------------------------- the run
+
+
+@dataclass(frozen=True)
+class EvaluationResult:
+    """Outcome of :func:`evaluate`.
+
+    Attributes:
+        out_dir: the output directory.
+        suite: suite name.
+        policy: policy spec.
+        records: one record per selected episode, in suite order.
+        summary: the content of ``summary.json``.
+        resumed: episodes found already done in ``episodes.jsonl`` and skipped.
+        ran: episodes run by this call.
+        wall_time_s: duration of this call (s).
+    """
+
+    out_dir: Path
+    suite: str
+    policy: str
+    records: list[Record]
+    summary: dict[str, Any]
+    resumed: int
+    ran: int
+    wall_time_s: float
+
+    @property
+    def episodes_path(self) -> Path:
+        """``out_dir/episodes.jsonl``."""
+        return self.out_dir / EPISODES_FILE
+
+    @property
+    def summary_path(self) -> Path:
+        """``out_dir/summary.json``."""
+        return self.out_dir / SUMMARY_JSON
+
+
+def _check_run_dir(out_dir: Path, suite: str, policy: str) -> None:
+    run_path = out_dir / RUN_FILE
+    if not run_path.exists():
+        return
+    try:
+        previous = json.loads(run_path.read_text())
+    except ValueError as exc:
+        raise EvaluationError(f"{run_path} is not valid JSON ({exc}); use another --out directory") from None
+    mismatch = [
+        f"{key} {previous.get(key)!r} (asked {value!r})"
+        for key, value in (("suite", suite), ("policy", policy))
+        if previous.get(key) != value
+    ]
+    if mismatch:
+        raise EvaluationError(
+            f"{out_dir} holds a run of another evaluation: {', '.join(mismatch)}; "
+            "use another --out directory or the same suite and policy to resume"
+        )
+
+
+def _iter_local(suite: str, policy: str, todo: Sequence[str], workers: int) -> Iterator[Record]:
+    if workers <= 1:
+        for episode_id in todo:
+            yield run_suite_episode(suite, policy, episode_id, dict(POLICY_PREFIXES))
+        return
+    context = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=context)
+    try:
+        pending: set[Future[Record]] = {
+            pool.submit(run_suite_episode, suite, policy, e, dict(POLICY_PREFIXES)) for e in todo
+        }
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                yield future.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+@contextmanager
+def _ray_session(ray_address: str | None, workers: int) -> Iterator[Any]:
+    try:
+        import ray
+    except ImportError:
+        raise EvaluationError("backend 'ray' needs Ray: pip install ray") from None
+    started = False
+    if not ray.is_initialized():
+        if ray_address is None:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        else:
+            ray.init(address=ray_address, log_to_driver=False)
+        started = True
+    try:
+        yield ray
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _iter_ray(
+    suite: str, policy: str, todo: Sequence[str], workers: int, ray_address: str | None
+) -> Iterator[Record]:
+    with _ray_session(ray_address, workers) as ray:
+        task = ray.remote(num_cpus=1, max_retries=0)(run_suite_episode)
+        queue = list(todo)
+        in_flight: list[Any] = []
+        try:
+            while queue or in_flight:
+                while queue and len(in_flight) < max(workers, 1):
+                    in_flight.append(task.remote(suite, policy, queue.pop(0), dict(POLICY_PREFIXES)))
+                ready, in_flight = ray.wait(in_flight, num_returns=1)
+                for ref in ready:
+                    yield ray.get(ref)
+        finally:
+            for ref in in_flight:
+                ray.cancel(ref, force=True)
+
+
+def _plot_worst(
+    out_dir: Path, suite: str, policy: str, records: Sequence[Mapping[str, Any]], count: int
+) -> None:
+    """Re-run the ``count`` worst episodes and plot their trajectories to ``out_dir/worst/NN_ID.png``.
+
+    Worst: collided episodes first, then by smallest min separation. Earlier plots are replaced.
+    """
+    import marine_cas_env
+    from marine_cas_env.rendering.plots import plot_trajectories
+    from marine_cas_env.scenarios.suites import get_suite
+
+    def badness(r: Mapping[str, Any]) -> tuple[int, float]:
+        sep = r.get("min_separation_m")
+        return (-int(r.get("collisions", 0) > 0), math.inf if sep is None else float(sep))
+
+    worst = sorted(records, key=badness)[:count]
+    the_suite = get_suite(suite)
+    (out_dir / WORST_DIR).mkdir(parents=True, exist_ok=True)
+    for stale in (out_dir / WORST_DIR).glob("[0-9][0-9]_*.png"):
+        stale.unlink()
+    for rank, record in enumerate(worst, 1):
+        scenario, env_seed = the_suite.episode_by_id(record["episode_id"])
+        env = marine_cas_env.parallel_env(scenario)
+        observations, infos = env.reset(seed=env_seed)
+        agent_policy = resolve_policy(policy, env)
+        agent_policy.reset(env_seed)
+        while env.agents:
+            observations, _, _, _, infos = env.step(agent_policy.act(observations, infos))
+        name = record["episode_id"].replace("/", "_")
+        title = f"{policy} on {record['episode_id']} (worst {rank} of {len(records)})"
+        final = out_dir / WORST_DIR / f"{rank:02d}_{name}.png"
+        tmp = final.with_name(f".{final.name}.tmp.png")
+        plot_trajectories(env, tmp, title=title)
+        os.replace(tmp, final)
+        env.close()
+
+
+def evaluate(
+    suite: str,
+    policy: str,
+    out_dir: str | os.PathLike[str],
+    workers: int = 1,
+    backend: Backend = "local",
+    episodes: int | None = None,
+    ray_address: str | None = None,
+    progress: bool = True,
+    worst_plots: int = 0,
+) -> EvaluationResult:
+    """Run (or resume) the evaluation of ``policy`` on ``suite``; see the module docstring.
+
+    Args:
+        suite: a suite name (:func:`marine_cas_env.scenarios.suites.list_suites`).
+        policy: a policy spec (:func:`resolve_policy`).
+        out_dir: output directory (created; an existing one is resumed).
+        workers: parallel episodes: processes (local backend) or Ray tasks in flight, and the
+            CPUs of a Ray instance started here.
+        backend: ``"local"`` or ``"ray"``.
+        episodes: run only the first ``episodes`` episodes of the suite (None = all).
+        ray_address: address of a running Ray cluster (``"auto"``, ``"ray://host:10001"``); None
+            starts Ray locally unless it is already initialised in this process.
+        progress: show a tqdm progress bar.
+        worst_plots: also write the trajectories of this many worst episodes to ``out_dir/worst``.
+
+    Returns:
+        The records of the selected episodes (resumed and new) and their summary.
+
+    Raises:
+        ValueError: unknown suite or policy (the message lists the valid ones), bad ``workers``,
+            ``backend`` or ``episodes``, or an ``out_dir`` holding another suite or policy.
+    """
+    from tqdm import tqdm
+
+    import marine_cas_env
+    from marine_cas_env.scenarios.suites import get_suite
+
+    t0 = time.perf_counter()
+    the_suite = get_suite(suite)
+    check_policy_spec(policy)
+    if backend not in BACKENDS:
+        raise EvaluationError(f"unknown backend {backend!r}; expected one of {list(BACKENDS)}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise EvaluationError(f"workers must be an integer >= 1, got {workers!r}")
+    if episodes is not None and (
+        isinstance(episodes, bool) or not isinstance(episodes, int) or not 1 <= episodes <= len(the_suite)
+    ):
+        raise EvaluationError(
+            f"episodes must be an integer in 1..{len(the_suite)} for suite {suite!r}, got {episodes!r}"
+        )
+    if isinstance(worst_plots, bool) or not isinstance(worst_plots, int) or worst_plots < 0:
+        raise EvaluationError(f"worst_plots must be an integer >= 0, got {worst_plots!r}")
+    selected = list(the_suite.episode_ids[: episodes if episodes is not None else len(the_suite)])
+
+    out = Path(out_dir)
+    _check_run_dir(out, suite, policy)
+    episodes_path = out / EPISODES_FILE
+    existing = read_episodes(episodes_path, repair=True)
+    foreign = [r for r in existing if r.get("suite") != suite or r.get("policy") != policy]
+    if foreign:
+        r = foreign[0]
+        raise EvaluationError(
+            f"{episodes_path} holds episodes of suite {r.get('suite')!r} with policy {r.get('policy')!r}; "
+            "use another --out directory"
+        )
+    by_id: dict[str, Record] = {r["episode_id"]: r for r in existing}
+    todo = [e for e in selected if e not in by_id]
+    resumed = len(selected) - len(todo)
+    if todo:
+        # Fail fast on a policy that cannot be built (e.g. a missing checkpoint) before any worker starts.
+        probe_scenario, probe_seed = the_suite.episode_by_id(todo[0])
+        probe_env = marine_cas_env.parallel_env(probe_scenario)
+        try:
+            probe_env.reset(seed=probe_seed)
+            resolve_policy(policy, probe_env)
+        except (FileNotFoundError, ImportError) as exc:
+            raise EvaluationError(f"policy {policy!r} cannot be built: {exc}") from exc
+        finally:
+            probe_env.close()
+
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(
+        out / RUN_FILE,
+        {
+            "suite": suite,
+            "policy": policy,
+            "episodes": episodes,
+            "workers": workers,
+            "backend": backend,
+            "ray_address": ray_address,
+            "version": marine_cas_env.__version__,
+            "python": sys.version.split()[0],
+        },
+    )
+
+    bar = tqdm(
+        total=len(selected), initial=resumed, desc=f"{policy} on {suite}", unit="ep", disable=not progress
+    )
+    collided = sum(1 for e in selected if e in by_id and int(by_id[e].get("collisions", 0)) > 0)
+    try:
+        with EpisodeWriter(episodes_path) as writer:
+            if todo:
+                stream = (
+                    _iter_ray(suite, policy, todo, workers, ray_address)
+                    if backend == "ray"
+                    else _iter_local(suite, policy, todo, workers)
+                )
+                for record in stream:
+                    writer.write(record)
+                    by_id[record["episode_id"]] = record
+                    collided += int(record.get("collisions", 0)) > 0
+                    bar.update(1)
+                    bar.set_postfix(collided=collided, refresh=False)
+    finally:
+        bar.close()
+
+    records = [by_id[e] for e in selected]
+    summary = summarize(records, suite, policy)
+    write_json_atomic(out / SUMMARY_JSON, summary)
+    write_text_atomic(out / SUMMARY_CSV, _summary_csv(summary))
+    from training.compare import markdown_table
+
+    write_text_atomic(out / SUMMARY_MD, markdown_table([(str(out), summary)]) + "\n")
+    if worst_plots:
+        _plot_worst(out, suite, policy, records, worst_plots)
+    return EvaluationResult(
+        out_dir=out,
+        suite=suite,
+        policy=policy,
+        records=records,
+        summary=summary,
+        resumed=resumed,
+        ran=len(todo),
+        wall_time_s=time.perf_counter() - t0,
+    )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m training.evaluate``: the options of ``marine-cas evaluate``."""
+    import argparse
+
+    from training.cli_commands import cmd_evaluate, configure_evaluate_parser
+
+    parser = argparse.ArgumentParser(prog="python -m training.evaluate", description=__doc__.split("\n")[0])
+    configure_evaluate_parser(parser)
+    args = parser.parse_args(argv)
+    try:
+        return cmd_evaluate(args)
+    except ValueError as exc:
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
