@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from dataclasses import field as dataclass_field
 from typing import Any
 
@@ -48,7 +48,7 @@ from marine_cas_env.cas.potential_field import (
     swept_disk_polygon,
 )
 from marine_cas_env.cas.prediction import ConflictPrediction, OwnPlan, PredictionParams, predict_conflicts
-from marine_cas_env.cas.right_of_way import team_priority
+from marine_cas_env.cas.right_of_way import Encounter, classify_encounter, team_priority
 from marine_cas_env.cas.speed_correction import SpeedCorrection, SpeedCorrectionParams
 from marine_cas_env.cas.static_conflict import predict_static_conflicts, static_track_id
 from marine_cas_env.cas.supervisor import Supervisor, SupervisorState, Transition, is_harmless
@@ -92,6 +92,14 @@ class CASParams:
         imm: the craft's own IMM settings.
         static_margin: margin added to R_vh when inflating static polygons (m).
         rejoin_margin: how far beyond the conflict's end (gamma_f) the re-planned path rejoins (m).
+        close_quarters: a craft stops while a teammate ahead of its beam is within this
+            clearance (m) and closing (a last-resort rule beyond the paper, for re-planned paths
+            that converge).
+        imminent: while a re-planned path is followed, a collision with a moving obstacle
+            predicted on it within this time (s) triggers a new re-plan ...
+        replan_interval: ... at most once per this many seconds (s).
+        sweep_margin: the static virtual obstacle covers the obstacle's predicted positions over
+            ``[t_i - sweep_margin, t_f + sweep_margin]`` (s), within the window.
         max_replan_length: largest path length searched around obstacles (m).
         local_path_done: the re-planned path is complete within this distance of its end (m).
     """
@@ -104,6 +112,10 @@ class CASParams:
     imm: IMMParams = field(default_factory=IMMParams)
     static_margin: float = 4.0
     rejoin_margin: float = 15.0
+    sweep_margin: float = 10.0
+    close_quarters: float = 6.0
+    imminent: float = 20.0
+    replan_interval: float = 5.0
     local_path_done: float = 3.0
 
 
@@ -150,6 +162,7 @@ class CASController:
         self._raw_polygons: Mapping[int, FloatArray] = {}
         self.team_yield: SpeedCorrection | None = None
         self._yield_to: int | None = None
+        self._last_replan = -math.inf
         self.maneuver: _Maneuver | None = None
         self.last_predictions: list[ConflictPrediction] = []
         self.last_transition: Transition | None = None
@@ -164,6 +177,7 @@ class CASController:
         self._raw_polygons = {}
         self.team_yield = None
         self._yield_to = None
+        self._last_replan = -math.inf
         self.maneuver = None
         self.last_predictions = []
         self.last_transition = None
@@ -246,9 +260,12 @@ class CASController:
         for p in blocking + self.last_predictions:
             if not p.collision:
                 continue
-            if p.track_id >= 0 and p.conflict_obstacle_positions.shape[0] >= 1:
-                sweep = _thin(np.asarray(p.conflict_obstacle_positions), 0.5 * p.eps)
-                virtual.append(swept_disk_polygon(sweep, p.eps))
+            if p.track_id >= 0 and p.t_i is not None and p.t_f is not None:
+                margin = self.params.sweep_margin
+                sel = (p.times >= p.t_i - margin) & (p.times <= p.t_f + margin)
+                sweep = np.asarray(p.obstacle_positions)[sel]
+                if sweep.shape[0] >= 1:
+                    virtual.append(swept_disk_polygon(_thin(sweep, 0.5 * p.eps), p.eps))
             if p.gamma_f is not None:
                 rejoin = max(rejoin, p.gamma_f + self.params.rejoin_margin)
         plan = plan_local_path(
@@ -282,6 +299,7 @@ class CASController:
         if np.linalg.norm(points[-1] - rejoin_point) > 1e-6:
             points = np.vstack([points, rejoin_point])
         keep = np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-6])
+        self._last_replan = t
         self.maneuver = _Maneuver(
             "replan",
             local_path=SampledPath(points[keep]),
@@ -321,8 +339,16 @@ class CASController:
         polygons = self._known_polygons(info)
         raw = self._raw_polygons = info["static_obstacles"]
         predictions += predict_static_conflicts(
-            raw, plan, t, speed, vessel.radius, vessel.max_deceleration, self.params.prediction
+            raw,
+            plan,
+            t,
+            speed,
+            vessel.radius,
+            vessel.max_deceleration,
+            self.params.prediction,
+            self.params.threshold,
         )
+        predictions = self._encounter_aware(predictions, tracks, own)
         self.last_predictions = predictions
         velocity = np.array([own[3] * math.cos(own[2]), own[3] * math.sin(own[2])])
         by_id = {p.track_id: p for p in predictions if p.collision}
@@ -331,6 +357,8 @@ class CASController:
             sid = static_track_id(oid)
             harmless[sid] = sid not in by_id
         transition = self.supervisor.update(t, by_id, harmless, self._maneuver_complete(t, position))
+        if transition is None:
+            transition = self._replan_if_imminent(t, by_id)
         if transition is not None:
             self.last_transition = transition
             self._build(transition, t, gamma, own)
@@ -347,11 +375,75 @@ class CASController:
                 self.maneuver = None
             cmd = mission_cmd
         surge = cmd.surge
+        if self._teammate_too_close(info, own):
+            surge = 0.0
         if self.team_yield is not None:
             h = float(self.mission.path.speed_factor(gamma))
             surge = min(surge, h * self.team_yield.rate(t, gamma))
         self.decision_times.append(time.perf_counter() - started)
         return encode_action(vessel, surge, cmd.yaw_rate)
+
+    def _replan_if_imminent(self, t: float, conflicts: Mapping[int, ConflictPrediction]) -> Transition | None:
+        """Re-plan again when the path being followed still meets a moving obstacle soon.
+
+        The supervisor does not restart a maneuver for the track it handles (no chattering);
+        but a re-planned path is built from one prediction, and a vessel that changes course or
+        speed (or a prediction made against the previous plan) can leave it on a collision
+        course. Then, at most every ``replan_interval`` seconds, a new path is planned.
+        """
+        m = self.maneuver
+        if m is None or m.kind != "replan" or t - self._last_replan < self.params.replan_interval:
+            return None
+        urgent = [
+            p
+            for p in conflicts.values()
+            if p.track_id >= 0 and p.t_collision is not None and p.t_collision - t < self.params.imminent
+        ]
+        if not urgent:
+            return None
+        first = min(urgent, key=lambda p: p.t_collision)
+        return self.supervisor.switch(t, "replan", "imminent collision on the re-planned path", first)
+
+    def _teammate_too_close(self, info: Mapping[str, Any], own: FloatArray) -> bool:
+        """Close quarters: a teammate ahead of the beam, closer than the margin and closing."""
+        limit = 2.0 * self.mission.vessel.radius + self.params.close_quarters
+        c, s = math.cos(own[2]), math.sin(own[2])
+        v_own = np.array([own[3] * c, own[3] * s])
+        for msg in info["broadcasts"].values():
+            rel = np.array(msg.position) - own[:2]
+            dist = math.hypot(rel[0], rel[1])
+            if dist > limit or rel[0] * c + rel[1] * s <= 0.0:
+                continue
+            v_rel = np.array([msg.speed * math.cos(msg.heading), msg.speed * math.sin(msg.heading)]) - v_own
+            if float(rel @ v_rel) < 0.0:
+                return True
+        return False
+
+    def _encounter_aware(
+        self, predictions: list[ConflictPrediction], tracks: list[TrackEstimate], own: FloatArray
+    ) -> list[ConflictPrediction]:
+        """Send head-on and overtaking-from-astern conflicts to re-planning (SPEC 4.6's option).
+
+        Slowing down cannot clear a vessel that comes along the own track, from ahead (head-on)
+        or from astern (the target overtakes): whatever the speed, the two meet. Such conflicts
+        are treated as long (``Delta_t_ob`` raised to the threshold) so the supervisor deforms
+        the path instead; crossing conflicts keep the paper's rule.
+        """
+        by_id = {t.track_id: t for t in tracks}
+        out = []
+        for p in predictions:
+            tr = by_id.get(p.track_id)
+            if (
+                p.collision
+                and tr is not None
+                and p.delta_t_ob is not None
+                and p.delta_t_ob < self.params.threshold
+            ):
+                enc = classify_encounter(own[:2], float(own[2]), tr.position, tr.course)
+                if enc in (Encounter.HEAD_ON, Encounter.OVERTAKEN):
+                    p = replace(p, delta_t_ob=self.params.threshold)
+            out.append(p)
+        return out
 
     def _update_team_yield(
         self,

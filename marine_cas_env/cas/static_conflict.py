@@ -7,8 +7,10 @@ predicted positions ``P_v(t)``, ``t in W = [t0, t0 + delta]``, collide with poly
     dist(P_v(t), S) < R_vh + m          (m: safety margin)
 
 for some sample. The conflict interval starts at the first such sample ``t_i`` and, the
-obstacle being static, ends at ``t_f = t0 + delta`` (SPEC 4.2's rule), so ``Delta_t_ob`` is long
-and :func:`~marine_cas_env.cas.prediction.choose_action` picks path re-planning. ``gamma_i`` and
+obstacle being static, ends at ``t_f = t0 + delta`` (SPEC 4.2's rule). A polygon never moves
+out of the way, so no speed profile clears it: ``Delta_t_ob`` is reported as at least
+``threshold`` (default the paper's 15 s) even when the conflict first shows near the end of the
+window, and :func:`~marine_cas_env.cas.prediction.choose_action` picks path re-planning. ``gamma_i`` and
 ``gamma_f`` are the first and last own path parameters inside the margin. The result is a
 :class:`~marine_cas_env.cas.prediction.ConflictPrediction` whose ``track_id`` is
 :func:`static_track_id` of the polygon's id (negative, so it never clashes with radar ids).
@@ -21,7 +23,13 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import NDArray
 
-from marine_cas_env.cas.prediction import ConflictPrediction, OwnPlan, PredictionParams, window_length
+from marine_cas_env.cas.prediction import (
+    DEFAULT_THRESHOLD,
+    ConflictPrediction,
+    OwnPlan,
+    PredictionParams,
+    window_length,
+)
 from marine_cas_env.core.geometry import polygon_distance
 
 FloatArray = NDArray[np.float64]
@@ -61,6 +69,7 @@ def predict_static_conflicts(
     own_radius: float,
     max_deceleration: float,
     params: PredictionParams | None = None,
+    threshold: float = DEFAULT_THRESHOLD,
 ) -> list[ConflictPrediction]:
     """Predictions of the own plan against each known polygon (id -> (V, 2) vertices)."""
     if not polygons:
@@ -108,7 +117,7 @@ def predict_static_conflicts(
                 t_collision=t_i,
                 t_i=t_i,
                 t_f=t_f,
-                delta_t_ob=t_f - t_i,
+                delta_t_ob=max(t_f - t_i, threshold),
                 gamma_i=float(gammas[idx[0]]),
                 gamma_f=float(gammas[idx[-1]]),
                 **common,
