@@ -87,7 +87,9 @@ class CASParams:
         prediction: TVDW settings (safety horizon zeta, margin, k_sigma, time step).
         threshold: Delta_t_thr (s): shorter conflicts get speed correction, longer re-planning.
         speed_correction: virtual-vehicle gain and margins.
-        potential_field: harmonic potential field settings.
+        potential_field: harmonic potential field settings; panels of at most 4 m and a 1 m
+            streamline step (coarser than the field's defaults: same paths on the paper
+            scenarios, about 1.5x cheaper episodes).
         follower: path-following and coordination gains.
         imm: the craft's own IMM settings.
         static_margin: margin added to R_vh when inflating static polygons (m).
@@ -107,7 +109,9 @@ class CASParams:
     prediction: PredictionParams = field(default_factory=PredictionParams)
     threshold: float = 15.0
     speed_correction: SpeedCorrectionParams = field(default_factory=SpeedCorrectionParams)
-    potential_field: FieldParams = dataclass_field(default_factory=FieldParams)
+    potential_field: FieldParams = dataclass_field(
+        default_factory=lambda: FieldParams(max_panel_length=4.0, step=1.0)
+    )
     follower: FollowerParams = field(default_factory=FollowerParams)
     imm: IMMParams = field(default_factory=IMMParams)
     static_margin: float = 4.0
