@@ -21,3 +21,19 @@ from marine_cas_env.scenarios.registry import get_scenario, list_scenarios
 __version__ = "0.1.0"
 
 __all__ = ["MarineCASParallelEnv", "__version__", "get_scenario", "list_scenarios", "parallel_env"]
+
+
+def _register() -> None:
+    """Register ``MarineCAS-v0`` (Gymnasium single-agent view) and ``marine_cas_v0`` (PettingZoo)."""
+    import gymnasium
+    import pettingzoo
+
+    if "MarineCAS-v0" not in gymnasium.registry:
+        gymnasium.register(id="MarineCAS-v0", entry_point="training.gym_view:MarineCASGymEnv")
+    if hasattr(pettingzoo, "parallel_registry") and "marine_cas_v0" not in pettingzoo.parallel_registry:
+        pettingzoo.register(
+            "parallel", "marine_cas_v0", entry_point="marine_cas_env.env.parallel_env:parallel_env"
+        )
+
+
+_register()

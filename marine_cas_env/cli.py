@@ -180,8 +180,10 @@ def build_parser() -> argparse.ArgumentParser:
     fig.add_argument("--seed", type=int, default=0)
     fig.set_defaults(func=_cmd_figure)
     from training.cli_commands import add_evaluate_arguments
+    from training.train_cli import add_train_arguments
 
     add_evaluate_arguments(sub)
+    add_train_arguments(sub)
     return parser
 
 

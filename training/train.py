@@ -1,0 +1,677 @@
+"""Train one PPO policy shared by every craft: ``train(config_path, out_dir)``.
+
+The YAML config (``training/configs/*.yaml``) has these sections (every key optional unless
+said otherwise; defaults in :class:`TrainConfig`)::
+
+    name: ppo_small
+    algorithm: PPO                      # the only one supported
+    seed: 7                             # scenario streams and torch (through SB3's ``seed``)
+    budget_agent_steps: 1000000         # required: craft decisions to train on
+    n_envs: 4                           # parallel envs
+    n_processes: 2                      # worker processes stepping them (1 = in-process)
+    max_agents: 6                       # slots per env (>= largest generated team)
+    torch_threads: 1
+    scenarios:
+      seed_range: [1000000, 2000000]    # generator / env seeds; must avoid the evaluation block
+      generator: {path_length: [400, 900]}   # RandomScenarioParams overrides
+      curriculum:                       # traffic density by training progress
+        - {until: 0.3, traffic_density: [0.0, 1.5]}
+        - {until: 1.0, traffic_density: [0.5, 8.0]}
+    env: {collision_ends: agent, reward_weights: {near_miss: 2.0}}   # parallel_env(**env)
+    normalize: {obs: true, reward: true, clip_obs: 10.0, clip_reward: 10.0}
+    ppo: {learning_rate: 3.0e-4, n_steps: 256, batch_size: 512, ..., policy_kwargs: {net_arch: [64, 64]}}
+    checkpoint: {every_agent_steps: 100000, keep: 3}
+    evaluation: {every_agent_steps: 200000, seeds: [900000, 900001], env: {}}
+
+Training seeds (``scenarios.seed_range``) and the held-out evaluation seeds
+(``evaluation.seeds``, used by the periodic evaluation callback) are checked with
+:func:`marine_cas_env.scenarios.suites.check_training_seeds`: neither may touch the block
+reserved for the evaluation suites, and the held-out seeds must lie outside the training
+range; a violation raises ``ValueError`` before anything runs.
+
+Outputs in ``out_dir``: ``config.yaml`` (the config used), ``monitor/part_NNN.monitor.csv``
+(one file per run segment: every craft episode's return ``r``, length ``l``, time ``t``,
+``is_success``, ``collision`` and the running ``agent_steps``), ``tb/`` (TensorBoard),
+``checkpoints/step_NNNNNNNNNN/`` (``model.zip``, ``vecnormalize.pkl``, ``state.json``; each
+written into a temporary directory and renamed, so a checkpoint directory is always complete;
+the ``keep`` newest are kept), ``eval.jsonl`` (one line per periodic evaluation),
+``final/`` (the last model, loadable with ``ppo:OUT/final``), ``training_curve.png`` and
+``train_summary.json`` (agent-steps, wall time, throughput).
+
+``train(..., resume=True)`` continues from the newest checkpoint: the model, optimiser and
+normalisation statistics, the agent-step counter and TensorBoard run; scenario streams restart
+on a new seed stream so the resumed segment does not replay the first one's scenarios.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from marine_cas_env.scenarios.suites import check_training_seeds
+from training.vec_env import (
+    AgentVecMonitor,
+    CurriculumStage,
+    MaskedVecNormalize,
+    MultiAgentVecEnv,
+    ScenarioSampler,
+    unwrap_multi_agent,
+)
+
+CHECKPOINT_PREFIX = "step_"
+STATE_FILE = "state.json"
+
+PPO_DEFAULTS: dict[str, Any] = {
+    "learning_rate": 3.0e-4,
+    "n_steps": 256,
+    "batch_size": 512,
+    "n_epochs": 5,
+    "gamma": 0.99,
+    "gae_lambda": 0.95,
+    "clip_range": 0.2,
+    "ent_coef": 0.0,
+    "vf_coef": 0.5,
+    "max_grad_norm": 0.5,
+    "policy_kwargs": {"net_arch": [64, 64], "log_std_init": -0.5},
+}
+"""PPO hyper-parameters used where the config's ``ppo`` section is silent."""
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """A parsed and checked training config (see the module docstring for the YAML)."""
+
+    name: str
+    budget_agent_steps: int
+    sampler: ScenarioSampler
+    algorithm: str = "PPO"
+    seed: int = 0
+    n_envs: int = 4
+    n_processes: int = 1
+    max_agents: int = 6
+    torch_threads: int = 1
+    normalize: dict[str, Any] = field(default_factory=lambda: {"obs": True, "reward": True})
+    ppo: dict[str, Any] = field(default_factory=dict)
+    checkpoint_every: int = 100_000
+    checkpoint_keep: int = 3
+    eval_every: int = 0
+    eval_seeds: tuple[int, ...] = ()
+    eval_env: dict[str, Any] = field(default_factory=dict)
+    raw: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, raw: Mapping[str, Any]) -> TrainConfig:
+        """Parse a config mapping (the YAML document).
+
+        Raises:
+            ValueError: unknown keys, bad values, or seeds that meet the evaluation block.
+        """
+        known = {
+            "name",
+            "algorithm",
+            "seed",
+            "budget_agent_steps",
+            "n_envs",
+            "n_processes",
+            "max_agents",
+            "torch_threads",
+            "scenarios",
+            "env",
+            "normalize",
+            "ppo",
+            "checkpoint",
+            "evaluation",
+        }
+        unknown = sorted(set(raw) - known)
+        if unknown:
+            raise ValueError(f"unknown training config key(s) {unknown}; valid: {sorted(known)}")
+        if "budget_agent_steps" not in raw:
+            raise ValueError("training config needs 'budget_agent_steps' (craft decisions to train on)")
+        algorithm = str(raw.get("algorithm", "PPO"))
+        if algorithm.upper() != "PPO":
+            raise ValueError(f"algorithm {algorithm!r} is not supported; use PPO")
+        scen = dict(raw.get("scenarios") or {})
+        bad = sorted(set(scen) - {"seed_range", "generator", "curriculum"})
+        if bad:
+            raise ValueError(
+                f"unknown scenarios key(s) {bad}; valid: ['curriculum', 'generator', 'seed_range']"
+            )
+        seed_range = tuple(int(s) for s in scen.get("seed_range", (1_000_000, 2_000_000)))
+        if len(seed_range) != 2:
+            raise ValueError(f"scenarios.seed_range must be [start, stop], got {scen.get('seed_range')!r}")
+        curriculum = tuple(
+            CurriculumStage(
+                until=float(s["until"]), traffic_density=tuple(float(x) for x in s["traffic_density"])
+            )
+            for s in scen.get("curriculum") or ()
+        )
+        sampler = ScenarioSampler(
+            seed_range=(seed_range[0], seed_range[1]),
+            generator=dict(scen.get("generator") or {}),
+            curriculum=curriculum,
+            env_config=dict(raw.get("env") or {}),
+        )
+        ppo = dict(raw.get("ppo") or {})
+        bad = sorted(set(ppo) - set(PPO_DEFAULTS))
+        if bad:
+            raise ValueError(f"unknown ppo key(s) {bad}; valid: {sorted(PPO_DEFAULTS)}")
+        ckpt = dict(raw.get("checkpoint") or {})
+        ev = dict(raw.get("evaluation") or {})
+        eval_seeds = tuple(int(s) for s in ev.get("seeds", ()))
+        cfg = cls(
+            name=str(raw.get("name", "ppo")),
+            algorithm="PPO",
+            budget_agent_steps=int(raw["budget_agent_steps"]),
+            sampler=sampler,
+            seed=int(raw.get("seed", 0)),
+            n_envs=int(raw.get("n_envs", 4)),
+            n_processes=int(raw.get("n_processes", 1)),
+            max_agents=int(raw.get("max_agents", 6)),
+            torch_threads=int(raw.get("torch_threads", 1)),
+            normalize={"obs": True, "reward": True, **dict(raw.get("normalize") or {})},
+            ppo={**PPO_DEFAULTS, **ppo},
+            checkpoint_every=int(ckpt.get("every_agent_steps", 100_000)),
+            checkpoint_keep=int(ckpt.get("keep", 3)),
+            eval_every=int(ev.get("every_agent_steps", 0)),
+            eval_seeds=eval_seeds,
+            eval_env=dict(ev.get("env") or {}),
+            raw=dict(raw),
+        )
+        cfg.check()
+        return cfg
+
+    @classmethod
+    def from_yaml(cls, path: str | os.PathLike[str]) -> TrainConfig:
+        """Read and parse a YAML config file."""
+        with open(path) as fh:
+            raw = yaml.safe_load(fh)
+        if not isinstance(raw, dict):
+            raise ValueError(f"{path}: a training config must be a YAML mapping")
+        return cls.from_dict(raw)
+
+    def check(self) -> None:
+        """Validate numbers and seeds.
+
+        Raises:
+            ValueError: a bad value, or seeds that meet the evaluation block or the training range.
+        """
+        for name in ("budget_agent_steps", "n_envs", "n_processes", "max_agents", "torch_threads"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"training config {name} must be >= 1, got {getattr(self, name)}")
+        if self.checkpoint_every < 1 or self.checkpoint_keep < 1:
+            raise ValueError("checkpoint.every_agent_steps and checkpoint.keep must be >= 1")
+        if self.eval_every < 0:
+            raise ValueError("evaluation.every_agent_steps must be >= 0")
+        if self.eval_every and not self.eval_seeds:
+            raise ValueError("evaluation.every_agent_steps is set but evaluation.seeds is empty")
+        if self.sampler.max_team_size > self.max_agents:
+            raise ValueError(
+                f"max_agents={self.max_agents} is smaller than the largest generated team "
+                f"({self.sampler.max_team_size}); raise max_agents or lower generator.team_size"
+            )
+        check_training_seeds([self.seed])
+        check_training_seeds(self.eval_seeds)
+        lo, hi = self.sampler.seed_range
+        overlap = sorted(s for s in self.eval_seeds if lo <= s < hi)
+        if overlap:
+            raise ValueError(
+                f"held-out evaluation seeds {overlap[:5]} lie in the training seed range [{lo}, {hi}); "
+                "choose seeds outside it"
+            )
+        bad = sorted(k for k in self.normalize if k not in ("obs", "reward", "clip_obs", "clip_reward"))
+        if bad:
+            raise ValueError(f"unknown normalize key(s) {bad}; valid: clip_obs, clip_reward, obs, reward")
+
+
+# ---------------------------------------------------------------------------------- checkpoints
+
+
+def checkpoint_dirs(out_dir: Path) -> list[Path]:
+    """Complete checkpoint directories of a run, oldest first."""
+    root = out_dir / "checkpoints"
+    if not root.is_dir():
+        return []
+    dirs = [p for p in root.iterdir() if p.is_dir() and p.name.startswith(CHECKPOINT_PREFIX)]
+    dirs = [p for p in dirs if (p / STATE_FILE).is_file() and (p / "model.zip").is_file()]
+    return sorted(dirs, key=lambda p: int(p.name[len(CHECKPOINT_PREFIX) :]))
+
+
+def latest_checkpoint(out_dir: Path) -> Path | None:
+    """The newest complete checkpoint of a run (None if there is none)."""
+    dirs = checkpoint_dirs(out_dir)
+    return dirs[-1] if dirs else None
+
+
+def _write_json(path: Path, payload: Any) -> None:
+    with open(path, "w") as fh:
+        json.dump(payload, fh, indent=2, sort_keys=True)
+        fh.write("\n")
+
+
+def save_checkpoint(target: Path, model: Any, venv: Any, state: Mapping[str, Any]) -> Path:
+    """Write ``model.zip``, ``vecnormalize.pkl`` and ``state.json`` into ``target`` atomically.
+
+    Everything goes to a temporary sibling directory first, which is then renamed to
+    ``target`` (replacing an older one), so ``target`` is either absent, the previous version
+    or complete.
+    """
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp"))
+    try:
+        model.save(str(tmp / "model.zip"))
+        if isinstance(venv, MaskedVecNormalize):
+            venv.save(str(tmp / "vecnormalize.pkl"))  # for resuming this run (trusted: our own file)
+            from training.ppo_policy import NORMALIZER_JSON, ObservationNormalizer
+
+            normalizer = ObservationNormalizer.from_vecnormalize(venv)
+            if normalizer is not None:
+                normalizer.to_json(tmp / NORMALIZER_JSON)  # what inference loads: no unpickling
+        _write_json(tmp / STATE_FILE, dict(state))
+        if target.exists():
+            old = target.with_name(f".{target.name}.old")
+            if old.exists():
+                shutil.rmtree(old)
+            os.replace(target, old)
+            os.replace(tmp, target)
+            shutil.rmtree(old)
+        else:
+            os.replace(tmp, target)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return target
+
+
+# ---------------------------------------------------------------------------------- callbacks
+
+
+def _callback_base() -> type:
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    return BaseCallback
+
+
+def make_training_callback(
+    cfg: TrainConfig, out_dir: Path, segment: int, start_wall: float, start_agent_steps: int
+) -> Any:
+    """The callback that drives budget, curriculum, checkpoints and held-out evaluation."""
+    BaseCallback = _callback_base()
+
+    class TrainingCallback(BaseCallback):  # type: ignore[misc, valid-type]
+        """Stops at the budget, advances the curriculum, checkpoints and evaluates periodically."""
+
+        def __init__(self) -> None:
+            super().__init__(verbose=0)
+            self.next_checkpoint = (start_agent_steps // cfg.checkpoint_every + 1) * cfg.checkpoint_every
+            self.next_eval = (
+                (start_agent_steps // cfg.eval_every + 1) * cfg.eval_every if cfg.eval_every else math.inf
+            )
+
+        @property
+        def agent_steps(self) -> int:
+            return unwrap_multi_agent(self.training_env).agent_steps
+
+        def _on_rollout_start(self) -> None:
+            venv = unwrap_multi_agent(self.training_env)
+            progress = min(1.0, venv.agent_steps / cfg.budget_agent_steps)
+            venv.set_progress(progress)
+            self.logger.record("train/curriculum_progress", progress)
+            self.logger.record("train/agent_steps", venv.agent_steps)
+            if venv.agent_steps >= self.next_checkpoint:
+                self.save(out_dir / "checkpoints" / f"{CHECKPOINT_PREFIX}{venv.agent_steps:010d}")
+                self.next_checkpoint = (venv.agent_steps // cfg.checkpoint_every + 1) * cfg.checkpoint_every
+                for old in checkpoint_dirs(out_dir)[: -cfg.checkpoint_keep]:
+                    shutil.rmtree(old, ignore_errors=True)
+            if venv.agent_steps >= self.next_eval:
+                self.evaluate()
+                self.next_eval = (venv.agent_steps // cfg.eval_every + 1) * cfg.eval_every
+
+        def _on_step(self) -> bool:
+            return self.agent_steps < cfg.budget_agent_steps
+
+        def state(self) -> dict[str, Any]:
+            return {
+                "agent_steps": self.agent_steps,
+                "num_timesteps": int(self.model.num_timesteps),
+                "segment": segment,
+                "wall_time_s": time.time() - start_wall,
+                "budget_agent_steps": cfg.budget_agent_steps,
+                "name": cfg.name,
+            }
+
+        def save(self, target: Path) -> None:
+            save_checkpoint(target, self.model, self.model.get_vec_normalize_env(), self.state())
+
+        def evaluate(self) -> None:
+            from training.ppo_policy import ObservationNormalizer
+
+            vn = self.model.get_vec_normalize_env()
+            normalizer = ObservationNormalizer.from_vecnormalize(vn) if vn is not None else None
+            result = evaluate_held_out(self.model, normalizer, cfg)
+            result["agent_steps"] = self.agent_steps
+            for key in ("collision_rate", "completion_rate", "mean_formation_error_m", "mean_time_s"):
+                self.logger.record(f"eval/{key}", result[key])
+            with open(out_dir / "eval.jsonl", "a") as fh:
+                fh.write(json.dumps(result, sort_keys=True) + "\n")
+
+    return TrainingCallback()
+
+
+def evaluate_held_out(model: Any, normalizer: Any, cfg: TrainConfig) -> dict[str, Any]:
+    """Run the current policy on the held-out seeds (hardest curriculum stage, default env).
+
+    Returns:
+        ``collision_rate`` (episodes with a collision), ``completion_rate``,
+        ``mean_formation_error_m``, ``mean_time_s`` and per-episode ``episodes``.
+    """
+    from marine_cas_env import parallel_env
+    from marine_cas_env.scenarios.random_gen import random_scenario
+    from training.ppo_policy import policy_from_model
+
+    params = cfg.sampler.params_at(1.0)
+    episodes = []
+    for seed in cfg.eval_seeds:
+        env = parallel_env(random_scenario(seed, params, name=f"heldout_{seed}"), **cfg.eval_env)
+        policy = policy_from_model(model, normalizer, "ppo:training", env)
+        observations, infos = env.reset(seed=seed)
+        policy.reset(seed)
+        while env.agents:
+            observations, _, _, _, infos = env.step(policy.act(observations, infos))
+        summary = env.metrics.summary()
+        env.close()
+        episodes.append(
+            {
+                "seed": seed,
+                "collisions": summary["collisions"],
+                "mission_completed": summary["mission_completed"],
+                "mean_formation_error_m": summary["mean_formation_error_m"],
+                "time_s": summary["time_s"],
+            }
+        )
+    n = max(len(episodes), 1)
+    return {
+        "collision_rate": sum(e["collisions"] > 0 for e in episodes) / n,
+        "completion_rate": sum(bool(e["mission_completed"]) for e in episodes) / n,
+        "mean_formation_error_m": float(np.mean([e["mean_formation_error_m"] for e in episodes]))
+        if episodes
+        else 0.0,
+        "mean_time_s": float(np.mean([e["time_s"] for e in episodes])) if episodes else 0.0,
+        "episodes": episodes,
+    }
+
+
+# ---------------------------------------------------------------------------------- training
+
+
+def _make_venv(
+    cfg: TrainConfig, out_dir: Path, segment: int, agent_steps: int, normalize_from: Path | None
+) -> Any:
+    base = MultiAgentVecEnv(
+        cfg.sampler,
+        n_envs=cfg.n_envs,
+        max_agents=cfg.max_agents,
+        seed=cfg.seed,
+        n_processes=cfg.n_processes,
+        stream=segment,
+        agent_steps=agent_steps,
+    )
+    monitor_dir = out_dir / "monitor"
+    monitor_dir.mkdir(parents=True, exist_ok=True)
+    venv = AgentVecMonitor(base, filename=str(monitor_dir / f"part_{segment:03d}"))
+    norm = cfg.normalize
+    if normalize_from is not None and normalize_from.is_file():
+        venv = MaskedVecNormalize.load(str(normalize_from), venv)
+        venv.training = True
+    elif norm.get("obs", True) or norm.get("reward", True):
+        venv = MaskedVecNormalize(
+            venv,
+            norm_obs=bool(norm.get("obs", True)),
+            norm_reward=bool(norm.get("reward", True)),
+            clip_obs=float(norm.get("clip_obs", 10.0)),
+            clip_reward=float(norm.get("clip_reward", 10.0)),
+            gamma=float(cfg.ppo["gamma"]),
+        )
+    return venv
+
+
+def train(
+    config_path: str | os.PathLike[str], out_dir: str | os.PathLike[str], resume: bool = False
+) -> dict[str, Any]:
+    """Train (or resume) a PPO run; returns the ``train_summary.json`` content.
+
+    Args:
+        config_path: the YAML config.
+        out_dir: run directory (created).
+        resume: continue from the newest checkpoint in ``out_dir`` (a fresh start if none).
+
+    Raises:
+        ValueError: a bad config, seeds that meet the evaluation block, or an ``out_dir``
+            that already holds checkpoints while ``resume`` is False.
+    """
+    import torch
+    from stable_baselines3 import PPO
+
+    cfg = TrainConfig.from_yaml(config_path)
+    out = Path(out_dir)
+    latest = latest_checkpoint(out)
+    if latest is not None and not resume:
+        raise ValueError(
+            f"{out} already holds checkpoints (newest {latest.name}); pass --resume or another --out"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "config.yaml", "w") as fh:
+        yaml.safe_dump(cfg.raw, fh, sort_keys=False)
+    torch.set_num_threads(cfg.torch_threads)
+
+    state: dict[str, Any] = {"agent_steps": 0, "segment": -1, "wall_time_s": 0.0}
+    if latest is not None:
+        state = json.loads((latest / STATE_FILE).read_text())
+    segment = int(state["segment"]) + 1
+    start_agent_steps = int(state["agent_steps"])
+    if start_agent_steps >= cfg.budget_agent_steps:
+        summary = (
+            json.loads((out / "train_summary.json").read_text())
+            if (out / "train_summary.json").is_file()
+            else {}
+        )
+        return {**summary, "resumed_from": str(latest), "note": "budget already reached"}
+
+    venv = _make_venv(cfg, out, segment, start_agent_steps, latest / "vecnormalize.pkl" if latest else None)
+    try:
+        if latest is not None:
+            model = PPO.load(
+                str(latest / "model.zip"), env=venv, device="cpu", tensorboard_log=str(out / "tb")
+            )
+            model.set_random_seed(cfg.seed + segment)
+        else:
+            model = PPO(
+                "MlpPolicy",
+                venv,
+                seed=cfg.seed,
+                device="cpu",
+                verbose=0,
+                tensorboard_log=str(out / "tb"),
+                **cfg.ppo,
+            )
+        t0 = time.time()
+        callback = make_training_callback(
+            cfg, out, segment, t0 - float(state.get("wall_time_s", 0.0)), start_agent_steps
+        )
+        model.learn(
+            total_timesteps=10**12,
+            callback=callback,
+            tb_log_name=cfg.name,
+            reset_num_timesteps=latest is None,
+            progress_bar=False,
+        )
+        learn_s = time.time() - t0
+        agent_steps = unwrap_multi_agent(venv).agent_steps
+        final_state = {**callback.state(), "agent_steps": agent_steps}
+        save_checkpoint(
+            out / "checkpoints" / f"{CHECKPOINT_PREFIX}{agent_steps:010d}", model, venv, final_state
+        )
+        for old in checkpoint_dirs(out)[: -cfg.checkpoint_keep]:
+            shutil.rmtree(old, ignore_errors=True)
+        save_checkpoint(out / "final", model, venv, final_state)
+    finally:
+        venv.close()
+    if cfg.eval_every and cfg.eval_seeds:
+        from training.ppo_policy import load_model
+
+        final_model, normalizer = load_model(out / "final")
+        result = evaluate_held_out(final_model, normalizer, cfg)
+        result["agent_steps"] = agent_steps
+        result["final"] = True
+        with open(out / "eval.jsonl", "a") as fh:
+            fh.write(json.dumps(result, sort_keys=True) + "\n")
+    done = agent_steps - start_agent_steps
+    summary = {
+        "name": cfg.name,
+        "agent_steps": agent_steps,
+        "segment": segment,
+        "segment_agent_steps": done,
+        "segment_learn_wall_s": learn_s,
+        "agent_steps_per_s": done / learn_s if learn_s > 0 else None,
+        "n_envs": cfg.n_envs,
+        "n_processes": cfg.n_processes,
+        "total_wall_time_s": final_state["wall_time_s"],
+        "resumed_from": str(latest) if latest is not None else None,
+    }
+    _write_json(out / "train_summary.json", summary)
+    try:
+        plot_training_curve(out, out / "training_curve.png", title=cfg.name)
+    except (ValueError, OSError) as exc:  # a run too short to plot still trains
+        summary["plot_error"] = str(exc)
+    return summary
+
+
+# ---------------------------------------------------------------------------------- curves
+
+
+def read_monitor(out_dir: Path) -> dict[str, np.ndarray]:
+    """All craft episodes of a run's monitor files: ``agent_steps``, ``r``, ``l``, ``is_success``, ``collision``."""
+    import csv
+
+    cols: dict[str, list[float]] = {k: [] for k in ("agent_steps", "r", "l", "is_success", "collision")}
+    for path in sorted((out_dir / "monitor").glob("part_*.monitor.csv")):
+        with open(path) as fh:
+            next(fh)  # the JSON header line
+            for row in csv.DictReader(fh):
+                for k in cols:
+                    v = row.get(k, "")
+                    cols[k].append(float(v == "True") if v in ("True", "False") else float(v or "nan"))
+    arrays = {k: np.array(v) for k, v in cols.items()}
+    order = np.argsort(arrays["agent_steps"], kind="stable")
+    return {k: v[order] for k, v in arrays.items()}
+
+
+def _rolling(x: np.ndarray, window: int) -> np.ndarray:
+    out = np.empty_like(x)
+    c = np.cumsum(np.insert(x, 0, 0.0))
+    for i in range(len(x)):
+        lo = max(0, i + 1 - window)
+        out[i] = (c[i + 1] - c[lo]) / (i + 1 - lo)
+    return out
+
+
+def plot_training_curve(out_dir: Path, path: Path, window: int = 100, title: str | None = None) -> Path:
+    """Plot episode return, success and collision rates against agent-steps (and held-out evals).
+
+    Raises:
+        ValueError: no finished episode in the monitor files.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data = read_monitor(out_dir)
+    if data["r"].size == 0:
+        raise ValueError(f"no finished episodes in {out_dir / 'monitor'}")
+    x = data["agent_steps"]
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
+    axes[0].plot(x, data["r"], ".", ms=2, alpha=0.25, color="tab:blue")
+    axes[0].plot(
+        x,
+        _rolling(data["r"], window),
+        color="tab:blue",
+        label=f"craft episode return ({window}-episode mean)",
+    )
+    axes[0].set_ylabel("return")
+    axes[0].legend(loc="lower right", fontsize=8)
+    axes[0].grid(alpha=0.3)
+    axes[1].plot(
+        x, _rolling(data["is_success"], window), color="tab:green", label="mission completed (training)"
+    )
+    axes[1].plot(x, _rolling(data["collision"], window), color="tab:red", label="collision (training)")
+    evals = out_dir / "eval.jsonl"
+    if evals.is_file():
+        rows = [json.loads(line) for line in evals.read_text().splitlines() if line.strip()]
+        if rows:
+            ex = [r["agent_steps"] for r in rows]
+            axes[1].plot(
+                ex,
+                [r["completion_rate"] for r in rows],
+                "o--",
+                color="tab:green",
+                label="completed (held-out)",
+            )
+            axes[1].plot(
+                ex, [r["collision_rate"] for r in rows], "o--", color="tab:red", label="collision (held-out)"
+            )
+    axes[1].set_ylabel(f"rate ({window}-episode mean)")
+    axes[1].set_xlabel("agent-steps")
+    axes[1].set_ylim(-0.02, 1.02)
+    axes[1].legend(loc="upper left", fontsize=8)
+    axes[1].grid(alpha=0.3)
+    fig.suptitle(f"PPO training: {title or out_dir.name}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+SHIPPED_FILES = ("model.zip", "normalizer.json", "state.json")
+
+
+def export_run(
+    run_dir: str | os.PathLike[str], target: str | os.PathLike[str], episodes: Sequence[tuple[str, str]]
+) -> Path:
+    """Copy a finished run's final policy into ``target`` with what documents it.
+
+    ``target`` receives ``model.zip``, ``normalizer.json``, ``state.json`` (from
+    ``run_dir/final``), ``config.yaml``, ``train_summary.json``, ``eval.jsonl``, the monitor
+    log (``monitor.csv``, all segments), ``training_curve.png`` and ``metrics.json``: the
+    policy's metrics on ``episodes`` (``(suite, episode_id)`` pairs), which
+    ``tests/test_training.py`` replays.
+    """
+    from training.ppo_policy import write_checkpoint_metrics
+
+    run = Path(run_dir)
+    out = Path(target)
+    out.mkdir(parents=True, exist_ok=True)
+    for name in SHIPPED_FILES:
+        shutil.copy2(run / "final" / name, out / name)
+    for name in ("config.yaml", "train_summary.json", "eval.jsonl"):
+        if (run / name).is_file():
+            shutil.copy2(run / name, out / name)
+    parts = sorted((run / "monitor").glob("part_*.monitor.csv"))
+    with open(out / "monitor.csv", "w") as fh:
+        for k, part in enumerate(parts):
+            lines = part.read_text().splitlines(keepends=True)
+            fh.writelines(lines if k == 0 else lines[2:])
+    cfg_name = yaml.safe_load((run / "config.yaml").read_text()).get("name", run.name)
+    plot_training_curve(run, out / "training_curve.png", title=str(cfg_name))
+    write_checkpoint_metrics(out / "model.zip", episodes)
+    return out
