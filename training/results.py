@@ -90,6 +90,18 @@ def _group_table(policies: Sequence[str], summaries: Sequence[Mapping[str, Any]]
     return "\n".join(lines)
 
 
+SHIPPED_CHECKPOINTS = ("training/checkpoints/ppo_small",)
+"""Learned policies shipped in the repository, evaluated by default as ``ppo:DIR``."""
+
+
+def shipped_learned_policies() -> list[str]:
+    """``ppo:DIR`` specs of the shipped checkpoints that exist (paths relative to the repo root)."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    return [f"ppo:{d}" for d in SHIPPED_CHECKPOINTS if (root / d / "model.zip").is_file()]
+
+
 def write_results_md(
     out_path: str | os.PathLike[str] = DEFAULT_OUT,
     suites: Sequence[str] = DEFAULT_SUITES,
@@ -104,7 +116,8 @@ def write_results_md(
     Args:
         out_path: the Markdown file to write (atomically).
         suites: suite names.
-        policies: policy specs; None = every registered policy (:func:`baselines.list_policies`).
+        policies: policy specs; None = every registered policy (:func:`baselines.list_policies`)
+            plus the shipped learned policy (``ppo:training/checkpoints/ppo_small``) when present.
         runs_dir: where the evaluation directories go (``RUNS_DIR/SUITE/POLICY``).
         workers: local worker processes per evaluation.
         episodes: only the first ``episodes`` of each suite (all of a shorter suite; a quick run,
@@ -123,7 +136,7 @@ def write_results_md(
     from training.compare import markdown_table, plot_bars
     from training.evaluate import check_policy_spec, evaluate, write_text_atomic
 
-    chosen = list(policies) if policies is not None else list_policies()
+    chosen = list(policies) if policies is not None else list_policies() + shipped_learned_policies()
     if not chosen:
         raise ValueError("no policy to evaluate")
     for s in suites:
