@@ -90,6 +90,9 @@ def _group_table(policies: Sequence[str], summaries: Sequence[Mapping[str, Any]]
     return "\n".join(lines)
 
 
+RESULTS_NOTES = "results_notes.md"
+"""Hand-written reading of the tables (``training/results_notes.md``), appended to RESULTS.md."""
+
 SHIPPED_CHECKPOINTS = ("training/checkpoints/ppo_small",)
 """Learned policies shipped in the repository, evaluated by default as ``ppo:DIR``."""
 
@@ -194,6 +197,9 @@ def write_results_md(
         if groups:
             lines += ["", groups]
         lines += ["", f"Bar plots: `{runs / suite / 'compare.png'}`."]
+    notes = Path(__file__).resolve().parent / RESULTS_NOTES
+    if notes.is_file():
+        lines += ["", notes.read_text().rstrip()]
     return write_text_atomic(Path(out_path), "\n".join(lines) + "\n")
 
 
