@@ -52,6 +52,7 @@ expected. All problems of a file are collected (``err.problems``), so one run of
 
 from __future__ import annotations
 
+import abc
 import dataclasses
 import difflib
 import json
@@ -229,24 +230,24 @@ def _join(path: str, key: str) -> str:
 # ------------------------------------------------------------------------------------ schema nodes
 
 
-class Node:
+class Node(abc.ABC):
     """One kind of value in a scenario file: converts file data to dataclass values and back."""
 
+    @abc.abstractmethod
     def expected(self) -> str:
         """Human description of the accepted values (used in error messages)."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def load(self, value: Any, path: str, ctx: _Context) -> Any:
         """Convert a parsed file value to the dataclass value, or record a problem and return FAIL."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def dump(self, value: Any) -> Any:
         """Convert a dataclass value to plain data (dict / list / str / float / int / None)."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def json_schema(self) -> dict[str, Any]:
         """JSON Schema (draft 2020-12) of the accepted values."""
-        raise NotImplementedError
 
     def wrong(self, value: Any, path: str, ctx: _Context) -> _Fail:
         """Record "expected ..., found ..."."""
