@@ -216,6 +216,37 @@ def disc_time_to_collision(
     return np.where(c <= 0.0, np.where(pw > 0.0, 0.0, np.inf), tau)
 
 
+def _strip_entry(
+    v: FloatArray, a: FloatArray, seg_b: FloatArray, radius: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Side-strip entry times of inflated segments, shared by the capsule and polygon tests.
+
+    ``t = (sign(d0) R - d0) / (n.v)`` with ``d0 = -n.A`` (see :func:`capsule_time_to_collision`),
+    ``inf`` where the strip is not entered. Returns ``(t, d0, along0, length, tx, ty)``.
+    """
+    ab = np.asarray(seg_b, dtype=float) - a
+    length = np.hypot(ab[..., 0], ab[..., 1])
+    tx = ab[..., 0] / np.maximum(length, _EPS)
+    ty = ab[..., 1] / np.maximum(length, _EPS)
+    d0 = ty * a[..., 0] - tx * a[..., 1]  # n = (-ty, tx); d0 = n.(0 - A)
+    along0 = -(tx * a[..., 0] + ty * a[..., 1])  # the point's coordinate along A->B
+    rate = -ty * v[..., 0] + tx * v[..., 1]  # n.v
+    along_rate = tx * v[..., 0] + ty * v[..., 1]
+    sign = np.where(d0 >= 0.0, 1.0, -1.0)
+    moving = np.abs(rate) > _EPS
+    t_line = (sign * radius - d0) / np.where(moving, rate, 1.0)
+    s_hit = along0 + along_rate * t_line
+    ok = (
+        moving
+        & (np.abs(d0) > radius)
+        & (rate * sign < 0.0)
+        & (t_line >= 0.0)
+        & (s_hit >= 0.0)
+        & (s_hit <= length)
+    )
+    return np.where(ok, t_line, np.inf), d0, along0, length, tx, ty
+
+
 def capsule_time_to_collision(
     velocities: FloatArray, seg_a: FloatArray, seg_b: FloatArray, radius: float
 ) -> FloatArray:
@@ -242,27 +273,8 @@ def capsule_time_to_collision(
     a = np.asarray(seg_a, dtype=float)
     b = np.asarray(seg_b, dtype=float)
     tau = np.minimum(disc_time_to_collision(a, v, radius), disc_time_to_collision(b, v, radius))
-    ab = b - a
-    length = np.hypot(ab[..., 0], ab[..., 1])
-    tx = ab[..., 0] / np.maximum(length, _EPS)
-    ty = ab[..., 1] / np.maximum(length, _EPS)
-    d0 = ty * a[..., 0] - tx * a[..., 1]  # n = (-ty, tx); d0 = n.(0 - A)
-    along0 = -(tx * a[..., 0] + ty * a[..., 1])  # the point's coordinate along A->B
-    rate = -ty * v[..., 0] + tx * v[..., 1]  # n.v
-    along_rate = tx * v[..., 0] + ty * v[..., 1]
-    sign = np.where(d0 >= 0.0, 1.0, -1.0)
-    moving = np.abs(rate) > _EPS
-    t_line = (sign * radius - d0) / np.where(moving, rate, 1.0)
-    s_hit = along0 + along_rate * t_line
-    ok = (
-        moving
-        & (np.abs(d0) > radius)
-        & (rate * sign < 0.0)
-        & (t_line >= 0.0)
-        & (s_hit >= 0.0)
-        & (s_hit <= length)
-    )
-    tau = np.minimum(tau, np.where(ok, t_line, np.inf))
+    t_strip, _, along0, length, tx, ty = _strip_entry(v, a, b, radius)
+    tau = np.minimum(tau, t_strip)
     # Inside the capsule already (margin violated): only closing velocities collide.
     s_near = np.clip(along0, 0.0, length)
     near_x = a[..., 0] + s_near * tx
@@ -297,27 +309,8 @@ def polygon_time_to_collision(
     v = np.asarray(velocities, dtype=float)[:, None, :]
     tau = disc_time_to_collision(vertices, v, radius).min(axis=1)
     a = np.asarray(seg_a, dtype=float)
-    ab = np.asarray(seg_b, dtype=float) - a
-    length = np.hypot(ab[..., 0], ab[..., 1])
-    tx = ab[..., 0] / np.maximum(length, _EPS)
-    ty = ab[..., 1] / np.maximum(length, _EPS)
-    d0 = ty * a[..., 0] - tx * a[..., 1]
-    along0 = -(tx * a[..., 0] + ty * a[..., 1])
-    rate = -ty * v[..., 0] + tx * v[..., 1]
-    along_rate = tx * v[..., 0] + ty * v[..., 1]
-    sign = np.where(d0 >= 0.0, 1.0, -1.0)
-    moving = np.abs(rate) > _EPS
-    t_line = (sign * radius - d0) / np.where(moving, rate, 1.0)
-    s_hit = along0 + along_rate * t_line
-    ok = (
-        moving
-        & (np.abs(d0) > radius)
-        & (rate * sign < 0.0)
-        & (t_line >= 0.0)
-        & (s_hit >= 0.0)
-        & (s_hit <= length)
-    )
-    tau = np.minimum(tau, np.where(ok, t_line, np.inf).min(axis=1))
+    t_strip, d0, along0, length, tx, ty = _strip_entry(v, a, seg_b, radius)
+    tau = np.minimum(tau, t_strip.min(axis=1))
     inside = (np.abs(d0) <= radius) & (along0 >= 0.0) & (along0 <= length)
     if np.any(inside):
         near_x = a[..., 0] + along0 * tx
