@@ -40,27 +40,6 @@ def static_track_id(obstacle_id: int) -> int:
     return -(int(obstacle_id) + 1)
 
 
-def _clear(
-    track_id: int, eps: float, t0: float, delta: float, times: FloatArray, own: FloatArray, lower: FloatArray
-) -> ConflictPrediction:
-    """A no-collision prediction when a bounding circle already clears the window (distances are lower bounds)."""
-    k = int(np.argmin(lower))
-    return ConflictPrediction(
-        track_id=track_id,
-        collision=False,
-        eps=eps,
-        t0=t0,
-        delta=delta,
-        times=times,
-        own_positions=own,
-        obstacle_positions=np.repeat(own[k : k + 1], len(times), axis=0),
-        distances=lower,
-        min_distance=float(lower[k]),
-        t_min=float(times[k]),
-        nearly_static=True,
-    )
-
-
 def predict_static_conflicts(
     polygons: Mapping[int, FloatArray],
     plan: OwnPlan,
@@ -85,12 +64,9 @@ def predict_static_conflicts(
     for oid, vertices in polygons.items():
         centre = vertices.mean(axis=0)
         reach = float(np.sqrt(((vertices - centre) ** 2).sum(axis=1).max()))
-        rough = np.sqrt(((own - centre) ** 2).sum(axis=1)) - reach  # lower bound of the distance
-        if rough.min() >= eps:
-            out.append(_clear(static_track_id(oid), eps, t0, delta, times, own, rough))
-            continue
-        d = polygon_distance(own, vertices)
-        inside = d < eps
+        d = np.sqrt(((own - centre) ** 2).sum(axis=1)) - reach  # a lower bound of the distance ...
+        if d.min() < eps:
+            d = polygon_distance(own, vertices)  # ... replaced by the exact one only when it matters
         k = int(np.argmin(d))
         common = {
             "track_id": static_track_id(oid),
@@ -105,6 +81,7 @@ def predict_static_conflicts(
             "t_min": float(times[k]),
             "nearly_static": True,
         }
+        inside = d < eps
         if not inside.any():
             out.append(ConflictPrediction(collision=False, **common))
             continue
