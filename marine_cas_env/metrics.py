@@ -14,15 +14,31 @@ Keys of :meth:`EpisodeMetrics.summary` (all JSON-serialisable):
 * ``final_formation_error_m``: that spread at the last step.
 * ``path_length_m`` (per agent), ``extra_path_length_ratio``: sailed length / gamma progress - 1,
   averaged over craft.
+* ``mean_formation_position_error_m``, ``max_formation_position_error_m``: distance of each craft
+  to its formation slot ``|p_i - P_i(gamma_bar)|``, ``gamma_bar`` the mean path parameter of the
+  active craft (the formation paths share gamma, so ``P_i(gamma_bar)`` is where craft i would be
+  if the team were in formation at the team's mean progress); mean over craft and steps, max.
+* Encounters with non-team vessels (:mod:`marine_cas_env.encounters`): ``encounters`` (one dict
+  per encounter: class, onset and achieved DCPA/TCPA, clearance, COLREG compliance),
+  ``n_encounters``, ``n_risk_encounters``, ``min_dcpa_m``, ``colreg_give_way_encounters``,
+  ``colreg_compliant_encounters``. Present when the env gave :meth:`EpisodeMetrics.start` its
+  world; otherwise empty (no encounters).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from marine_cas_env.encounters import EncounterLog, EncounterParams
+
+if TYPE_CHECKING:
+    from marine_cas_env.core.world import World
+    from marine_cas_env.guidance.path import Path
 
 FloatArray = NDArray[np.float64]
 
@@ -54,15 +70,45 @@ class EpisodeMetrics:
     path_length: FloatArray = field(default_factory=lambda: np.zeros(0))
     gamma_start: FloatArray = field(default_factory=lambda: np.zeros(0))
     gamma_last: FloatArray = field(default_factory=lambda: np.zeros(0))
+    slot_error_sum: float = 0.0
+    slot_error_count: int = 0
+    slot_error_max: float = 0.0
+    encounter_params: EncounterParams = field(default_factory=EncounterParams)
     _in_contact: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    _world: World | None = None
+    _paths: tuple[Path, ...] = ()
+    _encounters: EncounterLog | None = None
 
-    def start(self, gammas: FloatArray) -> None:
-        """Begin an episode at the initial path parameters."""
+    def start(
+        self, gammas: FloatArray, world: World | None = None, paths: tuple[Path, ...] | list[Path] = ()
+    ) -> None:
+        """Begin an episode at the initial path parameters.
+
+        Args:
+            gammas: (N,) initial path parameters.
+            world: the simulation world; with it the encounters with non-team vessels are
+                recorded from ground truth after every step.
+            paths: each craft's formation path (sharing gamma); with them the distance to the
+                formation slot is recorded.
+        """
         n = len(self.agents)
         self.path_length = np.zeros(n)
         self.gamma_start = np.asarray(gammas, dtype=float).copy()
         self.gamma_last = self.gamma_start.copy()
         self._in_contact = np.zeros(n, dtype=bool)
+        self._world = world
+        self._paths = tuple(paths)
+        if self._paths and len(self._paths) != n:
+            raise ValueError(f"EpisodeMetrics.start: got {len(self._paths)} paths for {n} craft")
+        self._encounters = None
+        if world is not None:
+            self._encounters = EncounterLog(
+                self.agents,
+                world.radii,
+                world.fleet.radii,
+                self.encounter_params,
+                sensor_range=world.radar.params.max_range,
+            )
 
     def record_step(
         self,
@@ -95,7 +141,30 @@ class EpisodeMetrics:
             self.formation_sum += spread
             self.formation_max = max(self.formation_max, spread)
             self.formation_last = spread
+            if self._paths and self._world is not None:
+                self._record_slot_error(float(g.mean()), active)
         self.gamma_last = np.where(active, gammas, self.gamma_last)
+        world = self._world
+        if self._encounters is not None and world is not None:
+            self._encounters.record(
+                world.time,
+                world.eta[:, :2],
+                world.eta[:, 2],
+                world.velocities(),
+                world.obstacle_states(),
+                cross_track,
+                active,
+            )
+
+    def _record_slot_error(self, gamma_bar: float, active: NDArray[np.bool_]) -> None:
+        """Fold in ``|p_i - P_i(gamma_bar)|`` of the active craft (m)."""
+        assert self._world is not None
+        for i in np.flatnonzero(active):
+            slot = np.asarray(self._paths[i].point(gamma_bar), dtype=float).reshape(2)
+            err = float(np.hypot(*(self._world.eta[i, :2] - slot)))
+            self.slot_error_sum += err
+            self.slot_error_count += 1
+            self.slot_error_max = max(self.slot_error_max, err)
 
     def complete(self, time: float) -> None:
         """Mark the mission as completed at ``time`` (s)."""
@@ -103,8 +172,20 @@ class EpisodeMetrics:
             self.mission_completed = True
             self.completion_time = time
 
-    def summary(self) -> dict[str, object]:
+    def summary(self) -> dict[str, Any]:
         """JSON-ready summary (see the module docstring for the keys)."""
+        encounters: dict[str, Any] = (
+            self._encounters.summary()
+            if self._encounters is not None
+            else {
+                "encounters": [],
+                "n_encounters": 0,
+                "n_risk_encounters": 0,
+                "min_dcpa_m": None,
+                "colreg_give_way_encounters": 0,
+                "colreg_compliant_encounters": 0,
+            }
+        )
         progress = np.maximum(self.gamma_last - self.gamma_start, 1e-9)
         extra = self.path_length / progress - 1.0
         min_all = min(self.min_obstacle, self.min_static, self.min_teammate)
@@ -126,4 +207,9 @@ class EpisodeMetrics:
             "final_formation_error_m": float(self.formation_last),
             "path_length_m": {a: float(v) for a, v in zip(self.agents, self.path_length, strict=True)},
             "extra_path_length_ratio": float(np.mean(extra)) if extra.size else 0.0,
+            "mean_formation_position_error_m": (
+                self.slot_error_sum / self.slot_error_count if self.slot_error_count else None
+            ),
+            "max_formation_position_error_m": float(self.slot_error_max) if self.slot_error_count else None,
+            **encounters,
         }

@@ -295,3 +295,77 @@ def test_results_md_quick(tmp_path: Path) -> None:
     assert "team size 1 (1)" in text
     assert (runs / "paper" / "path_following" / "episodes.jsonl").exists()
     assert (runs / "paper" / "compare.png").exists()
+
+
+def _encounter(dcpa: float, cls: str, compliant: bool | None, risk: bool = True) -> dict:
+    return {"dcpa_m": dcpa, "class": cls, "colreg_compliant": compliant, "risk": risk}
+
+
+def test_aggregate_pools_encounters_and_maneuvers() -> None:
+    from training.evaluate import aggregate
+
+    records = [
+        {
+            "collisions": 0,
+            "encounters": [
+                _encounter(10.0, "head_on", True),
+                _encounter(20.0, "crossing_give_way", False),
+                _encounter(80.0, "crossing_stand_on", None, risk=False),
+            ],
+            "time_in_state_s": {"mission": 90.0, "avoid_speed": 10.0, "avoid_replan": 0.0},
+            "n_replans": 1,
+            "n_speed_corrections": 2,
+        },
+        {
+            "collisions": 1,
+            "encounters": [_encounter(2.0, "overtaking", False), _encounter(30.0, "crossing_stand_on", None)],
+            "time_in_state_s": {"mission": 50.0, "avoid_speed": 0.0, "avoid_replan": 50.0},
+            "n_replans": 3,
+            "n_speed_corrections": 0,
+        },
+        {"collisions": 0, "encounters": [], **dict.fromkeys(("time_in_state_s", "n_replans", "n_speed_corrections"))},
+    ]
+    agg = aggregate(records)
+    assert agg["n_encounters"] == 5 and agg["n_risk_encounters"] == 4
+    risk_dcpa = [10.0, 20.0, 2.0, 30.0]
+    assert agg["worst_dcpa_m"] == 2.0
+    assert agg["dcpa_median_m"] == pytest.approx(15.0)
+    assert agg["dcpa_p5_m"] == pytest.approx(float(__import__("numpy").percentile(risk_dcpa, 5)))
+    assert agg["colreg_give_way_encounters"] == 3
+    assert agg["colreg_compliance_rate"] == pytest.approx(1 / 3)
+    lo, hi = agg["colreg_compliance_rate_ci95"]
+    assert 0.0 < lo < 1 / 3 < hi < 1.0
+    assert agg["colreg_compliance_head_on"] == 1.0
+    assert agg["colreg_compliance_crossing_give_way"] == 0.0
+    assert agg["colreg_compliance_overtaking"] == 0.0
+    # Maneuvers: only the two records with a supervisor count.
+    assert agg["mean_replans"] == 2.0 and agg["mean_speed_corrections"] == 1.0
+    assert agg["time_fraction_mission"] == pytest.approx(140.0 / 200.0)
+    assert agg["time_fraction_avoid_replan"] == pytest.approx(50.0 / 200.0)
+    assert agg["time_fraction_avoiding"] == pytest.approx(60.0 / 200.0)
+
+
+def test_aggregate_without_encounters_or_supervisor_gives_none() -> None:
+    from training.evaluate import aggregate
+
+    agg = aggregate([{"collisions": 0, "encounters": []}])
+    assert agg["n_encounters"] == 0 and agg["dcpa_median_m"] is None
+    assert agg["colreg_compliance_rate"] is None and agg["colreg_compliance_rate_ci95"] is None
+    assert agg["mean_replans"] is None and agg["time_fraction_avoiding"] is None
+
+
+def test_cas_episode_records_encounters_and_supervisor_time() -> None:
+    from training.evaluate import run_suite_episode
+
+    record = run_suite_episode("paper", "cas", "paper/paper_fig6")
+    assert record["mission_completed"] and record["collisions"] == 0
+    assert record["n_encounters"] == len(record["encounters"]) >= 1
+    assert record["min_dcpa_m"] == pytest.approx(min(e["dcpa_m"] for e in record["encounters"]))
+    times = record["time_in_state_s"]
+    assert set(times) == {"mission", "avoid_speed", "avoid_replan"}
+    assert sum(times.values()) == pytest.approx(record["time_s"], abs=1.0 + 1e-9)
+    assert record["n_replans"] >= 1  # Fig. 6: the long conflict makes a virtual obstacle and a re-plan
+    baseline = run_suite_episode("paper", "path_following", "paper/paper_fig6")
+    assert baseline["time_in_state_s"] is None and baseline["n_replans"] is None
+    [enc] = baseline["encounters"]
+    assert enc["clearance_m"] <= 0.0 and enc["colreg_compliant"] is False  # it collides

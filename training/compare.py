@@ -44,6 +44,10 @@ def _pct(x: float) -> str:
     return f"{100.0 * x:.1f} %"
 
 
+def _int(x: float) -> str:
+    return f"{x:.0f}"
+
+
 def _f1(x: float) -> str:
     return f"{x:.1f}"
 
@@ -61,11 +65,25 @@ ROWS: tuple[MetricRow, ...] = (
     MetricRow("mean min separation (m)", "mean_min_separation_m", _f2, "high"),
     MetricRow("5th pct min separation (m)", "min_separation_p5_m", _f2, "high"),
     MetricRow("worst min separation (m)", "worst_min_separation_m", _f2, "high"),
+    MetricRow("risk encounters (pooled)", "n_risk_encounters", _int),
+    MetricRow("5th pct DCPA, risk encounters (m)", "dcpa_p5_m", _f2, "high"),
+    MetricRow("median DCPA, risk encounters (m)", "dcpa_median_m", _f2),
+    MetricRow(
+        "COLREG-compliant give-way (95 % CI)",
+        "colreg_compliance_rate",
+        _pct,
+        "high",
+        "colreg_compliance_rate_ci95",
+    ),
     MetricRow("mean extra path length", "mean_extra_path_length_ratio", _pct),
     MetricRow("mean formation error (m)", "mean_formation_error_m", _f2),
     MetricRow("mean max formation error (m)", "mean_max_formation_error_m", _f2),
     MetricRow("mean cross-track error (m)", "mean_cross_track_m", _f2),
     MetricRow("mean max cross-track error (m)", "mean_max_cross_track_m", _f2),
+    MetricRow("mean distance to formation slot (m)", "mean_formation_position_error_m", _f2),
+    MetricRow("re-plans per episode", "mean_replans", _f1),
+    MetricRow("speed corrections per episode", "mean_speed_corrections", _f1),
+    MetricRow("share of time avoiding", "time_fraction_avoiding", _pct),
     MetricRow("decision time per step (ms)", "mean_decision_time_ms", _f2, "low"),
 )
 """Rows of the comparison table, in order."""

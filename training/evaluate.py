@@ -186,6 +186,38 @@ def suite_subgroup(suite: str, index: int, scenario: Any) -> str | None:
     return None
 
 
+MANEUVER_FIELDS: tuple[str, ...] = ("time_in_state_s", "n_replans", "n_speed_corrections")
+"""Record fields from the policy's own counters (None for policies without a supervisor)."""
+
+
+def policy_maneuver_stats(policy: Any) -> dict[str, Any]:
+    """Team totals of a policy's supervisor counters (SPEC 6: time per state, maneuver counts).
+
+    A policy exposing ``summary() -> {agent: {"time_in_state": {state: s}, "n_replans": int,
+    "n_speed_corrections": int, ...}}`` (the ``cas`` policy) gives ``time_in_state_s`` (seconds
+    summed over the craft, per supervisor state), ``n_replans`` and ``n_speed_corrections``
+    (summed over the craft); any other policy gives None for each (:data:`MANEUVER_FIELDS`).
+    Clock readings in the policy's summary are left out, so records stay deterministic.
+    """
+    empty: dict[str, Any] = dict.fromkeys(MANEUVER_FIELDS)
+    summary = getattr(policy, "summary", None)
+    if not callable(summary):
+        return empty
+    per_agent = summary()
+    if not isinstance(per_agent, Mapping) or not per_agent:
+        return empty
+    time_in: dict[str, float] = {}
+    replans = corrections = 0
+    for stats in per_agent.values():
+        if not isinstance(stats, Mapping) or "time_in_state" not in stats:
+            return empty
+        for state, seconds in stats["time_in_state"].items():
+            time_in[str(state)] = time_in.get(str(state), 0.0) + float(seconds)
+        replans += int(stats.get("n_replans", 0))
+        corrections += int(stats.get("n_speed_corrections", 0))
+    return {"time_in_state_s": time_in, "n_replans": replans, "n_speed_corrections": corrections}
+
+
 def run_suite_episode(
     suite: str, policy: str, episode_id: str, prefixes: Mapping[str, str] | None = None
 ) -> Record:
@@ -200,7 +232,8 @@ def run_suite_episode(
     Record fields: ``suite``, ``policy``, ``episode_id``, ``episode_index`` (position in the
     suite), ``scenario`` (name), ``env_seed``, ``version`` (package), ``n_agents``,
     ``n_dynamic_obstacles``, ``n_static_obstacles``, ``subgroup`` (:func:`suite_subgroup`), every key of
-    :meth:`marine_cas_env.metrics.EpisodeMetrics.summary`, and the timing fields
+    :meth:`marine_cas_env.metrics.EpisodeMetrics.summary` (encounters with DCPA/TCPA and COLREG
+    compliance included), the maneuver counters of :func:`policy_maneuver_stats`, and the timing fields
     (:data:`TIMING_FIELDS`): ``wall_time_s`` (whole episode, env construction included),
     ``decision_time_ms_mean`` / ``decision_time_ms_max`` (time of one ``policy.act`` call for
     the whole team, per env step).
@@ -225,6 +258,7 @@ def run_suite_episode(
             decision_times.append(time.perf_counter() - t_act)
             observations, _, _, _, infos = env.step(actions)
         metrics = env.metrics.summary()
+        maneuvers = policy_maneuver_stats(agent_policy)
     finally:
         env.close()
     record: Record = {
@@ -241,6 +275,7 @@ def run_suite_episode(
         "subgroup": suite_subgroup(suite, the_suite.episode_ids.index(episode_id), scenario),
     }
     record.update(metrics)
+    record.update(maneuvers)
     ms = [1000.0 * t for t in decision_times]
     record["decision_time_ms_mean"] = _finite(statistics.fmean(ms)) if ms else None
     record["decision_time_ms_max"] = max(ms) if ms else None
@@ -441,7 +476,15 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     ``mean_min_separation_m``, ``min_separation_p5_m``, ``min_separation_median_m``,
     ``worst_min_separation_m``; ``mean_extra_path_length_ratio``; ``mean_formation_error_m``,
     ``mean_max_formation_error_m``; ``mean_cross_track_m``, ``mean_max_cross_track_m``;
-    ``mean_decision_time_ms``; ``total_wall_time_s``. Means over no value are None.
+    ``mean_formation_position_error_m``; ``mean_decision_time_ms``; ``total_wall_time_s``.
+
+    Encounters (pooled over the episodes' ``encounters`` lists): ``n_encounters``,
+    ``n_risk_encounters``; ``dcpa_p5_m``, ``dcpa_median_m``, ``dcpa_p95_m`` and ``worst_dcpa_m``
+    (achieved DCPA of the risk encounters, m); ``colreg_give_way_encounters``,
+    ``colreg_compliance_rate`` with ``colreg_compliance_rate_ci95`` (Wilson), and
+    ``colreg_compliance_<class>`` per give-way class. Maneuvers (policies with a supervisor):
+    ``mean_replans``, ``mean_speed_corrections`` per episode, ``time_fraction_<state>`` (share
+    of craft-seconds in each supervisor state) and ``time_fraction_avoiding`` (not in MISSION). Means over no value are None.
     """
     n = len(records)
     collided = sum(1 for r in records if int(r.get("collisions", 0)) > 0)
@@ -467,9 +510,61 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "mean_max_formation_error_m": _mean(_values(records, "max_formation_error_m")),
         "mean_cross_track_m": _mean(_values(records, "mean_cross_track_m")),
         "mean_max_cross_track_m": _mean(_values(records, "max_cross_track_m")),
+        "mean_formation_position_error_m": _mean(_values(records, "mean_formation_position_error_m")),
+        **_encounter_aggregate(records),
+        **_maneuver_aggregate(records),
         "mean_decision_time_ms": _mean(_values(records, "decision_time_ms_mean")),
         "total_wall_time_s": sum(_values(records, "wall_time_s")),
     }
+
+
+def _encounter_aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """DCPA percentiles and COLREG compliance over the pooled encounters (see :func:`aggregate`)."""
+    from marine_cas_env.encounters import GIVE_WAY_CLASSES
+
+    pooled = [e for r in records for e in (r.get("encounters") or []) if isinstance(e, Mapping)]
+    risk = [e for e in pooled if e.get("risk")]
+    dcpa = [float(e["dcpa_m"]) for e in risk]
+    scored = [e for e in risk if e.get("colreg_compliant") is not None]
+    compliant = sum(1 for e in scored if e["colreg_compliant"])
+    out: dict[str, Any] = {
+        "n_encounters": len(pooled),
+        "n_risk_encounters": len(risk),
+        "dcpa_p5_m": _percentile(dcpa, 5.0),
+        "dcpa_median_m": _median(dcpa),
+        "dcpa_p95_m": _percentile(dcpa, 95.0),
+        "worst_dcpa_m": min(dcpa) if dcpa else None,
+        "colreg_give_way_encounters": len(scored),
+        "colreg_compliance_rate": compliant / len(scored) if scored else None,
+        "colreg_compliance_rate_ci95": wilson_interval(compliant, len(scored)),
+    }
+    for cls in GIVE_WAY_CLASSES:
+        of_class = [e for e in scored if e.get("class") == cls]
+        out[f"colreg_compliance_{cls}"] = (
+            sum(1 for e in of_class if e["colreg_compliant"]) / len(of_class) if of_class else None
+        )
+    return out
+
+
+def _maneuver_aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Re-plans, speed corrections and time shares of the supervisor states (see :func:`aggregate`)."""
+    from marine_cas_env.cas.supervisor import SupervisorState
+
+    with_stats = [r for r in records if isinstance(r.get("time_in_state_s"), Mapping)]
+    totals = {s.value: 0.0 for s in SupervisorState}
+    for r in with_stats:
+        for state, seconds in r["time_in_state_s"].items():
+            totals[state] = totals.get(state, 0.0) + float(seconds)
+    whole = sum(totals.values())
+    out: dict[str, Any] = {
+        "mean_replans": _mean(_values(with_stats, "n_replans")),
+        "mean_speed_corrections": _mean(_values(with_stats, "n_speed_corrections")),
+    }
+    for state, seconds in totals.items():
+        out[f"time_fraction_{state}"] = seconds / whole if with_stats and whole > 0 else None
+    mission = out.get(f"time_fraction_{SupervisorState.MISSION.value}")
+    out["time_fraction_avoiding"] = None if mission is None else 1.0 - mission
+    return out
 
 
 GROUP_FIELDS: tuple[str, ...] = ("n_agents", "subgroup")

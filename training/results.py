@@ -172,9 +172,18 @@ def write_results_md(
         "Mission completion: every remaining craft reached the end of its path. Min separation: smallest "
         "surface-to-surface clearance to any obstacle, polygon or teammate over the episode (<= 0 is contact). "
         "Extra path length: sailed length over path progress, minus 1. Formation error: spread of the path "
-        "parameters gamma_i. Decision time: one `policy.act` call for the whole team, on the machine that ran it. "
+        "parameters gamma_i; distance to formation slot: |p_i - P_i(mean gamma)|. "
+        "Encounters (`marine_cas_env/encounters.py`): a craft and a non-team vessel closing within radar "
+        "range; a risk encounter has an onset or achieved DCPA (closest centre-to-centre distance) of at "
+        "most 25 m; the DCPA rows pool the risk encounters of all episodes. COLREG-compliant give-way: "
+        "the share of risk encounters in which the craft had to give way (head-on, crossing give-way, "
+        "overtaking) and kept clear, without being displaced to port of its path at the closest approach, "
+        "passing port to port in head-on and astern of the stand-on vessel in crossings. Re-plans, speed "
+        "corrections and time avoiding come from the `cas` supervisor (n/a for the others). "
+        "Decision time: one `policy.act` call for the whole team, on the machine that ran it. "
         "Episodes end at the first collision, so times and errors of colliding policies cover shorter episodes; "
-        "bold marks the best value of the collision, completion, separation and decision-time rows.",
+        "bold marks the best value of the ranked rows (collision, completion, separation, DCPA, COLREG, "
+        "decision time).",
     ]
     for suite in suites:
         entries: list[tuple[str, dict[str, Any]]] = []

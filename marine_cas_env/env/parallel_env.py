@@ -268,7 +268,7 @@ class MarineCASParallelEnv(ParallelEnv):
         for tracker, rng in zip(self._trackers, tracker_rngs, strict=True):
             tracker.reset(rng)
         self.metrics = EpisodeMetrics(agents=tuple(self.possible_agents), dt=world.dt)
-        self.metrics.start(self._gamma)
+        self.metrics.start(self._gamma, world=world, paths=self.vessel_paths)
         self._mission_completed = False
         self._overlays = {}
         self._update_path_state()
