@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -398,14 +399,22 @@ def test_rllib_env_follows_the_parallel_api() -> None:
     assert set(obs) <= set(env.possible_agents) and all(isinstance(i, dict) for i in infos.values())
 
 
-def test_rllib_example_smoke_or_clear_import_error() -> None:
+def test_rllib_example_smoke_or_clear_import_error(tmp_path: Path) -> None:
+    """With RLlib installed (CI's second environment, ``.ci/rllib``, sets
+    MARINE_CAS_REQUIRE_RLLIB=1 so that a missing RLlib fails there): one PPO iteration through
+    the PettingZoo wrapper, one shared module, a saved checkpoint. Without it: a clear error."""
     from training import rllib_example
 
     try:
         import ray.rllib  # noqa: F401
     except ImportError:
+        if os.environ.get("MARINE_CAS_REQUIRE_RLLIB") == "1":
+            pytest.fail("MARINE_CAS_REQUIRE_RLLIB=1 but ray.rllib does not import")
         with pytest.raises(ImportError, match="ray\\[rllib\\]"):
             rllib_example.require_rllib()
         return
-    history = rllib_example.smoke()
+    history = rllib_example.smoke(out=tmp_path / "rllib")
     assert len(history) == 1
+    assert history[0]["num_env_steps_sampled_lifetime"] >= 200
+    assert history[0]["modules"] == ["shared"]  # parameter sharing: every craft trains one module
+    assert any((tmp_path / "rllib").iterdir())

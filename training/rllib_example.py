@@ -13,8 +13,9 @@ On a laptop ``ray.init()`` starts a local cluster; on a real cluster pass its ad
 is a Ray actor stepping its own envs, exactly as the evaluation harness spreads episodes
 over Ray tasks. Workers need this package installed.
 
-Requires ``pip install "ray[rllib]"``. RLlib 2.61 pins ``gymnasium==1.2.2`` (this project is
-developed with gymnasium 1.4), so install it in its own virtual environment;
+Requires ``pip install -e ".[rllib]"`` (``ray[rllib]``). RLlib 2.61 pins ``gymnasium==1.2.2``
+(this project is developed with gymnasium 1.4), so install it in its own virtual environment
+(CI does, in ``.ci/rllib``, and runs the smoke test there);
 :func:`require_rllib` raises an ``ImportError`` naming the missing piece otherwise. Checked
 with ray[rllib] 2.61.0, gymnasium 1.2.2, torch 2.13 (CPU), pettingzoo 1.27: :func:`smoke`
 (one iteration in the driver) and two iterations with one env-runner actor plus a saved
@@ -259,6 +260,8 @@ def train_rllib(
                     "iteration": i + 1,
                     "episode_return_mean": runners.get("episode_return_mean"),
                     "num_env_steps_sampled_lifetime": runners.get("num_env_steps_sampled_lifetime"),
+                    # Modules that learned this iteration: ["shared"] under parameter sharing.
+                    "modules": sorted(k for k in result.get("learners", {}) if not k.startswith("__")),
                 }
             )
             print(json.dumps(history[-1]), flush=True)
@@ -271,9 +274,10 @@ def train_rllib(
         ray.shutdown()
 
 
-def smoke() -> list[dict[str, Any]]:
-    """A seconds-long check: one tiny PPO iteration in the driver (no env-runner actors)."""
-    return train_rllib(iterations=1, env_runners=0, max_steps=40, train_batch=200, minibatch=100)
+def smoke(out: str | Path | None = None) -> list[dict[str, Any]]:
+    """A seconds-long check: one tiny PPO iteration in the driver (no env-runner actors),
+    saving the checkpoint to ``out`` when given."""
+    return train_rllib(iterations=1, env_runners=0, out=out, max_steps=40, train_batch=200, minibatch=100)
 
 
 def main(argv: list[str] | None = None) -> int:
