@@ -92,6 +92,8 @@ PLOTTED: tuple[tuple[str, str, float], ...] = (
     ("collision_rate", "collision rate (%)", 100.0),
     ("completion_rate", "mission completion (%)", 100.0),
     ("mean_min_separation_m", "mean min separation (m)", 1.0),
+    ("dcpa_p5_m", "5th pct DCPA, risk encounters (m)", 1.0),
+    ("colreg_compliance_rate", "COLREG-compliant give-way (%)", 100.0),
     ("mean_extra_path_length_ratio", "mean extra path length (%)", 100.0),
     ("mean_formation_error_m", "mean formation error (m)", 1.0),
     ("mean_cross_track_m", "mean cross-track error (m)", 1.0),
