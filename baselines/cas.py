@@ -3,8 +3,12 @@
 One :class:`CASController` per craft, reading only that craft's observation and info. Each
 decision step (SPEC 4, "track -> predict -> decide -> act -> supervise"):
 
-1. **Track.** The craft's own IMM (:class:`~marine_cas_env.tracking.imm.IMMTracker`) fuses
-   the raw radar contacts of ``info["radar_contacts"]``; teammates come from their broadcasts.
+1. **Track.** The craft's own IMM fuses the raw radar contacts of ``info["radar_contacts"]``;
+   teammates come from their broadcasts. Standalone, a controller builds an
+   :class:`~marine_cas_env.tracking.imm.IMMTracker`; in the team policy (:class:`CASPolicy`)
+   each controller's tracker is its own view of a filter bank shared by the team
+   (:class:`~marine_cas_env.tracking.bank.BankTracker`: its own contacts in, its own tracks
+   out, bit-identical numbers, one batched filter call per step for the whole team).
 2. **Predict.** The plan being executed (formation path at the coordinated rate, the speed
    correction's virtual-vehicle rate, or the re-planned local path) is checked over the
    time-varying dynamic window against every track it gives way to
@@ -57,7 +61,8 @@ from marine_cas_env.env.mission import MissionInfo
 from marine_cas_env.guidance.follower import FollowerParams
 from marine_cas_env.guidance.path import SampledPath
 from marine_cas_env.rendering.overlay import Overlay
-from marine_cas_env.tracking.base import TrackEstimate
+from marine_cas_env.tracking.bank import BankTracker, IMMTrackerBank
+from marine_cas_env.tracking.base import Tracker, TrackEstimate
 from marine_cas_env.tracking.imm import IMMParams, IMMTracker
 
 FloatArray = NDArray[np.float64]
@@ -134,6 +139,7 @@ class _Maneuver:
     rejoin_gamma: float = 0.0
     virtual_obstacles: list[FloatArray] = field(default_factory=list)
     goal: FloatArray | None = None
+    projection_memo: tuple[tuple[float, float, float], float] | None = None
 
 
 def _thin(points: FloatArray, spacing: float) -> FloatArray:
@@ -155,11 +161,15 @@ def _thin(points: FloatArray, spacing: float) -> FloatArray:
 class CASController:
     """The paper's CAS for one craft, acting through the env's action space."""
 
-    def __init__(self, mission: MissionInfo, params: CASParams | None = None) -> None:
+    def __init__(
+        self, mission: MissionInfo, params: CASParams | None = None, tracker: Tracker | None = None
+    ) -> None:
         self.mission = mission
         self.params = params or CASParams()
         self.follower = mission_follower(mission, self.params.follower)
-        self.tracker = IMMTracker(mission.sensor_range, max(mission.sensor_sigma, 0.1), self.params.imm)
+        self.tracker: Tracker = (
+            tracker if tracker is not None else IMMTracker(*tracker_settings(mission, self.params))
+        )
         self.supervisor = Supervisor(threshold=self.params.threshold)
         self._path_points, self._path_gammas = mission.path.resampled(1.0)
         self._inflated: dict[int, FloatArray] = {}
@@ -213,10 +223,25 @@ class CASController:
             )
         return out
 
+    @staticmethod
+    def _local_s(m: _Maneuver, position: FloatArray) -> float:
+        """Parameter of ``position`` projected on the re-planned path (hint ``m.local_hint``, 30 m window).
+
+        A pure function of the path, the hint and the position: the last answer is kept on the
+        maneuver, so the plan and the completion test of one decision project once.
+        """
+        assert m.local_path is not None
+        key = (m.local_hint, float(position[0]), float(position[1]))
+        if m.projection_memo is not None and m.projection_memo[0] == key:
+            return m.projection_memo[1]
+        s = m.local_path.project(position, s_hint=m.local_hint, window=30.0).s
+        m.projection_memo = (key, s)
+        return s
+
     def _plan(self, gamma: float, rate: float, position: FloatArray) -> OwnPlan:
         m = self.maneuver
         if m is not None and m.kind == "replan" and m.local_path is not None:
-            s = m.local_path.project(position, s_hint=m.local_hint, window=30.0).s
+            s = self._local_s(m, position)
             return OwnPlan(m.local_path, s, max(rate, 0.0))
         if m is not None and m.kind == "speed" and m.speed is not None:
             return OwnPlan(self.mission.path, gamma, max(m.speed.v_d, 0.0))
@@ -229,7 +254,7 @@ class CASController:
         if m.kind == "speed" and m.speed is not None:
             return m.speed.finished(t)
         if m.local_path is not None:
-            s = m.local_path.project(position, s_hint=m.local_hint, window=30.0).s
+            s = self._local_s(m, position)
             m.local_hint = s
             return m.local_path.length - s <= self.params.local_path_done
         return True
@@ -523,13 +548,68 @@ class CASController:
         return ov
 
 
+def tracker_settings(mission: MissionInfo, params: CASParams) -> tuple[float, float, IMMParams]:
+    """``(sensor_range, measurement_sigma, imm)`` of a controller's own IMM: the craft's radar
+    range (m), its noise sigma floored at 0.1 m, and ``params.imm``."""
+    return mission.sensor_range, max(mission.sensor_sigma, 0.1), params.imm
+
+
 class CASPolicy(Policy):
-    """The team of :class:`CASController`; writes each controller's report to ``infos[a]["cas"]``."""
+    """The team of :class:`CASController`; writes each controller's report to ``infos[a]["cas"]``.
+
+    Each controller has its own IMM (a :class:`~marine_cas_env.tracking.bank.BankTracker`),
+    fed only with its own craft's radar contacts. The controllers with the same tracker
+    settings keep their tracks in one :class:`~marine_cas_env.tracking.bank.IMMTrackerBank`,
+    and :meth:`act` runs their coming updates as one batched filter cycle before they decide
+    (:meth:`IMMTrackerBank.prefetch`): the same numbers as separate trackers, bit for bit, at
+    about the cost of one.
+    """
+
+    def __init__(self, params: CASParams | None = None, env: object = None) -> None:
+        super().__init__(self._new_controller, name="cas", env=env)
+        self.params = params
+        self._banks: dict[tuple[float, float, IMMParams], IMMTrackerBank] = {}
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start an episode: controllers (and their track bank) are rebuilt from the next infos."""
+        super().reset(seed)
+        self._banks = {}
+
+    def _new_controller(self, agent: str, info: Mapping[str, Any]) -> CASController:
+        del agent
+        mission = info["mission"]
+        params = self.params or CASParams()
+        key = tracker_settings(mission, params)
+        bank = self._banks.get(key)
+        if bank is None:
+            bank = self._banks[key] = IMMTrackerBank(0, *key)
+        return CASController(mission, params, tracker=bank.view(bank.add_craft()))
+
+    def _prefetch_tracks(
+        self, observations: Mapping[str, NDArray[np.float32]], infos: Mapping[str, Mapping[str, Any]]
+    ) -> None:
+        """Batch the coming tracker updates of the controllers that share a bank (same inputs)."""
+        live = None if self._env is None else set(self._env.agents)
+        requests: dict[int, tuple[IMMTrackerBank, dict[int, Any]]] = {}
+        for agent in observations:
+            ctrl = self._controllers.get(agent)
+            if (live is not None and agent not in live) or not isinstance(ctrl, CASController):
+                continue
+            tracker = ctrl.tracker
+            if isinstance(tracker, BankTracker):
+                info = infos[agent]
+                own = np.asarray(info["own_state"], dtype=float)[:2]
+                entry = requests.setdefault(id(tracker.bank), (tracker.bank, {}))
+                entry[1][tracker.craft] = (float(info["time"]), info["radar_contacts"], own)
+        for bank, req in requests.values():
+            if len(req) > 1:
+                bank.prefetch(req)
 
     def act(
         self, observations: Mapping[str, NDArray[np.float32]], infos: Mapping[str, Mapping[str, Any]]
     ) -> dict[str, Action]:
         """Actions for every live agent; also annotates the given infos with the CAS state."""
+        self._prefetch_tracks(observations, infos)
         actions = super().act(observations, infos)
         for agent in actions:
             ctrl = self.controller(agent)
@@ -545,4 +625,4 @@ class CASPolicy(Policy):
 
 def make_cas(env: object, params: CASParams | None = None) -> CASPolicy:
     """The ``cas`` team policy."""
-    return CASPolicy(lambda agent, info: CASController(info["mission"], params), name="cas", env=env)
+    return CASPolicy(params, env=env)

@@ -12,11 +12,18 @@ second on one core). ``path_following`` on the same scenario is the reference de
 
 from __future__ import annotations
 
-import argparse
-import statistics
-import time
+import os
 
-import numpy as np
+# One core: single-threaded BLAS, set before numpy loads (the package does the same when it is
+# imported first; here numpy is imported first).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
 
 
 def run(scenario: str, policy_name: str, seed: int = 0) -> dict[str, float]:

@@ -11,12 +11,19 @@ Both envs run in this process on one core; the machines are shared, so read the 
 
 from __future__ import annotations
 
-import argparse
-import statistics
-import time
-from collections.abc import Callable
+import os
 
-import numpy as np
+# One core: single-threaded BLAS, set before numpy loads (the package does the same when it is
+# imported first; here numpy is imported first).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+
+import numpy as np  # noqa: E402
 
 
 def _time_parallel_env(make: Callable[[], object], steps: int, seed: int = 0) -> float:

@@ -94,6 +94,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from marine_cas_env.cas.panel_kernels import PanelTerms, panel_terms_reusing, refined_sources
+from marine_cas_env.cas.panel_kernels import panel_terms as _panel_terms
 from marine_cas_env.core.geometry import (
     point_segment_distance,
     points_in_polygon,
@@ -259,19 +261,6 @@ class FieldParams:
 # --------------------------------------------------------------------------------------------
 # Panel kernels
 # --------------------------------------------------------------------------------------------
-
-
-def _panel_terms(points: FloatArray, a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """``ln(|p - A| / |p - B|)`` and ``beta`` for points (P, 2) and panels (N, 2): two (P, N)."""
-    ax = points[:, 0:1] - a[:, 0]
-    ay = points[:, 1:2] - a[:, 1]
-    bx = points[:, 0:1] - b[:, 0]
-    by = points[:, 1:2] - b[:, 1]
-    ra2 = np.maximum(ax * ax + ay * ay, _TINY_R2)
-    rb2 = np.maximum(bx * bx + by * by, _TINY_R2)
-    log_ratio = 0.5 * np.log(ra2 / rb2)
-    beta = np.arctan2(ax * by - ay * bx, ax * bx + ay * by)
-    return log_ratio, beta
 
 
 def _unit_and_left(a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -620,6 +609,18 @@ class HarmonicField:
             self._edge_a = np.zeros((0, 2))
             self._edge_b = np.zeros((0, 2))
         self._solve()
+        # Plain-float and row copies for the one-point evaluations of a single streamline.
+        self.goal_xy = (float(self.goal[0]), float(self.goal[1]))
+        self.stream_xy = (float(self.stream[0]), float(self.stream[1]))
+        pan = self.panels
+        self.panel_rows: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = (
+            tuple(
+                np.ascontiguousarray(c)[None, :]
+                for c in (pan.start[:, 0], pan.start[:, 1], pan.end[:, 0], pan.end[:, 1])
+            )  # type: ignore[assignment]
+            if pan.count
+            else None
+        )
 
     def _stream_vector(self, start: ArrayLike | None) -> FloatArray:
         u = self.params.stream_speed
@@ -634,19 +635,30 @@ class HarmonicField:
         return u * np.array([math.cos(alpha), math.sin(alpha)])
 
     def _solve(self) -> None:
-        """Solve, then halve leaking panels and solve again (``leak_refinements`` rounds)."""
+        """Solve, then halve leaking panels and solve again (``leak_refinements`` rounds).
+
+        The kernel tables of the control points and of the leak probes are carried from one
+        round to the next: entries of unsplit panels against unsplit panels are reused
+        (:func:`~marine_cas_env.cas.panel_kernels.panel_terms_reusing`, bit-identical).
+        """
+        source: IntArray | None = None  # old index of each panel, -1 for new ones
+        controls: PanelTerms | None = None
+        probes: PanelTerms | None = None
         for round_ in range(int(self.params.leak_refinements) + 1):
-            self._solve_once()
+            controls = self._solve_once(controls, source)
             if round_ == self.params.leak_refinements or self.panels.count == 0:
                 break
-            split = self._leaking_panels()
+            split, probes = self._leaking_panels(probes, source)
             if not split.any() or self.panels.count + int(split.sum()) > self.params.max_panels:
                 break
             pan = self.panels
             counts = np.where(split, 2, 1).astype(np.int64)
             self.panels = _panels_from(*_subdivide(pan.start, pan.end, pan.normal, pan.obstacle, counts))
+            source = refined_sources(counts)
 
-    def _leaking_panels(self) -> NDArray[np.bool_]:
+    def _leaking_panels(
+        self, previous: PanelTerms | None = None, source: IntArray | None = None
+    ) -> tuple[NDArray[np.bool_], PanelTerms]:
         """Panels whose outer side has inflow (``v . n <= 0``) over more than ``leak_tolerance``.
 
         Constant-strength panels meet at joints with a log-singular velocity
@@ -655,24 +667,45 @@ class HarmonicField:
         leaks over a length proportional to the panel length. Probes at 2 %, 10 % and 25 % of
         the panel from each end estimate that length; halving the panel shrinks it. Panels
         shorter than ``2 min_panel_length`` are left alone.
+
+        ``previous`` are the probes' kernel tables of the panels before the last refinement and
+        ``source`` the old index of each current panel (-1 if new), to reuse them; returns the
+        split flags (N,) and the current tables.
         """
         pan = self.panels
         frac = np.array([0.02, 0.1, 0.25, 0.75, 0.9, 0.98])
+        n_frac = len(frac)
         dist_from_end = np.minimum(frac, 1.0 - frac)
         probes = (pan.start[:, None, :] + frac[None, :, None] * (pan.end - pan.start)[:, None, :]).reshape(
             -1, 2
         )
-        owner = np.repeat(np.arange(pan.count), len(frac))
-        vn = self._outer_normal_speed(probes, owner).reshape(pan.count, len(frac))
+        owner = np.repeat(np.arange(pan.count), n_frac)
+        rows = None
+        if source is not None:  # probe k of panel j was probe k of panel source[j]
+            rows = np.where(source[:, None] >= 0, source[:, None] * n_frac + np.arange(n_frac), -1).ravel()
+        terms = panel_terms_reusing(probes, pan.start, pan.end, previous, rows, source)
+        vn = self._outer_normal_speed(probes, owner, terms).reshape(pan.count, n_frac)
         leak_len = np.where(vn <= 0.0, dist_from_end[None, :] * pan.length[:, None], 0.0).max(axis=1)
-        return (leak_len > self.params.leak_tolerance) & (pan.length >= 2.0 * self.params.min_panel_length)
+        split = (leak_len > self.params.leak_tolerance) & (pan.length >= 2.0 * self.params.min_panel_length)
+        return split, terms
 
-    def _outer_normal_speed(self, points: FloatArray, owner: IntArray) -> FloatArray:
-        """``v . n`` at points lying on panels ``owner`` (Q,), as the limit from the outer side."""
+    def _outer_normal_speed(
+        self, points: FloatArray, owner: IntArray, terms: PanelTerms | None = None
+    ) -> FloatArray:
+        """``v . n`` at points lying on panels ``owner`` (Q,), as the limit from the outer side.
+
+        ``terms``: the kernel tables of ``points`` against the panels, when already at hand.
+        """
         pan = self.panels
         nrm = pan.normal[owner]
-        log_ratio, beta = _panel_terms(points, pan.start, pan.end)
-        kern = log_ratio * (nrm @ pan.tangent.T) + beta * (nrm @ pan.left_normal.T)
+        if terms is None:
+            terms = PanelTerms(*_panel_terms(points, pan.start, pan.end))
+        # kern = log_ratio (n . t_j) + beta (n . n_L,j), built in place (same operations).
+        kern = nrm @ pan.tangent.T
+        kern *= terms.log_ratio
+        normal_part = nrm @ pan.left_normal.T
+        normal_part *= terms.beta
+        kern += normal_part
         q = np.arange(len(points))
         kern[q, owner] = 0.0
         vn = INV_2PI * (kern @ self.strengths) + 0.5 * self.strengths[owner]
@@ -680,7 +713,14 @@ class HarmonicField:
         vg = (INV_2PI * self.sink_strength / np.einsum("ij,ij->i", d, d))[:, None] * d + self.stream
         return vn + np.einsum("ij,ij->i", vg, nrm)
 
-    def _solve_once(self) -> None:
+    def _solve_once(
+        self, previous: PanelTerms | None = None, source: IntArray | None = None
+    ) -> PanelTerms | None:
+        """Solve the boundary condition for the current panels (module docstring).
+
+        ``previous``: the control points' kernel tables before the last refinement, ``source``
+        the old index of each panel (-1 if new), to reuse them. Returns the current tables.
+        """
         pan = self.panels
         lam_g = float(self.params.sink_strength)
         n = pan.count
@@ -690,11 +730,17 @@ class HarmonicField:
             self.normal_speed = 0.0
             self._lt = np.zeros((0, 2))
             self._ln = np.zeros((0, 2))
-            return
+            return None
         c = pan.control
-        log_ratio, beta = _panel_terms(c, pan.start, pan.end)
+        terms = panel_terms_reusing(c, pan.start, pan.end, previous, source, source)
         nl = pan.left_normal
-        matrix = INV_2PI * (log_ratio * (pan.normal @ pan.tangent.T) + beta * (pan.normal @ nl.T))
+        # A_ij = (1 / 2 pi) [log_ratio_ij (n_i . t_j) + beta_ij (n_i . n_L,j)], built in place.
+        matrix = pan.normal @ pan.tangent.T
+        matrix *= terms.log_ratio
+        normal_part = pan.normal @ nl.T
+        normal_part *= terms.beta
+        matrix += normal_part
+        matrix *= INV_2PI
         np.fill_diagonal(matrix, 0.5)
         d = c - self.goal
         b_g = INV_2PI * np.einsum("ij,ij->i", d, pan.normal) / np.einsum("ij,ij->i", d, d)
@@ -734,6 +780,7 @@ class HarmonicField:
         self.normal_speed = float(c_speed)
         self._lt = INV_2PI * lam[:, None] * pan.tangent
         self._ln = INV_2PI * lam[:, None] * nl
+        return terms
 
     # ---- evaluation -------------------------------------------------------------------------
 
@@ -924,10 +971,22 @@ def streamlines(
     field's.
     """
     params = field.params if params is None else params
-    goal_xy = field.goal
     if goal is not None and not np.allclose(np.asarray(goal, dtype=float).reshape(2), field.goal, atol=1e-9):
         raise ValueError("streamlines lead to the field's goal: build the field with this goal")
     p0 = np.atleast_2d(np.asarray(starts, dtype=float)).copy()
+    if len(p0) == 1:  # the same algorithm in plain floats (bit-identical, far less call overhead)
+        from marine_cas_env.cas.streamline_one import streamline_one
+
+        heading = None if headings is None else float(np.asarray(headings, dtype=float).reshape(-1)[0])
+        return [streamline_one(field, p0[0], params, heading)]
+    return _streamlines_batch(field, p0, params, headings)
+
+
+def _streamlines_batch(
+    field: HarmonicField, p0: FloatArray, params: FieldParams, headings: ArrayLike | None
+) -> list[Streamline]:
+    """:func:`streamlines` with array operations over the starts ``p0`` (S, 2)."""
+    goal_xy = field.goal
     n_s = len(p0)
     head = None if headings is None else np.broadcast_to(np.asarray(headings, dtype=float), (n_s,))
     step = params.step
@@ -1423,6 +1482,23 @@ def _min_obstacle_distance(points: FloatArray, obstacles: Sequence[FloatArray]) 
     return d
 
 
+def _first_clear(
+    points: FloatArray, obstacles: Sequence[FloatArray], clearance: float, chunk: int = 64
+) -> int:
+    """Index of the first point at least ``clearance`` (m) from every obstacle, -1 if none.
+
+    The distances are point-wise, so they are evaluated a chunk of points at a time and the
+    search stops at the first chunk holding a clear point (usually the first).
+    """
+    if not obstacles:
+        return 0 if len(points) else -1
+    for lo in range(0, len(points), chunk):
+        clear = _min_obstacle_distance(points[lo : lo + chunk], obstacles) >= clearance
+        if clear.any():
+            return lo + int(np.argmax(clear))
+    return -1
+
+
 def _step_out(start: FloatArray, field: HarmonicField, clearance: float) -> FloatArray | None:
     """Nearest point ``clearance`` outside the union boundary (None if none is free)."""
     pan = field.panels
@@ -1490,14 +1566,9 @@ def plan_local_path(
     n_search = int(math.floor((gam[-1] - g0) / params.goal_search_step)) + 1
     cand_g = np.minimum(g0 + params.goal_search_step * np.arange(n_search + 1), gam[-1])
     cand_p = _path_point(pts, gam, cand_g)
-    clear = (
-        _min_obstacle_distance(cand_p, polys) >= params.goal_clearance
-        if polys
-        else np.ones(len(cand_g), bool)
-    )
-    if not clear.any():
+    k = _first_clear(cand_p, polys, params.goal_clearance)
+    if k < 0:
         return fail("no rejoin point clear of the obstacles on the rest of the path", g0, cand_p[0], None)
-    k = int(np.argmax(clear))
     gamma_used = float(cand_g[k])
     goal = cand_p[k]
     notes = []

@@ -505,34 +505,38 @@ def predict_conflicts(
     if not tracks:
         return []
     own = own_c.view(np.float64).reshape(-1, 2)
-    n_t = len(tracks)
     # Model (1) in complex form, z = x + i y, u = vx + i vy = v e^{i theta0}, tt the time since
     # the estimate: z(tt) = z0 + (u / (i omega)) (e^{i omega tt} - 1) for omega != 0 and
-    # z0 + u tt for omega = 0; written z = A + B e^{R tt} + C tt with per-track coefficients.
-    coef = np.zeros((4, n_t, 1), dtype=np.complex128)  # A, B, R, C
-    shift = np.empty((n_t, 1))
-    eps = np.empty(n_t)
-    speed = np.empty(n_t)
+    # z0 + u tt for omega = 0; written z = A + B e^{R tt} + C tt with per-track coefficients
+    # (collected as Python numbers, one array per coefficient).
+    coef: list[list[complex]] = [[], [], [], []]  # A, B, R, C
+    shift: list[float] = []
+    eps: list[float] = []
+    speed: list[float] = []
     base = own_radius + params.safety_margin
-    for k, tr in enumerate(tracks):
+    for tr in tracks:
         z0 = complex(tr.position[0], tr.position[1])
         u = complex(tr.velocity[0], tr.velocity[1])
         w = float(tr.turn_rate)
         if abs(w) > _OMEGA_STRAIGHT:
             b = u / (1j * w)
-            coef[0, k, 0] = z0 - b
-            coef[1, k, 0] = b
-            coef[2, k, 0] = 1j * w
+            coef[0].append(z0 - b)
+            coef[1].append(b)
+            coef[2].append(1j * w)
+            coef[3].append(0j)
         else:
-            coef[0, k, 0] = z0
-            coef[3, k, 0] = u
-        shift[k, 0] = t0 - tr.time
-        speed[k] = abs(u)
-        eps[k] = base + tr.radius + params.k_sigma * _position_std(tr.position_cov)
-    tt = tau + shift  # (T, K)
-    z = coef[0] + coef[1] * np.exp(coef[2] * tt) + coef[3] * tt
+            coef[0].append(z0)
+            coef[1].append(0j)
+            coef[2].append(0j)
+            coef[3].append(u)
+        shift.append(t0 - tr.time)
+        speed.append(abs(u))
+        eps.append(base + tr.radius + params.k_sigma * _position_std(tr.position_cov))
+    c = np.array(coef, dtype=np.complex128)[..., None]  # (4, T, 1)
+    tt = tau + np.array(shift)[:, None]  # (T, K)
+    z = c[0] + c[1] * np.exp(c[2] * tt) + c[3] * tt
     dist = np.abs(own_c - z)
-    kmin = dist.argmin(axis=1)
+    kmin = dist.argmin(axis=1).tolist()
     times = t0 + tau
     for arr in (own_c, own, z, dist, times, gamma):
         arr.flags.writeable = False  # shared by the results (views)
@@ -543,14 +547,12 @@ def predict_conflicts(
         dmin = float(dk[kmin[k]])
         extra: dict[str, object] = {}
         if dmin < eps[k]:
-            extra = _conflict(
-                tr, plan, t0, delta, tau, gamma, own, obs, dk, float(eps[k]), float(shift[k, 0]), params
-            )
+            extra = _conflict(tr, plan, t0, delta, tau, gamma, own, obs, dk, eps[k], shift[k], params)
         out.append(
             ConflictPrediction(
                 track_id=tr.track_id,
                 collision=bool(extra),
-                eps=float(eps[k]),
+                eps=eps[k],
                 t0=float(t0),
                 delta=delta,
                 times=times,
@@ -559,7 +561,7 @@ def predict_conflicts(
                 distances=dk,
                 min_distance=dmin,
                 t_min=float(times[kmin[k]]),
-                nearly_static=bool(speed[k] < params.static_speed),
+                nearly_static=speed[k] < params.static_speed,
                 **extra,  # type: ignore[arg-type]
             )
         )

@@ -147,6 +147,11 @@ def classify_encounter(
         )
         if float(p_r[0] * v_r[0] + p_r[1] * v_r[1]) >= 0.0:
             return Encounter.NONE
+    return _classify_bearings(beta_t, beta_o, dc, params)
+
+
+def _classify_bearings(beta_t: float, beta_o: float, dc: float, params: RightOfWayParams) -> Encounter:
+    """The sector rules of :func:`classify_encounter` from :func:`encounter_bearings`' output."""
     s_h = params.head_on_sector
     beam = params.abaft_beam
     own_abaft = abs(beta_o) > beam  # own ship abaft the target's beam
@@ -200,8 +205,8 @@ def team_priority(
     the other to starboard, then both do). Pure geometry: call it for a mate with a predicted
     conflict.
     """
-    beta_t, beta_o, _ = encounter_bearings(own_position, own_heading, mate_position, mate_heading)
-    enc = classify_encounter(own_position, own_heading, mate_position, mate_heading, params)
+    beta_t, beta_o, dc = encounter_bearings(own_position, own_heading, mate_position, mate_heading)
+    enc = _classify_bearings(beta_t, beta_o, dc, params)  # = classify_encounter(...) (no closing test)
     if enc in (Encounter.HEAD_ON, Encounter.CROSSING_GIVE_WAY, Encounter.OVERTAKING):
         return True
     s_h = params.head_on_sector

@@ -35,6 +35,29 @@ from marine_cas_env.core.geometry import polygon_distance
 FloatArray = NDArray[np.float64]
 
 
+_CIRCLES: dict[int, tuple[FloatArray, FloatArray, float]] = {}
+"""Bounding circles by ``id`` of the vertex array (the array kept, to check the identity)."""
+
+
+def _bounding_circle(vertices: FloatArray) -> tuple[FloatArray, float]:
+    """Centre ``c`` (the vertex mean) and radius ``max_k |v_k - c|`` (m) of a polygon, cached.
+
+    The env's polygons are the same read-only arrays from step to step, so their circle is
+    computed once; a writeable array (which could change in place) is never cached.
+    """
+    hit = _CIRCLES.get(id(vertices))
+    if hit is not None and hit[0] is vertices:
+        return hit[1], hit[2]
+    centre = vertices.mean(axis=0)
+    reach = float(np.sqrt(((vertices - centre) ** 2).sum(axis=1).max()))
+    if vertices.flags.writeable:
+        return centre, reach
+    if len(_CIRCLES) > 1024:
+        _CIRCLES.clear()
+    _CIRCLES[id(vertices)] = (vertices, centre, reach)
+    return centre, reach
+
+
 def static_track_id(obstacle_id: int) -> int:
     """Track id used for static polygon ``obstacle_id``: ``-(obstacle_id + 1)``."""
     return -(int(obstacle_id) + 1)
@@ -57,17 +80,19 @@ def predict_static_conflicts(
     delta = window_length(own_speed, max_deceleration, params.zeta)
     taus = np.arange(0.0, delta + 1e-9, params.time_step)
     times = t0 + taus
-    own = plan.positions(taus)
-    gammas = np.clip(plan.gamma0 + plan.gamma_rate * taus, 0.0, plan.path.length)  # = plan.gamma_at(taus)
+    # = plan.gamma_at(taus): clip(gamma0 + rate tau, 0, L) (gamma0 >= 0, so no -0.0 to keep)
+    gammas = np.minimum(np.maximum(plan.gamma0 + plan.gamma_rate * taus, 0.0), plan.path.length)
+    own = plan.path.point(gammas)  # = plan.positions(taus)
     eps = own_radius + params.safety_margin
     out: list[ConflictPrediction] = []
     for oid, vertices in polygons.items():
-        centre = vertices.mean(axis=0)
-        reach = float(np.sqrt(((vertices - centre) ** 2).sum(axis=1).max()))
-        d = np.sqrt(((own - centre) ** 2).sum(axis=1)) - reach  # a lower bound of the distance ...
-        if d.min() < eps:
+        centre, reach = _bounding_circle(vertices)
+        sq = own - centre
+        sq *= sq
+        d = np.sqrt(sq[:, 0] + sq[:, 1]) - reach  # a lower bound of the distance ...
+        if np.minimum.reduce(d) < eps:
             d = polygon_distance(own, vertices)  # ... replaced by the exact one only when it matters
-        k = int(np.argmin(d))
+        k = int(d.argmin())
         common = {
             "track_id": static_track_id(oid),
             "eps": eps,
@@ -75,14 +100,14 @@ def predict_static_conflicts(
             "delta": delta,
             "times": times,
             "own_positions": own,
-            "obstacle_positions": np.repeat(own[k : k + 1], len(taus), axis=0),
+            "obstacle_positions": own[k : k + 1].repeat(len(taus), axis=0),
             "distances": d,
             "min_distance": float(d[k]),
             "t_min": float(times[k]),
             "nearly_static": True,
         }
         inside = d < eps
-        if not inside.any():
+        if not np.logical_or.reduce(inside):
             out.append(ConflictPrediction(collision=False, **common))
             continue
         idx = np.flatnonzero(inside)

@@ -113,7 +113,7 @@ class CommGraph:
         for j, msg in enumerate(messages):
             if msg is None:
                 continue
-            for i in np.flatnonzero(self.adjacency[:, j]):
+            for i in self.adjacency[:, j].nonzero()[0]:  # = np.flatnonzero (1-D), cheaper
                 if draws[i, j] >= self.params.loss_probability:
                     outgoing.append((int(i), msg))
         self._in_flight.append(outgoing)

@@ -25,7 +25,15 @@ def wrap_angle(angle: ArrayLike) -> FloatArray | float:
     """Wrap an angle (rad) to (-pi, pi].
 
     ``wrap(a) = a - 2 pi * ceil((a - pi) / (2 pi))``, which maps pi to pi and -pi to pi.
+    A finite Python or numpy float takes a scalar path with the same operations (same result).
     """
+    if isinstance(angle, float) and math.isfinite(angle):
+        x = float(angle)
+        q = (x - math.pi) / TWO_PI
+        c = float(math.ceil(q))
+        if c == 0.0:
+            c = math.copysign(0.0, q)  # np.ceil keeps the sign of zero: ceil(-0.5) = -0.0
+        return x - TWO_PI * c
     a = np.asarray(angle, dtype=float)
     wrapped = a - TWO_PI * np.ceil((a - math.pi) / TWO_PI)
     if wrapped.ndim == 0:
@@ -73,22 +81,36 @@ def nautical_to_project(x_north: float, y_east: float, psi: float) -> tuple[floa
     return float(y_east), float(x_north), float(wrap_angle(math.pi / 2 - psi))
 
 
+def next_vertices(v: FloatArray) -> FloatArray:
+    """``v[i + 1]`` with wrap-around for (V, 2) vertices: ``np.roll(v, -1, axis=0)``, cheaper."""
+    return np.concatenate((v[1:], v[:1])) if len(v) else v.copy()
+
+
 def point_segment_distance(points: ArrayLike, a: ArrayLike, b: ArrayLike) -> FloatArray:
     """Euclidean distance from points to segments, broadcast.
 
     ``points`` (..., 2), ``a`` and ``b`` (..., 2) segment end points; the result has the
     broadcast shape without the last axis. Degenerate segments (a == b) are handled.
+
+    With ``d = b - a`` and ``w = p - a``: ``t = clip(w . d / |d|^2, 0, 1)`` (0 for ``a == b``)
+    and the distance ``|p - (a + t d)|``, written per coordinate (the same operations as the
+    vector form, without the broadcast ``einsum`` calls).
     """
     p = np.asarray(points, dtype=float)
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
-    ab = b - a
-    ap = p - a
-    denom = np.einsum("...i,...i->...", ab, ab)
-    t = np.einsum("...i,...i->...", ap, ab) / np.where(denom > 0.0, denom, 1.0)
-    t = np.clip(t, 0.0, 1.0)
-    closest = a + t[..., None] * ab
-    return np.linalg.norm(p - closest, axis=-1)
+    ax, ay = a[..., 0], a[..., 1]
+    px, py = p[..., 0], p[..., 1]
+    abx = b[..., 0] - ax
+    aby = b[..., 1] - ay
+    apx = px - ax
+    apy = py - ay
+    denom = abx * abx + aby * aby
+    t = (apx * abx + apy * aby) / np.where(denom > 0.0, denom, 1.0)
+    t = np.minimum(np.maximum(t, 0.0), 1.0)  # = np.clip(t, 0, 1), without its call overhead
+    dx = px - (ax + t * abx)
+    dy = py - (ay + t * aby)
+    return np.sqrt(dx * dx + dy * dy)
 
 
 def points_in_polygon(points: ArrayLike, polygon: ArrayLike) -> NDArray[np.bool_]:
@@ -100,14 +122,14 @@ def points_in_polygon(points: ArrayLike, polygon: ArrayLike) -> NDArray[np.bool_
     p = np.atleast_2d(np.asarray(points, dtype=float))
     v = np.asarray(polygon, dtype=float)
     a = v
-    b = np.roll(v, -1, axis=0)
+    b = next_vertices(v)
     px = p[:, None, 0]
     py = p[:, None, 1]
     straddles = (a[None, :, 1] > py) != (b[None, :, 1] > py)
     dy = b[None, :, 1] - a[None, :, 1]
     safe_dy = np.where(dy == 0.0, 1.0, dy)
     x_cross = a[None, :, 0] + (py - a[None, :, 1]) * (b[None, :, 0] - a[None, :, 0]) / safe_dy
-    crossings = np.count_nonzero(straddles & (px < x_cross), axis=1)
+    crossings = (straddles & (px < x_cross)).sum(axis=1)
     inside = (crossings % 2) == 1
     return inside if np.ndim(points) > 1 else inside[:1]
 
@@ -120,7 +142,7 @@ def polygon_distance(points: ArrayLike, polygon: ArrayLike) -> FloatArray:
     p = np.atleast_2d(np.asarray(points, dtype=float))
     v = np.asarray(polygon, dtype=float)
     a = v[None, :, :]
-    b = np.roll(v, -1, axis=0)[None, :, :]
+    b = next_vertices(v)[None, :, :]
     d = point_segment_distance(p[:, None, :], a, b).min(axis=1)
     inside = points_in_polygon(p, v)
     return np.where(inside, -d, d)
@@ -205,7 +227,12 @@ def cpa(rel_position: ArrayLike, rel_velocity: ArrayLike) -> tuple[FloatArray, F
     """
     p = np.asarray(rel_position, dtype=float)
     v = np.asarray(rel_velocity, dtype=float)
-    vv = np.einsum("...i,...i->...", v, v)
-    tcpa = np.where(vv > 1e-12, -np.einsum("...i,...i->...", p, v) / np.where(vv > 1e-12, vv, 1.0), 0.0)
-    dcpa = np.linalg.norm(p + v * tcpa[..., None], axis=-1)
+    px, py = p[..., 0], p[..., 1]
+    vx, vy = v[..., 0], v[..., 1]
+    vv = vx * vx + vy * vy  # per coordinate: the dot products of the vector form, same numbers
+    moving = vv > 1e-12
+    tcpa = np.where(moving, -(px * vx + py * vy) / np.where(moving, vv, 1.0), 0.0)
+    qx = px + vx * tcpa
+    qy = py + vy * tcpa
+    dcpa = np.sqrt(qx * qx + qy * qy)
     return tcpa, dcpa

@@ -146,14 +146,22 @@ class DynamicObstacleFleet:
         t = np.atleast_1d(np.asarray(times, dtype=float))
         if self.count == 0:
             return np.zeros((t.shape[0], 0, 5))
-        # Index of the active leg: last leg whose start time <= t.
-        active = (self._t_start[None, :, :] <= t[:, None, None]).sum(axis=2) - 1  # (K, D)
-        active = np.maximum(active, 0)
-        d_idx = np.arange(self.count)[None, :]
-        t0 = self._t_start[d_idx, active]
-        pose0 = self._pose_start[d_idx, active]  # (K, D, 3)
-        v = self._speed[d_idx, active]
-        w = self._omega[d_idx, active]
+        if self._t_start.shape[1] == 1:
+            # One leg each (the common case): the active leg is leg 0 at every time; the same
+            # values as the gathers below, as (1, D) rows that broadcast against the times.
+            t0 = self._t_start[None, :, 0]
+            pose0 = self._pose_start[None, :, 0]  # (1, D, 3)
+            v = self._speed[None, :, 0]
+            w = self._omega[None, :, 0]
+        else:
+            # Index of the active leg: last leg whose start time <= t.
+            active = (self._t_start[None, :, :] <= t[:, None, None]).sum(axis=2) - 1  # (K, D)
+            active = np.maximum(active, 0)
+            d_idx = np.arange(self.count)[None, :]
+            t0 = self._t_start[d_idx, active]
+            pose0 = self._pose_start[d_idx, active]  # (K, D, 3)
+            v = self._speed[d_idx, active]
+            w = self._omega[d_idx, active]
         tau = t[:, None] - t0
         th0 = pose0[..., 2]
         th1 = th0 + w * tau

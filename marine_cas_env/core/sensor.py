@@ -117,7 +117,7 @@ class Radar:
                     sigma=self.params.noise_sigma,
                     radius=float(obstacle_radius[j]),
                 )
-                for j in np.flatnonzero(detected[i])
+                for j in detected[i].nonzero()[0]  # = np.flatnonzero (1-D), cheaper
             ]
             out.append(contacts)
         return out

@@ -135,6 +135,7 @@ class World:
         self.active = np.ones(self.n, dtype=bool)
         self.static_seen = np.zeros((self.n, len(self.static_obstacles)), dtype=bool)
         self._trail: list[FloatArray] = []
+        self._obstacle_memo: tuple[DynamicObstacleFleet, float, FloatArray] | None = None
 
     # ------------------------------------------------------------------ state
     def reset(self, eta: FloatArray, nu: FloatArray) -> None:
@@ -186,14 +187,27 @@ class World:
         return np.stack(self._trail) if self._trail else np.zeros((0, self.n, 2))
 
     def obstacle_states(self, time: float | None = None) -> FloatArray:
-        """True dynamic-obstacle states (D, 5) [x, y, theta, v, omega] at ``time`` (default now)."""
-        return self.fleet.states_at([self.time if time is None else time])[0]
+        """True dynamic-obstacle states (D, 5) [x, y, theta, v, omega] at ``time`` (default now).
+
+        The states are a pure function of the time; the last ones are kept, so the several
+        readers of one step (radar, metrics) share one evaluation. Each call returns a copy.
+        """
+        t = self.time if time is None else time
+        memo = self._obstacle_memo
+        if memo is not None and memo[0] is self.fleet and memo[1] == t:
+            return memo[2].copy()
+        states = self.fleet.states_at([t])[0]
+        self._obstacle_memo = (self.fleet, t, states)
+        return states.copy()
 
     def velocities(self) -> FloatArray:
         """(N, 2) world-frame velocities of the craft (m/s)."""
         c, s = np.cos(self.eta[:, 2]), np.sin(self.eta[:, 2])
         u, v = self.nu[:, 0], self.nu[:, 1]
-        return np.stack([u * c - v * s, u * s + v * c], axis=1)
+        out = np.empty((self.n, 2))
+        out[:, 0] = u * c - v * s
+        out[:, 1] = u * s + v * c
+        return out
 
     def deactivate(self, mask: BoolArray) -> None:
         """Remove craft from the simulation (they stop and no longer collide)."""
@@ -207,8 +221,9 @@ class World:
             u_ref: (N,) surge-speed references (m/s), saturated to [0, u_max].
             r_ref: (N,) yaw-rate references (rad/s), saturated to [-r_max, r_max].
         """
-        u_ref = np.clip(u_ref, 0.0, self.max_speed)
-        r_ref = np.clip(r_ref, -self.max_yaw_rate, self.max_yaw_rate)
+        # Saturation (np.minimum/maximum: np.clip's values, without its call overhead).
+        u_ref = np.minimum(np.maximum(u_ref, 0.0), self.max_speed)
+        r_ref = np.minimum(np.maximum(r_ref, -self.max_yaw_rate), self.max_yaw_rate)
         h = self.dt / self.substeps
         samples = np.empty((self.substeps + 1, self.n, 2))
         frozen = ~self.active

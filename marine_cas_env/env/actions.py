@@ -27,7 +27,7 @@ def decode_actions(
     actions: FloatArray, max_speed: FloatArray, max_yaw_rate: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
     """(N, 2) normalised actions -> (u_ref, r_ref), each (N,), in m/s and rad/s."""
-    a = np.clip(actions, -1.0, 1.0)
+    a = np.minimum(np.maximum(actions, -1.0), 1.0)  # = np.clip(actions, -1, 1), less overhead
     return 0.5 * (a[:, 0] + 1.0) * max_speed, a[:, 1] * max_yaw_rate
 
 
@@ -35,4 +35,5 @@ def encode_action(params: VesselParams, u_ref: float, r_ref: float) -> NDArray[n
     """Physical references -> a normalised action in the env's space (saturated)."""
     a_u = 2.0 * float(u_ref) / params.max_speed - 1.0
     a_r = float(r_ref) / params.max_yaw_rate
-    return np.clip(np.array([a_u, a_r], dtype=np.float32), -1.0, 1.0)
+    # Saturate to [-1, 1] then round to float32 (= rounding then clipping: +-1 are exact in float32).
+    return np.array([min(max(a_u, -1.0), 1.0), min(max(a_r, -1.0), 1.0)], dtype=np.float32)

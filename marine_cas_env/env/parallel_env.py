@@ -31,7 +31,7 @@ from marine_cas_env.scenarios.builder import build, build_paths
 from marine_cas_env.scenarios.registry import get_scenario
 from marine_cas_env.scenarios.spec import Scenario
 from marine_cas_env.tracking.base import Tracker
-from marine_cas_env.tracking.registry import TrackerContext, make_tracker
+from marine_cas_env.tracking.registry import TrackerContext, make_tracker, make_tracker_bank
 
 FloatArray = NDArray[np.float64]
 
@@ -264,8 +264,13 @@ class MarineCASParallelEnv(ParallelEnv):
             truth=lambda t: world.obstacle_states(t),
         )
         tracker_rngs = [np.random.default_rng(s) for s in tracker_seq.spawn(n)]
-        self._trackers: list[Tracker] = [make_tracker(self.config.tracker, context) for _ in range(n)]
-        for tracker, rng in zip(self._trackers, tracker_rngs, strict=True):
+        # One filter bank for all craft where the tracker has one (same tracks per craft, one
+        # batched filter call per step); otherwise one tracker object per craft.
+        self._bank = make_tracker_bank(self.config.tracker, context, n)
+        self._trackers: list[Tracker] = (
+            [] if self._bank is not None else [make_tracker(self.config.tracker, context) for _ in range(n)]
+        )
+        for tracker, rng in zip(self._trackers, tracker_rngs[: len(self._trackers)], strict=True):
             tracker.reset(rng)
         self.metrics = EpisodeMetrics(agents=tuple(self.possible_agents), dt=world.dt)
         self.metrics.start(self._gamma, world=world, paths=self.vessel_paths)
@@ -291,8 +296,9 @@ class MarineCASParallelEnv(ParallelEnv):
         self._validate_actions(actions)
         for a in self.agents:
             if a in actions:
-                self._action[self._index[a]] = np.clip(
-                    np.asarray(actions[a], dtype=float).reshape(2), -1.0, 1.0
+                # Saturated to [-1, 1] (np.minimum/maximum: np.clip's values, less call overhead).
+                self._action[self._index[a]] = np.minimum(
+                    np.maximum(np.asarray(actions[a], dtype=float).reshape(2), -1.0), 1.0
                 )
         u_ref, r_ref = decode_actions(self._action, world.max_speed, world.max_yaw_rate)
         acting = list(self.agents)
@@ -382,11 +388,12 @@ class MarineCASParallelEnv(ParallelEnv):
                 raise ValueError(
                     f"action for {agent!r} has shape {shape}; expected shape (2,) = [surge, yaw-rate] in [-1, 1]"
                 )
-            if not np.all(np.isfinite(a)):
+            values = a.ravel().tolist()
+            if not all(math.isfinite(v) for v in values):
                 raise ValueError(
                     f"action for {agent!r} contains NaN or inf: {a.tolist()}; expected finite values in [-1, 1]"
                 )
-            if self.config.out_of_bounds == "raise" and np.any(np.abs(a) > 1.0 + 1e-6):
+            if self.config.out_of_bounds == "raise" and any(abs(v) > 1.0 + 1e-6 for v in values):
                 raise ValueError(
                     f"action for {agent!r} is {a.tolist()}, outside the action space [-1, 1]^2 "
                     "(pass out_of_bounds='clip' to clip instead)"
@@ -423,10 +430,14 @@ class MarineCASParallelEnv(ParallelEnv):
         world = self._world
         assert world is not None
         self._contacts: list[list[RadarContact]] = world.scan_radar(self._radar_rng)
-        for i, tracker in enumerate(self._trackers):
-            if self._alive[i]:
-                tracker.update(world.time, self._contacts[i], world.eta[i, :2])
-        self._tracks = [tracker.tracks() for tracker in self._trackers]
+        if self._bank is not None:
+            self._bank.update(world.time, self._contacts, world.eta[:, :2], self._alive)
+            self._tracks = [self._bank.tracks(i) for i in range(world.n)]
+        else:
+            for i, tracker in enumerate(self._trackers):
+                if self._alive[i]:
+                    tracker.update(world.time, self._contacts[i], world.eta[i, :2])
+            self._tracks = [tracker.tracks() for tracker in self._trackers]
         world.exchange_broadcasts(self._gamma, self._gamma_dot, self._comms_rng)
 
     # ------------------------------------------------------------------ observations and infos
@@ -515,9 +526,7 @@ class MarineCASParallelEnv(ParallelEnv):
                 "gamma_dot": float(self._gamma_dot[i]),
                 "cross_track": float(self._cross_track[i]),
                 "radar_contacts": self._contacts[i],
-                "static_obstacles": {
-                    int(k): statics[k].vertices for k in np.flatnonzero(world.static_seen[i])
-                },
+                "static_obstacles": {int(k): statics[k].vertices for k in world.static_seen[i].nonzero()[0]},
                 "broadcasts": {self.possible_agents[j]: m for j, m in world.comms.inbox[i].items()},
                 "tracks": self._tracks[i],
                 "mission_completed": self._mission_completed,

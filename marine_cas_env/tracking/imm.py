@@ -63,6 +63,13 @@ from numpy.typing import ArrayLike, NDArray
 from marine_cas_env.core.contacts import RadarContact
 from marine_cas_env.core.geometry import wrap_angle
 from marine_cas_env.tracking.base import TrackEstimate
+from marine_cas_env.tracking.management import (
+    check_update_inputs,
+    collect_tentative,
+    make_estimates,
+    parse_fixes,
+    stale_rows,
+)
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -86,14 +93,23 @@ def _wrap_fast(a: FloatArray) -> FloatArray:
     return math.pi - np.remainder(math.pi - a, _TWO_PI)
 
 
-def _wrap_inplace(a: FloatArray) -> None:
+def _wrap_inplace(a: FloatArray, groups: NDArray[np.intp] | None = None) -> None:
     """Wrap the angles of the array view ``a`` to (-pi, pi] in place.
 
     Angles inside (-pi, pi) are the common case and are left bit-for-bit unchanged; the
     check costs two array operations, the wrap (:func:`_wrap_fast`) runs only when needed.
+    With ``groups`` (one label per row, the first axis of ``a``), the wrap is decided and
+    applied per group of rows, exactly as if each group were an array of its own.
     """
-    if np.abs(a).max(initial=0.0) >= math.pi:
+    if np.maximum.reduce(np.abs(a), axis=None, initial=0.0) < math.pi:
+        return
+    if groups is None:
         a[...] = _wrap_fast(a)
+        return
+    need = np.abs(a).reshape(len(a), -1).max(axis=1) >= math.pi
+    for g in np.unique(groups[need]):
+        rows = np.flatnonzero(groups == g)
+        a[rows] = _wrap_fast(a[rows])
 
 
 def _finite_positive(name: str, value: float, *, allow_inf: bool = False) -> float:
@@ -358,6 +374,12 @@ class BatchedIMM:
     :attr:`log_mu` holds the predicted mode probabilities ``log c_j`` (the final ones for a
     track without an accepted fix), after :meth:`update` the posterior ones.
 
+    Tracks may carry *group* labels (:attr:`groups`, set through :meth:`add_tracks`): the
+    filter equations act on each track alone, and the two steps that look at several tracks
+    at once (whether headings need wrapping, and the matrix-vector product of ``omega_hat``)
+    are then taken per group, so that each group's numbers are bit-identical to those of a
+    bank holding that group only (:class:`~marine_cas_env.tracking.bank.IMMTrackerBank`).
+
     Args:
         params: filter parameters (default :class:`IMMParams`).
         circular: mix and combine headings as angles (default). ``False`` gives the textbook
@@ -383,12 +405,15 @@ class BatchedIMM:
         self.x = np.zeros((0, m, 4))
         self.P = np.zeros((0, m, 4, 4))
         self.log_mu = np.zeros((0, m))
+        self.groups: NDArray[np.intp] | None = None
+        self._rows_cache: tuple[NDArray[np.intp], list[NDArray[np.intp]] | None] | None = None
 
     def __getstate__(self) -> dict[str, object]:
         """Pickle and deepcopy without the work arrays (their views would not survive a copy)."""
         state = self.__dict__.copy()
         state["_work"] = None
         state["_dt_cache"] = None
+        state["_rows_cache"] = None
         return state
 
     # ------------------------------------------------------------------ bookkeeping
@@ -402,13 +427,17 @@ class BatchedIMM:
         """Number ``M`` of models."""
         return self.omega.size
 
-    def add_tracks(self, x0: ArrayLike, P0: ArrayLike, mu0: ArrayLike | None = None) -> NDArray[np.intp]:
+    def add_tracks(
+        self, x0: ArrayLike, P0: ArrayLike, mu0: ArrayLike | None = None, group: ArrayLike | None = None
+    ) -> NDArray[np.intp]:
         """Append tracks, every model starting from the same ``(x0, P0)``.
 
         Args:
             x0: initial states ``[x, y, theta, v]``, shape (N, 4).
             P0: initial covariances, shape (N, 4, 4), symmetric positive definite.
             mu0: initial mode probabilities, shape (N, M) or (M,); uniform when omitted.
+            group: group label of each new track, shape (N,) or scalar (see :attr:`groups`);
+                when any track has one, tracks without get group 0.
 
         Returns:
             Indices of the new tracks, shape (N,).
@@ -436,6 +465,10 @@ class BatchedIMM:
         self.x = np.concatenate([self.x, np.repeat(xs[:, None, :], m, axis=1)])
         self.P = np.concatenate([self.P, np.repeat(ps[:, None, :, :], m, axis=1)])
         self.log_mu = np.concatenate([self.log_mu, log_mu0])
+        if group is not None or self.groups is not None:
+            old = self.groups if self.groups is not None else np.zeros(start, dtype=np.intp)
+            new = np.broadcast_to(np.asarray(0 if group is None else group, dtype=np.intp), (n,))
+            self.groups = np.concatenate([old, new])
         return np.arange(start, start + n)
 
     def remove_tracks(self, remove: ArrayLike) -> None:
@@ -451,6 +484,8 @@ class BatchedIMM:
         self.x = self.x[keep]
         self.P = self.P[keep]
         self.log_mu = self.log_mu[keep]
+        if self.groups is not None:
+            self.groups = self.groups[keep]
 
     # ------------------------------------------------------------------ IMM cycle
     def _check_dt(self, dt: float | ArrayLike) -> float | FloatArray:
@@ -504,7 +539,7 @@ class BatchedIMM:
             x0 = w_t @ x
         d = x[:, :, None, :] - x0[:, None, :, :]  # (T, i, j, 4)
         if self.circular:
-            _wrap_inplace(d[..., 2])
+            _wrap_inplace(d[..., 2], self.groups)
         p0 = (w_t @ self.P.reshape(t, m, 16)).reshape(t, m, 4, 4)
         p0 += (w[..., None] * d).transpose(0, 2, 3, 1) @ d.transpose(0, 2, 1, 3)
         return log_c, x0, p0
@@ -536,7 +571,7 @@ class BatchedIMM:
         # model (2): [x, y] += v F[:2, 3], theta += dt omega_j
         x0[..., :2] += v[..., None] * w.f_dpos
         th += d_omega
-        _wrap_inplace(th)
+        _wrap_inplace(th, self.groups)
         p1 = w.f @ p0 @ w.f_t
         p1 = p1 + p1.transpose(0, 1, 3, 2)  # symmetrise: P = (P + P^T) / 2 + Q
         p1 += q
@@ -611,7 +646,10 @@ class BatchedIMM:
         # mode-matched EKF updates: K = P H^T S^-1, x + K nu, Joseph form
         k = pht @ s_inv  # (t, M, 4, 2)
         x_new = x + (pht @ s_inv_nu)[..., 0]
-        _wrap_inplace(x_new[..., 2])
+        groups = self.groups
+        if groups is not None and idx is not None:
+            groups = groups[idx]
+        _wrap_inplace(x_new[..., 2], groups)
         if idx is None:
             w = self._buffers()
             np.subtract(self._eye[:, :2], k, out=w.a_kh)
@@ -663,18 +701,23 @@ class BatchedIMM:
     @property
     def omega_hat(self) -> FloatArray:
         """Turn-rate estimate ``omega_hat = sum_j mu_j omega_j`` (rad/s), shape (T,)."""
-        return self.mode_probabilities @ self.omega
+        return self._omega_hat(self.mode_probabilities)
 
-    def combined(self) -> tuple[FloatArray, FloatArray]:
+    def combined(self, mu: FloatArray | None = None) -> tuple[FloatArray, FloatArray]:
         """IMM step 4, combination (output only): ``x = sum mu_j x_j``, ``P = sum mu_j (P_j + d_j d_j^T)``.
 
         The heading is the circular mean ``atan2(sum mu_j sin theta_j, sum mu_j cos theta_j)``
         and ``d_j = x_j - x`` has its heading wrapped (plain numbers when ``circular=False``).
 
+        Args:
+            mu: the mode probabilities (T, M) when already at hand (:attr:`mode_probabilities`
+                of the current state); computed when omitted.
+
         Returns:
             ``(x, P)`` of shapes (T, 4) and (T, 4, 4).
         """
-        mu = self.mode_probabilities
+        if mu is None:
+            mu = self.mode_probabilities
         xs = self.x
         xc = np.einsum("tm,tma->ta", mu, xs)
         if self.circular:
@@ -685,6 +728,45 @@ class BatchedIMM:
             d[..., 2] = _wrap(d[..., 2])
         pc = np.einsum("tm,tmab->tab", mu, self.P) + np.einsum("tm,tma,tmb->tab", mu, d, d)
         return xc, pc
+
+    def estimates(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """All outputs of the current state in one pass: combined ``x`` (T, 4) and ``P`` (T, 4, 4),
+        mode probabilities ``mu`` (T, M) and ``omega_hat = mu @ omega`` (T,).
+
+        The same numbers as :meth:`combined`, :attr:`mode_probabilities` and :attr:`omega_hat`,
+        with ``mu`` computed once instead of three times.
+        """
+        mu = self.mode_probabilities
+        x, p = self.combined(mu)
+        return x, p, mu, self._omega_hat(mu)
+
+    def _omega_hat(self, mu: FloatArray) -> FloatArray:
+        """``mu @ omega`` (T,), per group of rows when there are groups (see :attr:`groups`).
+
+        A matrix-vector product may sum in an order that depends on the number of rows, so
+        each group's rows get the product a bank of that group alone would compute.
+        """
+        rows_by_group = self._group_rows()
+        if rows_by_group is None:
+            return mu @ self.omega
+        out = np.empty(len(mu))
+        for rows in rows_by_group:
+            out[rows] = mu[rows] @ self.omega
+        return out
+
+    def _group_rows(self) -> list[NDArray[np.intp]] | None:
+        """Row indices of each group (None for fewer than two groups), cached per :attr:`groups`
+        array (which is replaced, never modified in place, when tracks are added or removed)."""
+        groups = self.groups
+        if groups is None:
+            return None
+        cache = self._rows_cache
+        if cache is not None and cache[0] is groups:
+            return cache[1]
+        labels = np.unique(groups)
+        rows = None if len(labels) < 2 else [np.flatnonzero(groups == g) for g in labels]
+        self._rows_cache = (groups, rows)
+        return rows
 
     def predicted_measurement(self) -> tuple[FloatArray, FloatArray]:
         """Mixture prediction of the next fix, to be called between :meth:`predict` and :meth:`update`.
@@ -761,6 +843,7 @@ class IMMTrackerBase(abc.ABC):
         self._last_seen: list[float] = []
         self._radius: list[float] = []
         self._tentative: dict[int, list[tuple[float, FloatArray, float]]] = {}
+        self._cache: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
 
     # -------------------------------------------------------------- backend hooks
     @abc.abstractmethod
@@ -791,6 +874,7 @@ class IMMTrackerBase(abc.ABC):
         self._ids, self._last_seen, self._radius = [], [], []
         self._tentative = {}
         self._backend_reset()
+        self._cache = None
 
     def update(
         self, time: float, contacts: Sequence[RadarContact], own_position: NDArray[np.float64]
@@ -801,26 +885,8 @@ class IMMTrackerBase(abc.ABC):
             ValueError: on a repeated or decreasing ``time``, a non-finite fix or own position,
                 or two contacts with the same id.
         """
-        t = float(time)
-        if not math.isfinite(t):
-            raise ValueError(f"time must be finite, got {time!r}")
-        if self._time is not None and t <= self._time:
-            raise ValueError(
-                f"repeated or decreasing timestamp: time {t} after {self._time} (dt must be > 0)"
-            )
-        own = np.asarray(own_position, dtype=float)
-        if own.shape != (2,) or not np.all(np.isfinite(own)):
-            raise ValueError(f"own_position must be a finite [x, y], got {own_position!r}")
-        fixes: dict[int, RadarContact] = {}
-        for c in contacts:
-            pos = np.asarray(c.position, dtype=float)
-            if pos.shape != (2,) or not np.all(np.isfinite(pos)):
-                raise ValueError(
-                    f"contact {c.contact_id}: position fix must be a finite [x, y], got {c.position!r}"
-                )
-            if c.contact_id in fixes:
-                raise ValueError(f"two contacts with id {c.contact_id} at time {t}")
-            fixes[c.contact_id] = c
+        t, own = check_update_inputs(time, self._time, own_position)
+        fixes = parse_fixes(t, contacts)
         if self._ids and self._time is not None:
             self._fuse(t, t - self._time, fixes)
         self._time = t
@@ -831,32 +897,28 @@ class IMMTrackerBase(abc.ABC):
         """Current estimates of the confirmed tracks, ordered by track id."""
         if not self._ids:
             return []
-        x, p, mu, omega_hat = self._backend_estimates()
-        out = []
-        for k in np.argsort(self._ids, kind="stable"):
-            th, v = float(x[k, 2]), float(x[k, 3])
-            out.append(
-                TrackEstimate(
-                    track_id=self._ids[k],
-                    time=float(self._time),  # type: ignore[arg-type]
-                    position=x[k, :2].copy(),
-                    velocity=np.array([v * math.cos(th), v * math.sin(th)]),
-                    position_cov=p[k, :2, :2].copy(),
-                    radius=self._radius[k],
-                    turn_rate=float(omega_hat[k]),
-                    last_seen=self._last_seen[k],
-                    extras={
-                        "mode_probabilities": mu[k].copy(),
-                        "omega_grid": self.omega_grid.copy(),
-                        "speed": v,
-                        "heading": th,
-                        "state_cov": p[k].copy(),
-                    },
-                )
-            )
-        return out
+        return make_estimates(
+            range(len(self._ids)),
+            self._ids,
+            float(self._time),  # type: ignore[arg-type]
+            self._radius,
+            self._last_seen,
+            self._estimates(),
+            self.omega_grid,
+        )
 
     # -------------------------------------------------------------- internals
+    def _estimates(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """:meth:`_backend_estimates`, cached until the next change of the tracks.
+
+        One update needs them twice (range check of :meth:`_delete_stale`, then
+        :meth:`tracks`); every backend call that changes a track clears the cache.
+        """
+        cache = getattr(self, "_cache", None)
+        if cache is None:
+            cache = self._cache = self._backend_estimates()
+        return cache
+
     def _fuse(self, t: float, dt: float, fixes: dict[int, RadarContact]) -> None:
         """Advance the confirmed tracks and fuse their fixes; refresh last_seen where accepted."""
         n = len(self._ids)
@@ -868,6 +930,7 @@ class IMMTrackerBase(abc.ABC):
                 z[k] = c.position
                 has_fix[k] = True
                 self._radius[k] = float(c.radius)
+        self._cache = None
         accepted = self._backend_step(dt, z, has_fix)
         for k in np.flatnonzero(accepted):
             self._last_seen[k] = t
@@ -876,12 +939,11 @@ class IMMTrackerBase(abc.ABC):
         """Delete tracks unseen for longer than ``max_unseen`` or beyond ``sensor_range``."""
         if not self._ids:
             return
-        x, _, _, _ = self._backend_estimates()
-        unseen = t - np.asarray(self._last_seen) > self.params.max_unseen
-        far = np.hypot(x[:, 0] - own[0], x[:, 1] - own[1]) > self.sensor_range
-        remove = unseen | far
-        if not np.any(remove):
+        x = self._estimates()[0]
+        remove = stale_rows(t, self._last_seen, x, own, self.params.max_unseen, self.sensor_range)
+        if not remove.any():
             return
+        self._cache = None
         self._backend_remove(remove)
         keep = np.flatnonzero(~remove)
         self._ids = [self._ids[k] for k in keep]
@@ -890,29 +952,23 @@ class IMMTrackerBase(abc.ABC):
 
     def _collect_tentative(self, t: float, fixes: dict[int, RadarContact], own: FloatArray) -> None:
         """Collect fixes of unconfirmed contacts; confirm after ``init_fixes``; drop stale ones."""
-        confirmed = set(self._ids)
-        for cid, c in fixes.items():
-            if cid in confirmed:
-                continue
-            hist = self._tentative.setdefault(cid, [])
-            if hist and t - hist[-1][0] > self.params.max_unseen:
-                hist.clear()
-            hist.append((t, np.asarray(c.position, dtype=float).copy(), float(c.radius)))
-            if len(hist) >= self.params.init_fixes:
-                times = np.array([h[0] for h in hist])
-                pos = np.array([h[1] for h in hist])
-                x0, p0 = least_squares_init(times, pos, self.params.measurement_sigma)
-                self._backend_add(x0, p0)
-                self._ids.append(cid)
-                self._last_seen.append(t)
-                self._radius.append(hist[-1][2])
-                del self._tentative[cid]
-        for cid in list(self._tentative):
-            last_t, last_pos, _ = self._tentative[cid][-1]
-            too_old = t - last_t > self.params.max_unseen
-            too_far = math.hypot(last_pos[0] - own[0], last_pos[1] - own[1]) > self.sensor_range
-            if too_old or too_far:
-                del self._tentative[cid]
+        new = collect_tentative(
+            self._tentative,
+            fixes,
+            set(self._ids),
+            t,
+            own,
+            self.params.measurement_sigma,
+            self.params.init_fixes,
+            self.params.max_unseen,
+            self.sensor_range,
+        )
+        for track in new:
+            self._cache = None
+            self._backend_add(track.x0, track.P0)
+            self._ids.append(track.contact_id)
+            self._last_seen.append(t)
+            self._radius.append(track.radius)
 
 
 class IMMTracker(IMMTrackerBase):
@@ -954,8 +1010,7 @@ class IMMTracker(IMMTrackerBase):
         self.imm.remove_tracks(remove)
 
     def _backend_estimates(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        x, p = self.imm.combined()
-        return x, p, self.imm.mode_probabilities, self.imm.omega_hat
+        return self.imm.estimates()
 
 
 __all__ = [

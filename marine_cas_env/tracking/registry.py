@@ -4,10 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from marine_cas_env.tracking.base import Tracker
 from marine_cas_env.tracking.kalman_cv import CVKalmanTracker
 from marine_cas_env.tracking.truth import TruthSource, TruthTracker
+
+if TYPE_CHECKING:
+    from marine_cas_env.tracking.bank import IMMTrackerBank
 
 
 @dataclass(frozen=True)
@@ -26,6 +30,7 @@ class TrackerContext:
 
 
 TrackerFactory = Callable[[TrackerContext], Tracker]
+
 
 def _imm(ctx: TrackerContext) -> Tracker:
     from marine_cas_env.tracking.imm import IMMTracker
@@ -61,3 +66,20 @@ def make_tracker(name: str, context: TrackerContext) -> Tracker:
     except KeyError:
         raise ValueError(f"unknown tracker {name!r}; expected one of {sorted(TRACKERS)}") from None
     return factory(context)
+
+
+def _imm_bank(ctx: TrackerContext, n_craft: int) -> IMMTrackerBank:
+    from marine_cas_env.tracking.bank import IMMTrackerBank
+
+    return IMMTrackerBank(n_craft, ctx.sensor_range, ctx.measurement_sigma)
+
+
+BANKS: dict[str, Callable[[TrackerContext, int], IMMTrackerBank]] = {"imm": _imm_bank}
+"""Trackers that also exist as one filter bank for all craft of an env (same tracks, one
+batched filter call per step): ``imm`` (:class:`~marine_cas_env.tracking.bank.IMMTrackerBank`)."""
+
+
+def make_tracker_bank(name: str, context: TrackerContext, n_craft: int) -> IMMTrackerBank | None:
+    """The batched bank of ``n_craft`` trackers ``name``, or None if ``name`` has none."""
+    factory = BANKS.get(name)
+    return None if factory is None else factory(context, n_craft)

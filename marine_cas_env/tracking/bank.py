@@ -1,0 +1,364 @@
+"""The IMM trackers of every craft of an env as one filter bank (one :class:`BatchedIMM` step).
+
+Each craft still has its own tracks, built only from its own radar contacts: track management
+(tentative tracks, confirmation by :func:`~marine_cas_env.tracking.imm.least_squares_init`,
+deletion when stale or out of range) is per craft, exactly as in
+:class:`~marine_cas_env.tracking.imm.IMMTracker` (the shared code is
+:mod:`marine_cas_env.tracking.management`). Only the filter arithmetic is shared: the confirmed
+tracks of all craft are rows of one :class:`~marine_cas_env.tracking.imm.BatchedIMM`, so one
+env step costs one IMM cycle (mixing, model-matched EKF predictions and updates, mode
+probabilities, combination) over ``T = sum_i T_i`` tracks instead of ``N`` cycles over ``T_i``
+each. The per-call overhead of numpy dominates at a few tracks per craft, so this is close to
+``N`` times cheaper.
+
+The filter equations act on each track independently, so the results are those of ``N``
+separate trackers up to floating-point rounding (``tests/test_tracker_bank.py`` checks them to
+1e-12): heading wraps and the chi-square gate select rows of the whole bank, which may change
+the last bit of another craft's track.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from marine_cas_env.core.contacts import RadarContact
+from marine_cas_env.tracking.base import TrackEstimate
+from marine_cas_env.tracking.imm import BatchedIMM, IMMParams, _finite_positive
+from marine_cas_env.tracking.management import (
+    TentativeHistory,
+    check_update_inputs,
+    collect_tentative,
+    make_estimates,
+    parse_fixes,
+    stale_rows,
+)
+
+FloatArray = NDArray[np.float64]
+
+
+class IMMTrackerBank:
+    """``n_craft`` multi-target IMM trackers sharing one batched filter bank.
+
+    Equivalent to ``n_craft`` objects ``IMMTracker(sensor_range, measurement_sigma, params)``
+    where craft ``i`` is updated at a call of :meth:`update` iff ``active[i]`` (an inactive
+    craft's tracks are neither advanced nor deleted, as for a tracker that is not called).
+
+    Args:
+        n_craft: number of craft (>= 0; :meth:`add_craft` adds more).
+        sensor_range: radar range (m), > 0.
+        measurement_sigma: fix standard deviation per axis assumed by the filter (m), > 0.
+        params: filter parameters (default :class:`IMMParams`); ``measurement_sigma`` replaces
+            ``params.measurement_sigma``.
+        circular_mixing: mix headings as angles (default), as :class:`IMMTracker`.
+    """
+
+    def __init__(
+        self,
+        n_craft: int,
+        sensor_range: float,
+        measurement_sigma: float,
+        params: IMMParams | None = None,
+        *,
+        circular_mixing: bool = True,
+    ) -> None:
+        if isinstance(n_craft, bool) or not isinstance(n_craft, (int, np.integer)) or n_craft < 0:
+            raise ValueError(f"n_craft must be an integer >= 0, got {n_craft!r}")
+        self.n_craft = int(n_craft)
+        self.sensor_range = _finite_positive("sensor_range", sensor_range)
+        sigma = _finite_positive("measurement_sigma", measurement_sigma)
+        self.params = replace(params if params is not None else IMMParams(), measurement_sigma=sigma)
+        self.omega_grid = self.params.omegas()
+        self._circular = bool(circular_mixing)
+        self.reset()
+
+    def reset(self) -> None:
+        """Clear all tracks of all craft."""
+        n = self.n_craft
+        self.imm = BatchedIMM(self.params, circular=self._circular)
+        self._time: list[float | None] = [None] * n
+        self._tentative: list[dict[int, TentativeHistory]] = [{} for _ in range(n)]
+        # One entry per row of the bank (confirmed track).
+        self._owner: list[int] = []
+        self._ids: list[int] = []
+        self._last_seen: list[float] = []
+        self._radius: list[float] = []
+        self._cache: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
+        self._prefetched: dict[int, _Request] = {}
+
+    def add_craft(self) -> int:
+        """One more craft, with no tracks yet; returns its index."""
+        self.n_craft += 1
+        self._time.append(None)
+        self._tentative.append({})
+        return self.n_craft - 1
+
+    def reset_craft(self, craft: int) -> None:
+        """Clear the tracks of one craft (the others keep theirs)."""
+        self._time[craft] = None
+        self._tentative[craft] = {}
+        self._prefetched.pop(craft, None)
+        remove = np.array([o == craft for o in self._owner], dtype=bool)
+        if remove.any():
+            self._remove_rows(remove)
+
+    def view(self, craft: int) -> BankTracker:
+        """Craft ``craft``'s tracker (the :class:`~marine_cas_env.tracking.base.Tracker` protocol)."""
+        return BankTracker(self, craft)
+
+    def prefetch(self, requests: dict[int, tuple[float, Sequence[RadarContact], FloatArray]]) -> None:
+        """Run the coming updates of several craft as one batched cycle.
+
+        ``requests`` maps craft to the ``(time, contacts, own_position)`` its own tracker is
+        about to be given (one time for all). The update is done now; each craft's next
+        :meth:`BankTracker.update` with exactly these inputs (same time and position, the same
+        contacts object) then only takes the result. Nothing is done (and nothing raised) when
+        the times differ or an input is invalid: the craft's own updates then do the work.
+        """
+        times = {float(t) for t, _, _ in requests.values()}
+        if len(times) != 1:
+            return
+        n = self.n_craft
+        contacts: list[Sequence[RadarContact]] = [()] * n
+        positions: list[object] = [None] * n
+        active = [False] * n
+        for i, (_, c, pos) in requests.items():
+            contacts[i], positions[i], active[i] = c, pos, True
+        try:
+            self.update(times.pop(), contacts, positions, active)
+        except ValueError:
+            return
+        self._prefetched = {
+            i: _Request(float(t), c, float(pos[0]), float(pos[1])) for i, (t, c, pos) in requests.items()
+        }
+
+    def update_craft(
+        self, craft: int, time: float, contacts: Sequence[RadarContact], own_position: ArrayLike
+    ) -> None:
+        """The update of one craft's tracker (taken from :meth:`prefetch` when it was done there)."""
+        done = self._prefetched.pop(craft, None)
+        if done is not None and done.matches(time, contacts, own_position):
+            return
+        n = self.n_craft
+        all_contacts: list[Sequence[RadarContact]] = [()] * n
+        positions: list[object] = [None] * n
+        all_contacts[craft], positions[craft] = contacts, own_position
+        self.update(time, all_contacts, positions, [i == craft for i in range(n)])
+
+    @property
+    def n_tracks(self) -> int:
+        """Number of confirmed tracks of all craft."""
+        return len(self._ids)
+
+    # ------------------------------------------------------------------ update
+    def update(
+        self,
+        time: float,
+        contacts: Sequence[Sequence[RadarContact]],
+        own_positions: ArrayLike,
+        active: Sequence[bool] | NDArray[np.bool_] | None = None,
+    ) -> None:
+        """Advance the tracks of the active craft to ``time`` and fuse each craft's contacts.
+
+        Args:
+            time: the scan time (s), after each active craft's previous update.
+            contacts: per craft, the contacts of its own radar (``n_craft`` sequences).
+            own_positions: per craft ``[x, y]`` (m), shape (n_craft, 2).
+            active: which craft update (default all).
+
+        Raises:
+            ValueError: as :meth:`IMMTracker.update`, for any active craft; or inputs of the
+                wrong length.
+        """
+        n = self.n_craft
+        if len(contacts) != n or len(own_positions) != n:
+            raise ValueError(f"need contacts and own_positions for each of the {n} craft")
+        live = [True] * n if active is None else [bool(a) for a in active]
+        if len(live) != n:
+            raise ValueError(f"active must have {n} entries, got {len(live)}")
+        t = float(time)
+        owns: dict[int, FloatArray] = {}
+        fixes: dict[int, dict[int, RadarContact]] = {}
+        for i in range(n):
+            if live[i]:
+                t, owns[i] = check_update_inputs(time, self._time[i], own_positions[i])
+                fixes[i] = parse_fixes(t, contacts[i])
+        if self._ids:
+            self._fuse(t, live, fixes)
+        for i in owns:
+            self._time[i] = t
+        self._delete_stale(t, live, owns)
+        self._collect_tentative(t, owns, fixes)
+
+    def tracks(self, craft: int) -> list[TrackEstimate]:
+        """Current estimates of craft ``craft``'s confirmed tracks, ordered by track id."""
+        rows = [k for k, o in enumerate(self._owner) if o == craft]
+        if not rows:
+            return []
+        return make_estimates(
+            rows,
+            self._ids,
+            float(self._time[craft]),  # type: ignore[arg-type]
+            self._radius,
+            self._last_seen,
+            self._estimates(),
+            self.omega_grid,
+        )
+
+    # ------------------------------------------------------------------ internals
+    def _estimates(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Combined estimates of every row (cached until the bank changes)."""
+        if self._cache is None:
+            self._cache = self.imm.estimates()
+        return self._cache
+
+    def _fuse(self, t: float, live: list[bool], fixes: dict[int, dict[int, RadarContact]]) -> None:
+        """One IMM cycle for the rows of the active craft; ``dt`` is per row (its craft's)."""
+        rows = [k for k, o in enumerate(self._owner) if live[o]]
+        if not rows:
+            return
+        z = np.zeros((len(rows), 2))
+        has_fix = np.zeros(len(rows), dtype=bool)
+        dts = []
+        all_fixed = True
+        for j, k in enumerate(rows):
+            owner = self._owner[k]
+            c = fixes[owner].get(self._ids[k])
+            if c is not None:
+                z[j] = c.position
+                has_fix[j] = True
+                self._radius[k] = float(c.radius)
+            else:
+                all_fixed = False
+            dts.append(t - self._time[owner])  # type: ignore[operator]
+        dt: float | FloatArray = dts[0] if all(d == dts[0] for d in dts) else np.array(dts)
+        self._cache = None
+        fixed = None if all_fixed else has_fix  # None: every row has a fix (the same update, fewer checks)
+        if len(rows) == len(self._ids):
+            accepted = self.imm.step(dt, z, fixed)
+        else:
+            accepted = self._step_rows(np.array(rows), dt, z, fixed)
+        for j in accepted.nonzero()[0]:
+            self._last_seen[rows[j]] = t
+
+    def _step_rows(
+        self, rows: NDArray[np.intp], dt: float | FloatArray, z: FloatArray, has_fix: NDArray[np.bool_] | None
+    ) -> NDArray[np.bool_]:
+        """:meth:`BatchedIMM.step` of some rows only (the others keep their state)."""
+        sub = BatchedIMM(self.params, circular=self._circular)
+        sub.x, sub.P, sub.log_mu = self.imm.x[rows], self.imm.P[rows], self.imm.log_mu[rows]
+        sub.groups = None if self.imm.groups is None else self.imm.groups[rows]
+        accepted = sub.step(dt, z, has_fix)
+        self.imm.x[rows], self.imm.P[rows], self.imm.log_mu[rows] = sub.x, sub.P, sub.log_mu
+        return accepted
+
+    def _delete_stale(self, t: float, live: list[bool], owns: dict[int, FloatArray]) -> None:
+        """Delete the active craft's tracks that are unseen for too long or out of range."""
+        if not self._ids:
+            return
+        rows = [k for k, o in enumerate(self._owner) if o in owns]
+        if not rows:
+            return
+        x = self._estimates()[0]
+        # stale_rows of each craft, for all its rows at once (element-wise: the same numbers).
+        own = np.array([owns[self._owner[k]] for k in rows])
+        stale = stale_rows(
+            t, [self._last_seen[k] for k in rows], x[rows], own.T, self.params.max_unseen, self.sensor_range
+        )
+        if stale.any():
+            remove = np.zeros(len(self._ids), dtype=bool)
+            remove[rows] = stale
+            self._remove_rows(remove)
+
+    def _remove_rows(self, remove: NDArray[np.bool_]) -> None:
+        """Delete the rows where ``remove`` is true."""
+        self._cache = None
+        self.imm.remove_tracks(remove)
+        keep = np.flatnonzero(~remove)
+        self._owner = [self._owner[k] for k in keep]
+        self._ids = [self._ids[k] for k in keep]
+        self._last_seen = [self._last_seen[k] for k in keep]
+        self._radius = [self._radius[k] for k in keep]
+
+    def _collect_tentative(
+        self, t: float, owns: dict[int, FloatArray], fixes: dict[int, dict[int, RadarContact]]
+    ) -> None:
+        """Per active craft: tentative tracks, and the confirmed ones appended to the bank."""
+        x0s, p0s, owners = [], [], []
+        for i, own in owns.items():
+            confirmed = {tid for tid, o in zip(self._ids, self._owner, strict=True) if o == i}
+            new = collect_tentative(
+                self._tentative[i],
+                fixes[i],
+                confirmed,
+                t,
+                own,
+                self.params.measurement_sigma,
+                self.params.init_fixes,
+                self.params.max_unseen,
+                self.sensor_range,
+            )
+            for track in new:
+                x0s.append(track.x0)
+                p0s.append(track.P0)
+                owners.append(i)
+                self._owner.append(i)
+                self._ids.append(track.contact_id)
+                self._last_seen.append(t)
+                self._radius.append(track.radius)
+        if x0s:
+            self._cache = None
+            self.imm.add_tracks(np.array(x0s), np.array(p0s), group=np.array(owners))
+
+
+@dataclass(frozen=True)
+class _Request:
+    """The inputs of a prefetched update of one craft."""
+
+    time: float
+    contacts: Sequence[RadarContact]
+    x: float
+    y: float
+
+    def matches(self, time: float, contacts: Sequence[RadarContact], own_position: ArrayLike) -> bool:
+        """Same time and own position, and the very same contacts object."""
+        return (
+            contacts is self.contacts
+            and float(time) == self.time
+            and float(own_position[0]) == self.x  # type: ignore[index]
+            and float(own_position[1]) == self.y  # type: ignore[index]
+        )
+
+
+class BankTracker:
+    """One craft's tracker inside an :class:`IMMTrackerBank` (the ``Tracker`` protocol).
+
+    It sees only what its craft gives it: :meth:`update` takes that craft's contacts and own
+    position, :meth:`tracks` returns that craft's tracks. The numbers are bit-identical to an
+    :class:`~marine_cas_env.tracking.imm.IMMTracker` of the same parameters fed the same inputs.
+    """
+
+    def __init__(self, bank: IMMTrackerBank, craft: int) -> None:
+        self.bank = bank
+        self.craft = craft
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Clear this craft's tracks (``rng`` is unused: the filter draws no random numbers)."""
+        del rng
+        self.bank.reset_craft(self.craft)
+
+    def update(
+        self, time: float, contacts: Sequence[RadarContact], own_position: NDArray[np.float64]
+    ) -> None:
+        """:meth:`IMMTracker.update` for this craft (see :meth:`IMMTrackerBank.prefetch`)."""
+        self.bank.update_craft(self.craft, time, contacts, own_position)
+
+    def tracks(self) -> list[TrackEstimate]:
+        """This craft's current estimates, ordered by track id."""
+        return self.bank.tracks(self.craft)
+
+
+__all__ = ["BankTracker", "IMMTrackerBank"]
