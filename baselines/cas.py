@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.base import Action, Policy, mission_follower
+from marine_cas_env.cas.colreg_barrier import BarrierParams, port_barrier
 from marine_cas_env.cas.potential_field import (
     FieldParams,
     inflate_polygon,
@@ -109,6 +110,11 @@ class CASParams:
             ``[t_i - sweep_margin, t_f + sweep_margin]`` (s), within the window.
         max_replan_length: largest path length searched around obstacles (m).
         local_path_done: the re-planned path is complete within this distance of its end (m).
+        colreg_bias: beyond the paper (SPEC 4.6 option): when re-planning for a head-on or a
+            crossing give-way vessel, close the port side of its virtual obstacle with a barrier
+            (:mod:`marine_cas_env.cas.colreg_barrier`) so that the craft passes to starboard
+            (port to port, astern of the stand-on vessel).
+        barrier: size of that barrier.
     """
 
     prediction: PredictionParams = field(default_factory=PredictionParams)
@@ -126,6 +132,8 @@ class CASParams:
     imminent: float = 20.0
     replan_interval: float = 5.0
     local_path_done: float = 3.0
+    colreg_bias: bool = True
+    barrier: BarrierParams = field(default_factory=BarrierParams)
 
 
 @dataclass
@@ -295,6 +303,9 @@ class CASController:
                 sweep = np.asarray(p.obstacle_positions)[sel]
                 if sweep.shape[0] >= 1:
                     virtual.append(swept_disk_polygon(_thin(sweep, 0.5 * p.eps), p.eps))
+                    barrier = self._colreg_barrier(p, own_state, gamma, virtual[-1])
+                    if barrier is not None:
+                        virtual.append(barrier)
             if p.gamma_f is not None:
                 rejoin = max(rejoin, p.gamma_f + self.params.rejoin_margin)
         plan = plan_local_path(
@@ -336,6 +347,30 @@ class CASController:
             virtual_obstacles=virtual,
             goal=np.asarray(plan.goal),
         )
+
+    def _colreg_barrier(
+        self, p: ConflictPrediction, own_state: FloatArray, gamma: float, sweep_polygon: FloatArray
+    ) -> FloatArray | None:
+        """The port-side barrier for a head-on or crossing give-way conflict (None otherwise).
+
+        The class comes from the prediction itself: the obstacle's predicted position now and
+        its course over the first predicted step; own heading from ``own_state``.
+        """
+        if not self.params.colreg_bias or p.nearly_static or len(p.obstacle_positions) < 2:
+            return None
+        obs = np.asarray(p.obstacle_positions)
+        step = obs[1] - obs[0]
+        if float(np.hypot(*step)) < 1e-9:
+            return None
+        course = math.atan2(float(step[1]), float(step[0]))
+        enc = classify_encounter(own_state[:2], float(own_state[2]), obs[0], course)
+        if enc not in (Encounter.HEAD_ON, Encounter.CROSSING_GIVE_WAY):
+            return None
+        lo = gamma if p.gamma_i is None else p.gamma_i
+        hi = lo if p.gamma_f is None else p.gamma_f
+        s_c = min(max(0.5 * (lo + hi), 0.0), self.mission.path.length)
+        path = self.mission.path
+        return port_barrier(sweep_polygon, path.point(s_c), path.tangent(s_c), self.params.barrier)
 
     # ------------------------------------------------------------------ decision
     def act(self, observation: NDArray[np.float32], info: Mapping[str, Any]) -> Action:
@@ -565,8 +600,8 @@ class CASPolicy(Policy):
     about the cost of one.
     """
 
-    def __init__(self, params: CASParams | None = None, env: object = None) -> None:
-        super().__init__(self._new_controller, name="cas", env=env)
+    def __init__(self, params: CASParams | None = None, env: object = None, name: str = "cas") -> None:
+        super().__init__(self._new_controller, name=name, env=env)
         self.params = params
         self._banks: dict[tuple[float, float, IMMParams], IMMTrackerBank] = {}
 
@@ -624,5 +659,11 @@ class CASPolicy(Policy):
 
 
 def make_cas(env: object, params: CASParams | None = None) -> CASPolicy:
-    """The ``cas`` team policy."""
+    """The ``cas`` team policy (with the COLREG side bias, :attr:`CASParams.colreg_bias`)."""
     return CASPolicy(params, env=env)
+
+
+def make_cas_paper(env: object) -> CASPolicy:
+    """The ``cas_paper`` team policy: the paper's CAS as published, without the COLREG side bias
+    (the re-plan passes the virtual obstacle on whichever side the harmonic field takes)."""
+    return CASPolicy(CASParams(colreg_bias=False), env=env, name="cas_paper")

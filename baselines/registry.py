@@ -15,6 +15,12 @@ def _cas(env: Any) -> Policy:
     return make_cas(env)
 
 
+def _cas_paper(env: Any) -> Policy:
+    from baselines.cas import make_cas_paper
+
+    return make_cas_paper(env)
+
+
 def _velocity_obstacle(env: Any) -> Policy:
     from baselines.velocity_obstacle import make_velocity_obstacle
 
@@ -29,11 +35,14 @@ def _naive_apf(env: Any) -> Policy:
 
 POLICIES: dict[str, Callable[[Any], Policy]] = {
     "cas": _cas,
+    "cas_paper": _cas_paper,
     "naive_apf": _naive_apf,
     "path_following": make_path_following,
     "velocity_obstacle": _velocity_obstacle,
 }
-"""Policies by name: ``cas`` (the paper's collision avoidance system), ``path_following``
+"""Policies by name: ``cas`` (the paper's collision avoidance system, with the COLREG side bias
+of SPEC 4.6 on its re-plans), ``cas_paper`` (the same without that bias: the paper as
+published), ``path_following``
 (no avoidance: the lower bound), and the reference avoiders ``velocity_obstacle`` and
 ``naive_apf``."""
 

@@ -21,12 +21,15 @@ def run(scenario: str, policy_name: str, seed: int = 0):
     return env, policy, env.metrics.summary(), states
 
 
+@pytest.mark.parametrize("policy_name", ["cas", "cas_paper"])
 @pytest.mark.parametrize(
     ("scenario", "maneuvers"),
     [("paper_fig1", {"avoid_replan"}), ("paper_fig6", {"avoid_replan"}), ("paper_fig7", {"avoid_replan"})],
 )
-def test_cas_avoids_completes_and_restores_formation(scenario: str, maneuvers: set[str]) -> None:
-    env, policy, m, states = run(scenario, "cas")
+def test_cas_avoids_completes_and_restores_formation(
+    scenario: str, maneuvers: set[str], policy_name: str
+) -> None:
+    env, policy, m, states = run(scenario, policy_name)
     assert m["collisions"] == 0, m
     assert m["mission_completed"], m
     assert m["min_separation_m"] > 0.0
@@ -61,3 +64,23 @@ def test_fig6_conflict_is_long_and_triggers_a_static_virtual_obstacle() -> None:
     conflict = [p for p in first.last_predictions if p.collision and p.track_id == 0][0]
     assert conflict.delta_t_ob >= 15.0  # long conflict (the paper: > Delta_t_thr = 15 s)
     assert first.maneuver.virtual_obstacles  # the static virtual obstacle was built
+
+
+@pytest.mark.parametrize(
+    ("scenario", "encounter"), [("imazu_01", "head_on"), ("imazu_02", "crossing_give_way")]
+)
+def test_colreg_bias_gives_way_to_starboard(scenario: str, encounter: str) -> None:
+    """Imazu 1 (head-on) and 2 (crossing from starboard): with the COLREG side bias the re-plan
+    passes port to port / astern of the target, COLREG-compliant; the paper's field alone takes
+    the port side here (so the bias, not luck, makes the difference)."""
+    verdicts = {}
+    for name in ("cas", "cas_paper"):
+        _, _, m, states = run(scenario, name)
+        assert m["collisions"] == 0 and m["mission_completed"], (name, m)
+        assert "avoid_replan" in states
+        [enc] = [e for e in m["encounters"] if e["risk"]]
+        assert enc["class"] == encounter
+        verdicts[name] = enc["colreg_compliant"]
+        if name == "cas":
+            assert enc["port_offset_at_cpa_m"] < 0.0  # displaced to starboard of its path
+    assert verdicts == {"cas": True, "cas_paper": False}
