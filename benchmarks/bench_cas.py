@@ -37,6 +37,7 @@ def run(scenario: str, policy_name: str, seed: int = 0) -> dict[str, float]:
     decide = []
     step = []
     t_start = time.perf_counter()
+    cpu_start = time.process_time()
     while env.agents:
         t0 = time.perf_counter()
         actions = policy.act(obs, infos)
@@ -46,6 +47,7 @@ def run(scenario: str, policy_name: str, seed: int = 0) -> dict[str, float]:
         decide.append((t1 - t0) / max(len(actions), 1))
         step.append(t2 - t1)
     wall = time.perf_counter() - t_start
+    cpu = time.process_time() - cpu_start
     m = env.metrics.summary()
     d = np.array(decide) * 1e3
     return {
@@ -53,6 +55,7 @@ def run(scenario: str, policy_name: str, seed: int = 0) -> dict[str, float]:
         "decision_ms_p95": float(np.percentile(d, 95)),
         "env_step_ms_median": float(np.median(step) * 1e3),
         "realtime_factor": float(m["time_s"] / wall),
+        "realtime_factor_cpu": float(m["time_s"] / cpu),
         "collisions": float(m["collisions"]),
         "steps": float(m["steps"]),
     }
@@ -63,20 +66,21 @@ def main() -> None:
     parser.add_argument("--scenario", default="paper_fig1")
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
-    rows: dict[str, list[dict[str, float]]] = {"cas": [], "path_following": []}
+    rows: dict[str, list[dict[str, float]]] = {"cas": [], "cas_paper": [], "path_following": []}
     for _ in range(args.repeats):
         for name in rows:
             rows[name].append(run(args.scenario, name))
     print(
         f"| policy on {args.scenario} | decision ms/craft/step (median) | p95 | env step ms (median) | "
-        f"real-time factor | collisions | steps |"
+        f"real-time factor (wall) | (CPU time) | collisions | steps |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for name, rs in rows.items():
         med = {k: statistics.median(r[k] for r in rs) for k in rs[0]}
         print(
             f"| {name} | {med['decision_ms_median']:.3f} | {med['decision_ms_p95']:.3f} | "
-            f"{med['env_step_ms_median']:.3f} | {med['realtime_factor']:.0f}x | {med['collisions']:.0f} | "
+            f"{med['env_step_ms_median']:.3f} | {med['realtime_factor']:.0f}x | "
+            f"{med['realtime_factor_cpu']:.0f}x | {med['collisions']:.0f} | "
             f"{med['steps']:.0f} |"
         )
 
