@@ -297,8 +297,17 @@ def test_results_md_quick(tmp_path: Path) -> None:
     assert (runs / "paper" / "compare.png").exists()
 
 
-def _encounter(dcpa: float, cls: str, compliant: bool | None, risk: bool = True) -> dict:
-    return {"dcpa_m": dcpa, "class": cls, "colreg_compliant": compliant, "risk": risk}
+def _encounter(
+    dcpa: float, cls: str, compliant: bool | None, risk: bool = True, passed: bool = True, clearance: float = 5.0
+) -> dict:
+    return {
+        "dcpa_m": dcpa,
+        "class": cls,
+        "colreg_compliant": compliant,
+        "risk": risk,
+        "cpa_passed": passed,
+        "clearance_m": clearance,
+    }
 
 
 def test_aggregate_pools_encounters_and_maneuvers() -> None:
@@ -318,7 +327,11 @@ def test_aggregate_pools_encounters_and_maneuvers() -> None:
         },
         {
             "collisions": 1,
-            "encounters": [_encounter(2.0, "overtaking", False), _encounter(30.0, "crossing_stand_on", None)],
+            "encounters": [
+                _encounter(2.0, "overtaking", False, passed=False, clearance=-0.5),  # ended in contact
+                _encounter(30.0, "crossing_stand_on", None),
+                _encounter(150.0, "head_on", None, passed=False),  # cut short: no achieved DCPA yet
+            ],
             "time_in_state_s": {"mission": 50.0, "avoid_speed": 0.0, "avoid_replan": 50.0},
             "n_replans": 3,
             "n_speed_corrections": 0,
@@ -326,7 +339,7 @@ def test_aggregate_pools_encounters_and_maneuvers() -> None:
         {"collisions": 0, "encounters": [], **dict.fromkeys(("time_in_state_s", "n_replans", "n_speed_corrections"))},
     ]
     agg = aggregate(records)
-    assert agg["n_encounters"] == 5 and agg["n_risk_encounters"] == 4
+    assert agg["n_encounters"] == 6 and agg["n_risk_encounters"] == 5
     risk_dcpa = [10.0, 20.0, 2.0, 30.0]
     assert agg["worst_dcpa_m"] == 2.0
     assert agg["dcpa_median_m"] == pytest.approx(15.0)

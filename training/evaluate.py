@@ -480,7 +480,8 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
 
     Encounters (pooled over the episodes' ``encounters`` lists): ``n_encounters``,
     ``n_risk_encounters``; ``dcpa_p5_m``, ``dcpa_median_m``, ``dcpa_p95_m`` and ``worst_dcpa_m``
-    (achieved DCPA of the risk encounters, m); ``colreg_give_way_encounters``,
+    (achieved DCPA of the risk encounters whose closest approach was reached or that ended in
+    contact, m); ``colreg_give_way_encounters``,
     ``colreg_compliance_rate`` with ``colreg_compliance_rate_ci95`` (Wilson), and
     ``colreg_compliance_<class>`` per give-way class. Maneuvers (policies with a supervisor):
     ``mean_replans``, ``mean_speed_corrections`` per episode, ``time_fraction_<state>`` (share
@@ -524,7 +525,10 @@ def _encounter_aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]
 
     pooled = [e for r in records for e in (r.get("encounters") or []) if isinstance(e, Mapping)]
     risk = [e for e in pooled if e.get("risk")]
-    dcpa = [float(e["dcpa_m"]) for e in risk]
+    # An encounter cut short before its closest approach (the episode ended for another reason)
+    # has no achieved DCPA yet, unless it ended in contact.
+    resolved = [e for e in risk if e.get("cpa_passed") or float(e.get("clearance_m", math.inf)) <= 0.0]
+    dcpa = [float(e["dcpa_m"]) for e in resolved]
     scored = [e for e in risk if e.get("colreg_compliant") is not None]
     compliant = sum(1 for e in scored if e["colreg_compliant"])
     out: dict[str, Any] = {

@@ -175,7 +175,7 @@ def write_results_md(
         "parameters gamma_i; distance to formation slot: |p_i - P_i(mean gamma)|. "
         "Encounters (`marine_cas_env/encounters.py`): a craft and a non-team vessel closing within radar "
         "range; a risk encounter has an onset or achieved DCPA (closest centre-to-centre distance) of at "
-        "most 25 m; the DCPA rows pool the risk encounters of all episodes. COLREG-compliant give-way: "
+        "most 25 m; the DCPA rows pool the risk encounters of all episodes whose closest approach was reached (or that ended in contact). COLREG-compliant give-way: "
         "the share of risk encounters in which the craft had to give way (head-on, crossing give-way, "
         "overtaking) and kept clear, without being displaced to port of its path at the closest approach, "
         "passing port to port in head-on and astern of the stand-on vessel in crossings. Re-plans, speed "
