@@ -161,7 +161,6 @@ class _Open:
     port_at_cpa: float = 0.0
     bearing_at_cpa: float = 0.0
     crossed_ahead: bool = False
-    crossed_astern: bool = False
     range_now: float = math.inf
 
 
@@ -259,11 +258,8 @@ class EncounterLog:
                     enc.t_cpa = float(time) - (1.0 - seg_s_l[i][j]) * step
                     enc.port_at_cpa = e_l[i] - enc.cross_track_open
                     enc.bearing_at_cpa = bearing_l[i][j]
-                if crossed_l[i][j]:
-                    if along_l[i][j] > 0.0:
-                        enc.crossed_ahead = True
-                    else:
-                        enc.crossed_astern = True
+                if crossed_l[i][j] and along_l[i][j] > 0.0:
+                    enc.crossed_ahead = True  # crossed the target's course line ahead of it
                 if enc.range_now > close_at:
                     self._close(key)
         # Open new ones.
