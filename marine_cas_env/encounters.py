@@ -62,7 +62,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from marine_cas_env.cas.right_of_way import Encounter, RightOfWayParams, classify_encounter
-from marine_cas_env.core.geometry import relative_bearing, wrap_angle
+from marine_cas_env.core.geometry import cpa, relative_bearing, wrap_angle
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -114,22 +114,6 @@ class EncounterParams:
             raise ValueError(
                 f"EncounterParams.risk_dcpa_m ({self.risk_dcpa_m}) must not exceed range_m ({self.range_m})"
             )
-
-
-def cpa(p_rel: FloatArray, v_rel: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """``(TCPA, DCPA)`` of relative positions and velocities ``(..., 2)`` (s, m; SPEC 6).
-
-    ``TCPA = -(p_r . v_r) / |v_r|^2`` and ``DCPA = |p_r + v_r TCPA|``; with no relative motion
-    TCPA is 0 and DCPA the current range.
-    """
-    p = np.asarray(p_rel, dtype=float)
-    v = np.asarray(v_rel, dtype=float)
-    vv = np.einsum("...i,...i->...", v, v)
-    pv = np.einsum("...i,...i->...", p, v)
-    safe = vv > 1e-12
-    tcpa = np.where(safe, -pv / np.where(safe, vv, 1.0), 0.0)
-    dcpa = np.linalg.norm(p + v * tcpa[..., None], axis=-1)
-    return tcpa, dcpa
 
 
 def segment_min_distance(p0: FloatArray, p1: FloatArray) -> tuple[FloatArray, FloatArray]:

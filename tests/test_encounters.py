@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from marine_cas_env.encounters import EncounterLog, EncounterParams, cpa, segment_min_distance
+from marine_cas_env.core.geometry import cpa
+from marine_cas_env.encounters import EncounterLog, EncounterParams, segment_min_distance
 
 DT = 1.0
 R_CRAFT = 1.2
