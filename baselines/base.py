@@ -14,6 +14,8 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from marine_cas_env.env.info import info_view
+
 Action = NDArray[np.float32]
 
 
@@ -45,8 +47,10 @@ class Policy:
     """A team policy made of independent per-agent controllers.
 
     Args:
-        make_controller: builds the controller of an agent from its first info dict
-            (which carries ``info["mission"]``, its own plan and vessel parameters).
+        make_controller: builds the controller of an agent from its first info, seen through
+            :func:`~marine_cas_env.env.info.info_view` (``info["mission"]`` is then the
+            :class:`~marine_cas_env.env.mission.MissionInfo`: its own plan and vessel parameters;
+            ``info["tracks"]``, ``info["broadcasts"]``, ... are decoded objects).
         name: label used in results.
         env: the env acted on; when given, :meth:`act` answers only for its live agents
             (``env.agents``), so the last observations of agents that just terminated are
@@ -80,13 +84,14 @@ class Policy:
         for agent, obs in sorted(observations.items()):
             if live is not None and agent not in live:
                 continue
+            info = info_view(infos[agent])
             ctrl = self._controllers.get(agent)
             if ctrl is None:
-                ctrl = self._make_controller(agent, infos[agent])
+                ctrl = self._make_controller(agent, info)
                 index = int(agent.rsplit("_", 1)[-1]) if agent.rsplit("_", 1)[-1].isdigit() else 0
                 ctrl.reset(None if self._seed is None else self._seed * 1009 + index)
                 self._controllers[agent] = ctrl
-            actions[agent] = ctrl.act(obs, infos[agent])
+            actions[agent] = ctrl.act(obs, info)
         return actions
 
     def overlays(self) -> dict[str, object]:

@@ -58,6 +58,7 @@ from marine_cas_env.cas.speed_correction import SpeedCorrection, SpeedCorrection
 from marine_cas_env.cas.static_conflict import predict_static_conflicts, static_track_id
 from marine_cas_env.cas.supervisor import Supervisor, SupervisorState, Transition, is_harmless
 from marine_cas_env.env.actions import encode_action
+from marine_cas_env.env.info import info_view
 from marine_cas_env.env.mission import MissionInfo
 from marine_cas_env.guidance.follower import FollowerParams
 from marine_cas_env.guidance.path import SampledPath
@@ -376,6 +377,7 @@ class CASController:
     def act(self, observation: NDArray[np.float32], info: Mapping[str, Any]) -> Action:
         """One decision: track, predict, decide, act, supervise."""
         started = time.perf_counter()
+        info = info_view(info)
         t = float(info["time"])
         own = np.asarray(info["own_state"], dtype=float)
         position = own[:2]
@@ -644,8 +646,9 @@ class CASPolicy(Policy):
         self, observations: Mapping[str, NDArray[np.float32]], infos: Mapping[str, Mapping[str, Any]]
     ) -> dict[str, Action]:
         """Actions for every live agent; also annotates the given infos with the CAS state."""
-        self._prefetch_tracks(observations, infos)
-        actions = super().act(observations, infos)
+        views = {a: info_view(i) for a, i in infos.items()}
+        self._prefetch_tracks(observations, views)
+        actions = super().act(observations, views)
         for agent in actions:
             ctrl = self.controller(agent)
             info = infos[agent]

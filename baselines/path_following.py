@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from baselines.base import Action, Policy, mission_follower
 from marine_cas_env.env.actions import encode_action
+from marine_cas_env.env.info import info_view
 from marine_cas_env.env.mission import MissionInfo
 from marine_cas_env.guidance.follower import FollowerParams
 
@@ -33,6 +34,7 @@ class PathFollowingController:
 
     def act(self, observation: NDArray[np.float32], info: Mapping[str, Any]) -> Action:
         """Follow the formation path at the coordinated speed."""
+        info = info_view(info)
         gammas = [b.gamma for b in info["broadcasts"].values()]
         cmd = self.follower.command(np.asarray(info["own_state"]), gammas)
         return encode_action(self.mission.vessel, cmd.surge, cmd.yaw_rate)

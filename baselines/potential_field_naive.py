@@ -55,6 +55,7 @@ from numpy.typing import NDArray
 from baselines.base import Action, Policy, mission_follower
 from marine_cas_env.core.geometry import wrap_angle
 from marine_cas_env.env.actions import encode_action
+from marine_cas_env.env.info import info_view
 from marine_cas_env.env.mission import MissionInfo
 from marine_cas_env.guidance.follower import FollowerParams
 
@@ -292,7 +293,7 @@ class NaiveAPFController:
 
     def act(self, observation: NDArray[np.float32], info: Mapping[str, Any]) -> Action:
         """Normalised action: the field's course and speed as (surge, yaw-rate) references."""
-        u_ref, r_ref = self.decide(info)
+        u_ref, r_ref = self.decide(info_view(info))
         return encode_action(self.mission.vessel, u_ref, r_ref)
 
 

@@ -84,6 +84,7 @@ from numpy.typing import NDArray
 from baselines.base import Action, Policy, mission_follower
 from marine_cas_env.core.geometry import wrap_angle
 from marine_cas_env.env.actions import encode_action
+from marine_cas_env.env.info import info_view
 from marine_cas_env.env.mission import MissionInfo
 from marine_cas_env.guidance.follower import FollowerParams
 from marine_cas_env.guidance.los import los_course
@@ -680,7 +681,7 @@ class VelocityObstacleController:
 
     def act(self, observation: NDArray[np.float32], info: Mapping[str, Any]) -> Action:
         """Normalised action: the chosen velocity as (surge, yaw-rate) references."""
-        u_ref, r_ref = self.decide(info)
+        u_ref, r_ref = self.decide(info_view(info))
         return encode_action(self.mission.vessel, u_ref, r_ref)
 
 

@@ -9,6 +9,7 @@ from pettingzoo.utils import parallel_to_aec
 
 import marine_cas_env
 from marine_cas_env import list_scenarios, parallel_env
+from marine_cas_env.env.info import CONTACT_COLUMNS, info_view
 
 
 @pytest.mark.parametrize("scenario", ["paper_fig1", "paper_fig6", "paper_fig7"])
@@ -59,31 +60,25 @@ def test_every_scenario_resets() -> None:
 def test_infos_expose_what_a_policy_needs() -> None:
     env = parallel_env("paper_fig1")
     _, infos = env.reset(seed=0)
-    info = infos["asc_0"]
-    for key in (
-        "mission",
-        "own_state",
-        "radar_contacts",
-        "static_obstacles",
-        "broadcasts",
-        "tracks",
-        "gamma",
-    ):
-        assert key in info
+    raw = infos["asc_0"]
+    for key in ("mission_waypoints", "own_state", "radar_contacts", "static_vertices", "broadcasts", "tracks", "gamma"):
+        assert key in raw
+    info = info_view(raw)
     assert set(info["broadcasts"]) == {"asc_1", "asc_2"}
     assert info["mission"].vessel.radius == 1.2
     assert info["radar_contacts"] == []  # fig1's traffic starts beyond the 300 m radar range
+    assert raw["radar_contacts"].shape == (2, len(CONTACT_COLUMNS)) and not raw["radar_contacts"][:, 0].any()
     _, infos6 = parallel_env("paper_fig6").reset(seed=0)
-    (contact,) = infos6["asc_0"]["radar_contacts"]  # fig6's target starts 180 m away
+    (contact,) = info_view(infos6["asc_0"])["radar_contacts"]  # fig6's target starts 180 m away
     assert contact.contact_id == 0 and contact.sigma == 2.0
     _, _, _, _, infos = env.step({a: np.zeros(2, np.float32) for a in env.agents})
-    assert set(infos["asc_0"]["reward_terms"]) == {
-        "progress",
-        "cross_track",
-        "formation",
-        "collision",
-        "near_miss",
-        "control_effort",
+    assert {k for k in infos["asc_0"] if k.startswith("reward_")} == {
+        "reward_progress",
+        "reward_cross_track",
+        "reward_formation",
+        "reward_collision",
+        "reward_near_miss",
+        "reward_control_effort",
     }
 
 
@@ -92,8 +87,8 @@ def test_rewards_are_the_sum_of_the_reported_terms() -> None:
     env.reset(seed=0)
     _, rewards, _, _, infos = env.step({a: np.array([0.0, 0.1], np.float32) for a in env.agents})
     for a, r in rewards.items():
-        assert r == pytest.approx(sum(infos[a]["reward_terms"].values()))
-    assert infos["asc_0"]["reward_terms"]["progress"] > 1.0  # weight 2 at about mission speed
+        assert r == pytest.approx(sum(v for k, v in infos[a].items() if k.startswith("reward_")))
+    assert infos["asc_0"]["reward_progress"] > 1.0  # weight 2 at about mission speed
 
 
 def test_registry_and_module_level_constructor() -> None:

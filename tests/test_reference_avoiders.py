@@ -31,6 +31,7 @@ from baselines.velocity_obstacle import (
 )
 from marine_cas_env.core.geometry import point_segment_distance
 from marine_cas_env.core.obstacles import ObstacleLeg
+from marine_cas_env.env.info import info_view
 from marine_cas_env.scenarios.spec import (
     DynamicObstacleSpec,
     PathSpec,
@@ -184,7 +185,7 @@ def test_controllers_are_decentralised(name: str) -> None:
     obs, infos = env.reset(seed=0)
     policy = FACTORIES[name](env)
     policy.reset(0)
-    loner = CONTROLLERS[name](infos["asc_1"]["mission"])
+    loner = CONTROLLERS[name](info_view(infos["asc_1"])["mission"])
     loner.reset(None)
     # One agent's obs and info only: the policy answers for that agent alone.
     only = policy.act({"asc_1": obs["asc_1"]}, {"asc_1": infos["asc_1"]})

@@ -7,6 +7,7 @@ import pytest
 
 from baselines import list_policies, make_policy
 from marine_cas_env import get_scenario, list_scenarios, parallel_env
+from marine_cas_env.env.info import COLLISION_KINDS
 
 
 def run(scenario: str, seed: int = 0, **config):
@@ -56,7 +57,7 @@ def test_formation_is_restored_after_a_perturbed_start() -> None:
 
 
 @pytest.mark.parametrize(
-    ("scenario", "what"), [("paper_fig1", "static"), ("paper_fig6", "obstacle"), ("paper_fig7", "static")]
+    ("scenario", "what"), [("paper_fig1", "static"), ("paper_fig6", "vessel"), ("paper_fig7", "static")]
 )
 def test_path_following_collides_in_the_paper_scenarios(scenario: str, what: str) -> None:
     env = parallel_env(scenario)
@@ -66,7 +67,7 @@ def test_path_following_collides_in_the_paper_scenarios(scenario: str, what: str
     hits = []
     while env.agents:
         obs, _, term, _, infos = env.step(policy.act(obs, infos))
-        hits += [i["collided_with"] for i in infos.values() if i["collision"]]
+        hits += [COLLISION_KINDS[i["collision_kind"]] for i in infos.values() if i["collision"]]
     assert what in hits
     assert env.metrics.summary()["collisions"] >= 1
     assert not env.metrics.summary()["mission_completed"]

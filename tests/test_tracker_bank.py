@@ -11,6 +11,7 @@ import marine_cas_env
 from baselines import make_policy
 from baselines.cas import CASController
 from marine_cas_env.core.contacts import RadarContact
+from marine_cas_env.env.info import contacts_from_info, info_view, tracks_array
 from marine_cas_env.tracking.bank import BankTracker, IMMTrackerBank
 from marine_cas_env.tracking.base import Tracker, TrackEstimate
 from marine_cas_env.tracking.imm import BatchedIMM, IMMParams, IMMTracker
@@ -144,7 +145,7 @@ def test_cas_policy_shares_one_bank_and_acts_as_separate_controllers() -> None:
         for agent in actions:
             ctrl = solo.get(agent)
             if ctrl is None:
-                ctrl = solo[agent] = CASController(infos[agent]["mission"])
+                ctrl = solo[agent] = CASController(info_view(infos[agent])["mission"])
                 ctrl.reset(0 * 1009 + int(agent.rsplit("_", 1)[-1]))
             assert isinstance(ctrl.tracker, IMMTracker)
             assert np.array_equal(ctrl.act(obs[agent], infos[agent]), actions[agent]), (step, agent)
@@ -169,9 +170,11 @@ def test_env_bank_tracks_equal_per_craft_trackers() -> None:
     for _ in range(200):
         for a in env.agents:
             info = infos[a]
-            trackers[a].update(info["time"], info["radar_contacts"], info["own_state"][:2])
-            assert_tracks_identical(info["tracks"], trackers[a].tracks())
-            seen += len(info["tracks"])
+            trackers[a].update(info["time"], contacts_from_info(info), info["own_state"][:2])
+            assert_tracks_identical(env.tracks(a), trackers[a].tracks())
+            # The info's padded array carries the same numbers.
+            np.testing.assert_array_equal(tracks_array(env.tracks(a), len(info["tracks"])), info["tracks"])
+            seen += len(env.tracks(a))
         if not env.agents:
             break
         obs, _, _, _, infos = env.step(policy.act(obs, infos))

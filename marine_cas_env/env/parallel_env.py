@@ -16,7 +16,13 @@ from marine_cas_env.core.sensor import RadarParams
 from marine_cas_env.core.world import StepReport, World
 from marine_cas_env.env.actions import action_space, decode_actions, encode_action
 from marine_cas_env.env.config import EnvConfig
-from marine_cas_env.env.mission import MissionInfo
+from marine_cas_env.env.info import (
+    broadcasts_array,
+    contacts_array,
+    mission_entries,
+    padded_polygons,
+    tracks_array,
+)
 from marine_cas_env.env.observation import (
     CURVATURE_LOOKAHEAD,
     ObservationLayout,
@@ -24,7 +30,7 @@ from marine_cas_env.env.observation import (
     sector_ranges,
     teammate_block,
 )
-from marine_cas_env.env.rewards import reward_terms, weighted_terms
+from marine_cas_env.env.rewards import REWARD_TERMS, reward_terms, weighted_terms
 from marine_cas_env.guidance.path import Path
 from marine_cas_env.metrics import EpisodeMetrics
 from marine_cas_env.scenarios.builder import build, build_paths
@@ -163,24 +169,28 @@ class MarineCASParallelEnv(ParallelEnv):
         d = len(self.scenario.dynamic_obstacles)
         self._state_size = 9 * n + 6 * d + 1
         self.state_space = spaces.Box(-np.inf, np.inf, shape=(self._state_size,), dtype=np.float32)
-        self._missions = {
-            a: MissionInfo(
-                agent=a,
+        nominal_waypoints = np.array(self.scenario.path.waypoints, dtype=float)
+        fillet_radii = np.broadcast_to(
+            np.asarray(self.scenario.path.fillet_radius, dtype=float), (max(len(nominal_waypoints) - 2, 0),)
+        )
+        self._mission_entries = {
+            a: mission_entries(
                 index=i,
-                path=self.vessel_paths[i],
-                nominal_path=self.nominal_path,
+                waypoints=nominal_waypoints,
+                fillet_radii=fillet_radii,
                 along_offset=spec.along_offset,
                 lateral_offset=spec.lateral_offset,
                 mission_speed=self.scenario.mission_speed,
                 vessel=spec.params,
                 goal_tolerance=self.scenario.goal_tolerance,
                 decision_period=self.scenario.decision_period,
-                teammates=tuple(b for b in self.possible_agents if b != a),
                 sensor_range=self.scenario.radar.max_range,
                 sensor_sigma=self.scenario.radar.noise_sigma,
+                path_length=self.vessel_paths[i].length,
             )
             for i, (a, spec) in enumerate(zip(self.possible_agents, self.scenario.vessels, strict=True))
         }
+        self._reward_term_names = tuple(REWARD_TERMS)
         self._world: World | None = None
         self._master_rng: np.random.Generator | None = None
         self.agents: list[str] = []
@@ -275,6 +285,9 @@ class MarineCASParallelEnv(ParallelEnv):
         self.metrics = EpisodeMetrics(agents=tuple(self.possible_agents), dt=world.dt)
         self.metrics.start(self._gamma, world=world, paths=self.vessel_paths)
         self._mission_completed = False
+        self._static_vertices, self._static_counts = padded_polygons(
+            [o.vertices for o in world.static_obstacles]
+        )
         self._overlays = {}
         self._update_path_state()
         self._gamma_dot = np.full(n, self.scenario.mission_speed)
@@ -291,7 +304,12 @@ class MarineCASParallelEnv(ParallelEnv):
         if self._world is None:
             raise RuntimeError("step() called before reset(); call env.reset(seed=...) first")
         if not self.agents:
-            raise RuntimeError("step() called after the episode ended (no live agents); call reset()")
+            # As PettingZoo's aec_to_parallel envs do: stepping a finished episode is a no-op.
+            if actions:
+                raise ValueError(
+                    f"actions for {sorted(actions)} after the episode ended (no live agents); call reset()"
+                )
+            return {}, {}, {}, {}, {}
         world = self._world
         self._validate_actions(actions)
         for a in self.agents:
@@ -512,39 +530,48 @@ class MarineCASParallelEnv(ParallelEnv):
         clearance: FloatArray | None = None,
         finished: NDArray[np.bool_] | None = None,
     ) -> dict[str, dict[str, Any]]:
+        """Per-agent infos in the flat format of :mod:`marine_cas_env.env.info` (``docs/infos.md``).
+
+        Reset infos carry the same keys as step infos: the step-outcome entries are zeros there.
+        """
         world = self._world
         assert world is not None
-        statics = world.static_obstacles
+        n = world.n
+        capacity = len(self.scenario.dynamic_obstacles)
+        if report is None:
+            kind = np.zeros(n, dtype=np.int64)
+            clearance = np.full(n, np.inf)
+            finished = self._gamma >= self._path_length - self.scenario.goal_tolerance
+        else:
+            kind = np.where(
+                report.collided_obstacle, 1, np.where(report.collided_static, 2, np.where(report.collided_vessel, 3, 0))
+            )
+        assert clearance is not None and finished is not None
         out: dict[str, dict[str, Any]] = {}
         for a in agents:
             i = self._index[a]
+            seen = world.static_seen[i]
             info: dict[str, Any] = {
-                "time": world.time,
-                "mission": self._missions[a],
+                "time": float(world.time),
                 "own_state": np.concatenate([world.eta[i], world.nu[i]]),
                 "gamma": float(self._gamma[i]),
                 "gamma_dot": float(self._gamma_dot[i]),
                 "cross_track": float(self._cross_track[i]),
-                "radar_contacts": self._contacts[i],
-                "static_obstacles": {int(k): statics[k].vertices for k in world.static_seen[i].nonzero()[0]},
-                "broadcasts": {self.possible_agents[j]: m for j, m in world.comms.inbox[i].items()},
-                "tracks": self._tracks[i],
-                "mission_completed": self._mission_completed,
+                "radar_contacts": contacts_array(self._contacts[i], capacity),
+                "tracks": tracks_array(self._tracks[i], capacity),
+                "broadcasts": broadcasts_array(world.comms.inbox[i], n),
+                "static_seen": seen.copy(),
+                "static_vertices": np.where(seen[:, None, None], self._static_vertices, 0.0),
+                "static_vertex_counts": np.where(seen, self._static_counts, 0),
+                **self._mission_entries[a],
+                "mission_completed": bool(self._mission_completed),
+                "collision": bool(kind[i] > 0),
+                "collision_kind": int(kind[i]),
+                "clearance": float(clearance[i]),
+                "finished": bool(finished[i]),
             }
-            if report is not None and terms is not None and clearance is not None and finished is not None:
-                info["reward_terms"] = {name: float(v[i]) for name, v in terms.items()}
-                info["collision"] = bool(report.collided[i])
-                info["collided_with"] = (
-                    "obstacle"
-                    if report.collided_obstacle[i]
-                    else "static"
-                    if report.collided_static[i]
-                    else "vessel"
-                    if report.collided_vessel[i]
-                    else None
-                )
-                info["clearance"] = float(clearance[i])
-                info["finished"] = bool(finished[i])
+            for name in self._reward_term_names:
+                info[f"reward_{name}"] = 0.0 if terms is None else float(terms[name][i])
             out[a] = info
         return out
 

@@ -49,6 +49,7 @@ def record_tracking(duration: float = 150.0, seed: int = 0, tracker: str = "imm"
     """Run ``paper_fig6`` with ``path_following`` and record the tracker's view of the target."""
     import marine_cas_env
     from baselines import make_policy
+    from marine_cas_env.env.info import info_view
 
     env = marine_cas_env.parallel_env("paper_fig6", tracker=tracker, collision_ends="none")
     obs, infos = env.reset(seed=seed)
@@ -57,10 +58,11 @@ def record_tracking(duration: float = 150.0, seed: int = 0, tracker: str = "imm"
     rows: list[tuple] = []
     grid = np.zeros(0)
     while env.agents and env.world.time < duration:
-        info = infos["asc_0"]
+        info = info_view(infos["asc_0"])
         truth = env.world.obstacle_states()[0]
         fix = next((c.position for c in info["radar_contacts"] if c.contact_id == 0), np.full(2, np.nan))
-        track = next((t for t in info["tracks"] if t.track_id == 0), None)
+        # The env tracker's own estimates (with their extras: mode probabilities, omega grid).
+        track = next((t for t in env.tracks("asc_0") if t.track_id == 0), None)
         if track is not None:
             est = np.array([*track.position, track.extras.get("heading", track.course), track.speed])
             mu = np.asarray(track.extras.get("mode_probabilities", np.zeros(0)))
