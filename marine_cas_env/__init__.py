@@ -5,6 +5,10 @@ Create the PettingZoo parallel env with :func:`parallel_env`::
     import marine_cas_env
     env = marine_cas_env.parallel_env(scenario="paper_fig1", tracker="imm")
     observations, infos = env.reset(seed=0)
+
+The versioned module :mod:`marine_cas_env.marine_cas_v0` has PettingZoo's conventional
+``env()`` (AEC), ``raw_env()`` and ``parallel_env()``; ``pettingzoo.make("aec", "marine_cas_v0")``
+and ``pettingzoo.make("parallel", "marine_cas_v0", max_cycles=600)`` give the same envs.
 """
 
 import os
@@ -30,10 +34,15 @@ def _register() -> None:
 
     if "MarineCAS-v0" not in gymnasium.registry:
         gymnasium.register(id="MarineCAS-v0", entry_point="training.gym_view:MarineCASGymEnv")
-    if hasattr(pettingzoo, "parallel_registry") and "marine_cas_v0" not in pettingzoo.parallel_registry:
-        pettingzoo.register(
-            "parallel", "marine_cas_v0", entry_point="marine_cas_env.env.parallel_env:parallel_env"
-        )
+    if not hasattr(pettingzoo, "register"):  # PettingZoo < 1.28 has no registry
+        return
+    for env_type, registry_name, entry in (
+        ("parallel", "parallel_registry", "marine_cas_env.marine_cas_v0:parallel_env"),
+        ("aec", "aec_registry", "marine_cas_env.marine_cas_v0:env"),
+    ):
+        registry = getattr(pettingzoo, registry_name, None)
+        if registry is None or "marine_cas_v0" not in registry:
+            pettingzoo.register(env_type, "marine_cas_v0", entry_point=entry)
 
 
 _register()

@@ -49,18 +49,23 @@ def run_episode(
     """Run one episode of ``policy_name`` on ``scenario``; optionally write the outputs to ``out``."""
     from tqdm import tqdm
 
-    from baselines import list_policies, make_policy
     from marine_cas_env import list_scenarios, parallel_env
     from marine_cas_env.scenarios.registry import SCENARIO_FILE_SUFFIXES
+    from training.evaluate import check_policy_spec, resolve_policy
 
     if scenario not in list_scenarios() and not scenario.endswith(SCENARIO_FILE_SUFFIXES):
         raise CLIError(
             f"unknown scenario {scenario!r}; valid: {', '.join(list_scenarios())} or a .yaml/.json file"
         )
-    if policy_name not in list_policies():
-        raise CLIError(f"unknown policy {policy_name!r}; valid: {', '.join(list_policies())}")
+    try:
+        check_policy_spec(policy_name)
+    except ValueError as err:
+        raise CLIError(str(err)) from None
     env = parallel_env(scenario, render_mode="rgb_array" if gif else None, **config)
-    policy = make_policy(policy_name, env)
+    try:
+        policy = resolve_policy(policy_name, env)
+    except (FileNotFoundError, ImportError, ValueError) as err:
+        raise CLIError(str(err)) from None
     observations, infos = env.reset(seed=seed)
     policy.reset(seed)
     frames = []
@@ -112,6 +117,11 @@ def _cmd_list(args: argparse.Namespace) -> int:
     print("policies:")
     for name in list_policies():
         print(f"  {name}")
+    from training.ppo_policy import shipped_checkpoints
+
+    print("learned policies (shipped checkpoints; need the train extra):")
+    for name, path in shipped_checkpoints().items():
+        print(f"  ppo:{name:22s} {path}")
     from marine_cas_env.scenarios.suites import get_suite, list_suites
 
     print("suites:")

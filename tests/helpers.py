@@ -57,7 +57,6 @@ def digest_rollout(scenario: Any, seed: int, steps: int, **config: Any) -> tuple
             h.update(obs[a].tobytes())
             h.update(np.float64(rewards[a]).tobytes())
             h.update(np.asarray(out[4][a]["own_state"]).tobytes())
-            for t in out[4][a]["tracks"]:
-                h.update(t.position.tobytes())
+            h.update(np.ascontiguousarray(out[4][a]["tracks"]).tobytes())
     h.update(env.state().tobytes())
     return transcript, h.hexdigest()

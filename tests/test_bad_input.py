@@ -88,8 +88,9 @@ def test_step_after_episode_end() -> None:
     env.step(zeros(env))
     env.step(zeros(env))
     assert env.agents == []
-    with pytest.raises(RuntimeError, match="call reset"):
-        env.step({})
+    assert env.step({}) == ({}, {}, {}, {}, {})  # a no-op, as PettingZoo's converted envs do
+    with pytest.raises(ValueError, match="call reset"):
+        env.step({"asc_0": np.zeros(2, dtype=np.float32)})
 
 
 @pytest.mark.parametrize(

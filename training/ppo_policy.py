@@ -23,6 +23,7 @@ import statistics
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -112,18 +113,45 @@ class PPOController:
         return np.clip(np.asarray(action, dtype=np.float32).reshape(2), -1.0, 1.0)
 
 
+def shipped_checkpoints() -> dict[str, Path]:
+    """The trained policies shipped as package data, ``{name: directory}`` (``ppo:NAME`` specs).
+
+    Found through :mod:`importlib.resources`, so they work from an installed wheel as from the
+    repository, whatever the current directory.
+    """
+    root = resources.files("training") / "checkpoints"
+    out: dict[str, Path] = {}
+    if root.is_dir():
+        for entry in sorted(root.iterdir(), key=lambda e: e.name):
+            if entry.is_dir() and (entry / MODEL_FILE).is_file():
+                out[entry.name] = Path(str(entry))
+    return out
+
+
 def resolve_checkpoint(path: str | os.PathLike[str]) -> Path:
-    """The model zip named by ``path`` (the zip itself or a directory holding ``model.zip``).
+    """The model zip named by ``path``: a zip, a directory holding ``model.zip``, or a shipped name.
+
+    A name of :func:`shipped_checkpoints` (``ppo_small``) that is not also an existing path
+    resolves to the package's copy.
 
     Raises:
-        FileNotFoundError: no such zip.
+        FileNotFoundError: no such zip (the message lists the shipped names).
     """
     p = Path(path)
+    if not p.exists():
+        shipped = shipped_checkpoints()
+        if str(path) in shipped:
+            p = shipped[str(path)]
+        elif p.name in shipped and p.parts[-3:-1] == ("training", "checkpoints"):
+            # The repository-relative spelling "training/checkpoints/NAME", used outside the repository.
+            p = shipped[p.name]
     if p.is_dir():
         p = p / MODEL_FILE
     if not p.is_file():
+        names = ", ".join(sorted(shipped_checkpoints())) or "none"
         raise FileNotFoundError(
-            f"no PPO checkpoint at {str(path)!r} (expected a .zip or a directory with {MODEL_FILE})"
+            f"no PPO checkpoint at {str(path)!r} (expected a .zip, a directory with {MODEL_FILE}, "
+            f"or a shipped policy name: {names})"
         )
     return p
 
@@ -269,8 +297,8 @@ def decision_cost(
     return results
 
 
-SHIPPED_CHECKPOINT = Path(__file__).resolve().parent / "checkpoints" / "ppo_small"
-"""The trained policy shipped with the repository (``ppo:training/checkpoints/ppo_small``)."""
+SHIPPED_CHECKPOINT = Path(str(resources.files("training") / "checkpoints" / "ppo_small"))
+"""The trained policy shipped with the package (``ppo:ppo_small``)."""
 
 METRICS_FILE = "metrics.json"
 

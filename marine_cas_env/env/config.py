@@ -132,7 +132,16 @@ class EnvConfig:
         """Build from keyword arguments, with a clear error for unknown keys.
 
         ``reward_weights`` may be a dict of weights (missing ones keep their defaults).
+        ``max_cycles`` is accepted as PettingZoo's name for ``max_steps``.
         """
+        if "max_cycles" in kwargs:
+            cycles = kwargs.pop("max_cycles")
+            if kwargs.get("max_steps") is not None and kwargs["max_steps"] != cycles:
+                raise TypeError(
+                    f"max_cycles={cycles!r} and max_steps={kwargs['max_steps']!r} disagree: give one of them "
+                    "(max_cycles is PettingZoo's name for max_steps)"
+                )
+            kwargs["max_steps"] = cycles
         valid = {f.name for f in fields(cls)}
         unknown = sorted(set(kwargs) - valid)
         if unknown:
