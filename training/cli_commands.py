@@ -19,7 +19,7 @@ from typing import Any
 
 def configure_evaluate_parser(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add the options of ``evaluate`` to ``parser`` (also used by ``python -m training.evaluate``)."""
-    parser.add_argument("--suite", required=True, help="suite name (marine-cas list shows them)")
+    parser.add_argument("--suite", required=True, help="suite name (marine-cas list shows them), a scenario file, or a folder of scenario files")
     parser.add_argument("--policy", required=True, help="policy name, or PREFIX:ARG (e.g. ppo:PATH)")
     parser.add_argument("--out", required=True, help="output directory (an existing run is resumed)")
     parser.add_argument(
@@ -67,11 +67,10 @@ def add_evaluate_arguments(subparsers: Any) -> None:
 
 
 def _validate_names(suite: str, policy: str) -> None:
-    from marine_cas_env.scenarios.suites import list_suites
+    from marine_cas_env.scenarios.suites import get_suite
     from training.evaluate import check_policy_spec
 
-    if suite not in list_suites():
-        raise ValueError(f"unknown suite {suite!r}; valid: {', '.join(list_suites())}")
+    get_suite(suite)  # a suite name, a scenario file or a folder of them; raises naming the valid ones
     check_policy_spec(policy)
 
 

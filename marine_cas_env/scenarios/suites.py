@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 from marine_cas_env.scenarios.imazu import imazu_cases, imazu_scenario
 from marine_cas_env.scenarios.random_gen import RandomScenarioParams, random_scenario
@@ -180,16 +181,61 @@ def list_suites() -> list[str]:
     return list(SUITES)
 
 
+FILE_SUITE_SEED = 0
+"""Env seed of every episode of a suite made of scenario files."""
+
+
+def file_suite(path: str | Path) -> Suite:
+    """A suite of scenario files: one file, or every ``.yaml``/``.yml``/``.json`` file of a folder.
+
+    Episode ``k`` is the ``k``-th file in sorted order with env seed :data:`FILE_SUITE_SEED`;
+    its id is ``files/<file name>``. The suite's name is the path as given, so worker processes
+    resolve the same suite.
+
+    Raises:
+        ValueError: no such file or folder, a file of another type, or a folder with no scenario file.
+    """
+    from marine_cas_env.scenarios.registry import SCENARIO_FILE_SUFFIXES, get_scenario
+
+    root = Path(path)
+    if root.is_dir():
+        files = sorted(p for p in root.iterdir() if p.is_file() and p.suffix.lower() in SCENARIO_FILE_SUFFIXES)
+        if not files:
+            raise ValueError(f"folder {str(path)!r} holds no scenario file ({', '.join(SCENARIO_FILE_SUFFIXES)})")
+    elif root.is_file():
+        if root.suffix.lower() not in SCENARIO_FILE_SUFFIXES:
+            raise ValueError(f"{str(path)!r} is not a scenario file: expected {', '.join(SCENARIO_FILE_SUFFIXES)}")
+        files = [root]
+    else:
+        raise ValueError(f"no scenario file or folder at {str(path)!r}")
+    names = [f.name for f in files]
+    if len(set(names)) != len(names):
+        raise ValueError(f"scenario file names repeat in {str(path)!r}")
+
+    def make(k: int) -> tuple[Scenario, int]:
+        return get_scenario(str(files[k])), FILE_SUITE_SEED
+
+    return Suite(
+        name=str(path),
+        description=f"{len(files)} scenario file(s) from {path}",
+        episode_ids=tuple(f"files/{n}" for n in names),
+        make_episode=make,
+    )
+
+
 def get_suite(name: str) -> Suite:
-    """The suite ``name``.
+    """The suite ``name``, or the scenario file or folder of files at path ``name`` (:func:`file_suite`).
 
     Raises:
         ValueError: unknown name (the message lists the valid ones).
     """
-    try:
+    if name in SUITES:
         return SUITES[name]
-    except KeyError:
-        raise ValueError(f"unknown suite {name!r}; expected one of {list_suites()}") from None
+    if Path(name).exists():
+        return file_suite(name)
+    raise ValueError(
+        f"unknown suite {name!r}; expected one of {list_suites()}, a scenario file or a folder of them"
+    )
 
 
 def is_evaluation_seed(seed: int) -> bool:
