@@ -302,17 +302,44 @@ def _callback_base() -> type:
     return BaseCallback
 
 
+def agent_step_logger(folder: Path, agent_steps: Any) -> Any:
+    """An SB3 logger (TensorBoard + CSV) whose x-axis is agent-steps, not padded env slots.
+
+    SB3 dumps its records at ``model.num_timesteps``, which counts every slot of the
+    agent-flattened vec env, padding included. ``agent_steps()`` gives the true count: the
+    number of craft decisions taken so far.
+    """
+    from stable_baselines3.common.logger import Logger, make_output_format
+
+    class AgentStepLogger(Logger):  # type: ignore[misc, valid-type]
+        def dump(self, step: int = 0) -> None:
+            super().dump(int(agent_steps()))
+
+    folder.mkdir(parents=True, exist_ok=True)
+    return AgentStepLogger(str(folder), [make_output_format(f, str(folder)) for f in ("tensorboard", "csv")])
+
+
 def make_training_callback(
-    cfg: TrainConfig, out_dir: Path, segment: int, start_wall: float, start_agent_steps: int
+    cfg: TrainConfig,
+    out_dir: Path,
+    segment: int,
+    start_wall: float,
+    start_agent_steps: int,
+    progress: bool = True,
 ) -> Any:
-    """The callback that drives budget, curriculum, checkpoints and held-out evaluation."""
+    """The callback that drives budget, curriculum, checkpoints and held-out evaluation.
+
+    With ``progress``, a progress bar over agent-steps and one line per held-out evaluation.
+    """
     BaseCallback = _callback_base()
+    from tqdm import tqdm
 
     class TrainingCallback(BaseCallback):  # type: ignore[misc, valid-type]
         """Stops at the budget, advances the curriculum, checkpoints and evaluates periodically."""
 
         def __init__(self) -> None:
             super().__init__(verbose=0)
+            self.bar: Any = None
             self.next_checkpoint = (start_agent_steps // cfg.checkpoint_every + 1) * cfg.checkpoint_every
             self.next_eval = (
                 (start_agent_steps // cfg.eval_every + 1) * cfg.eval_every if cfg.eval_every else math.inf
@@ -337,8 +364,26 @@ def make_training_callback(
                 self.evaluate()
                 self.next_eval = (venv.agent_steps // cfg.eval_every + 1) * cfg.eval_every
 
+        def _on_training_start(self) -> None:
+            self.bar = tqdm(
+                total=cfg.budget_agent_steps,
+                initial=min(start_agent_steps, cfg.budget_agent_steps),
+                desc=f"train {cfg.name}",
+                unit="agent-step",
+                unit_scale=True,
+                disable=not progress,
+                dynamic_ncols=True,
+            )
+
+        def _on_training_end(self) -> None:
+            if self.bar is not None:
+                self.bar.close()
+
         def _on_step(self) -> bool:
-            return self.agent_steps < cfg.budget_agent_steps
+            steps = self.agent_steps
+            if self.bar is not None:
+                self.bar.update(max(0, min(steps, cfg.budget_agent_steps) - self.bar.n))
+            return steps < cfg.budget_agent_steps
 
         def state(self) -> dict[str, Any]:
             return {
@@ -364,6 +409,12 @@ def make_training_callback(
                 self.logger.record(f"eval/{key}", result[key])
             with open(out_dir / "eval.jsonl", "a") as fh:
                 fh.write(json.dumps(result, sort_keys=True) + "\n")
+            if progress:
+                tqdm.write(
+                    f"eval at {self.agent_steps:,} agent-steps: collisions {result['collision_rate']:.1%}, "
+                    f"completed {result['completion_rate']:.1%}, formation error "
+                    f"{result['mean_formation_error_m']:.1f} m, mean time {result['mean_time_s']:.0f} s"
+                )
 
     return TrainingCallback()
 
@@ -446,7 +497,10 @@ def _make_venv(
 
 
 def train(
-    config_path: str | os.PathLike[str], out_dir: str | os.PathLike[str], resume: bool = False
+    config_path: str | os.PathLike[str],
+    out_dir: str | os.PathLike[str],
+    resume: bool = False,
+    progress: bool = True,
 ) -> dict[str, Any]:
     """Train (or resume) a PPO run; returns the ``train_summary.json`` content.
 
@@ -454,6 +508,7 @@ def train(
         config_path: the YAML config.
         out_dir: run directory (created).
         resume: continue from the newest checkpoint in ``out_dir`` (a fresh start if none).
+        progress: show a progress bar over agent-steps and a line per held-out evaluation.
 
     Raises:
         ValueError: a bad config, seeds that meet the evaluation block, or an ``out_dir``
@@ -504,9 +559,10 @@ def train(
                 tensorboard_log=str(out / "tb"),
                 **cfg.ppo,
             )
+        model.set_logger(agent_step_logger(out / "tb" / f"{cfg.name}_{segment}", lambda: unwrap_multi_agent(venv).agent_steps))
         t0 = time.time()
         callback = make_training_callback(
-            cfg, out, segment, t0 - float(state.get("wall_time_s", 0.0)), start_agent_steps
+            cfg, out, segment, t0 - float(state.get("wall_time_s", 0.0)), start_agent_steps, progress=progress
         )
         model.learn(
             total_timesteps=10**12,

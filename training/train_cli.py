@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -29,23 +30,48 @@ def add_train_arguments(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument(
         "--resume", action="store_true", help="continue from the newest checkpoint in the run directory"
     )
+    parser.add_argument("--quiet", action="store_true", help="no progress bar or evaluation lines")
     parser.set_defaults(func=cmd_train)
     return parser
 
 
+def shipped_configs() -> dict[str, Path]:
+    """The training configs shipped as package data, ``{stem: path}`` (``--config smoke``)."""
+    root = resources.files("training") / "configs"
+    return {
+        Path(e.name).stem: Path(str(e)) for e in sorted(root.iterdir(), key=lambda e: e.name) if e.name.endswith(".yaml")
+    }
+
+
+def resolve_config(name: str) -> Path:
+    """A config file path, or a shipped config by stem (``smoke``) or by its repository path.
+
+    Raises:
+        ValueError: neither (the message lists the shipped configs).
+    """
+    path = Path(name)
+    if path.is_file():
+        return path
+    shipped = shipped_configs()
+    stem = path.stem if path.suffix in (".yaml", ".yml") else path.name
+    if stem in shipped and (len(path.parts) == 1 or path.parts[-2:-1] == ("configs",)):
+        return shipped[stem]
+    raise ValueError(f"no training config at {name!r}; shipped configs: {', '.join(sorted(shipped))}")
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     """Run ``marine-cas train``; prints the training summary as JSON. Returns the exit code."""
-    config = Path(args.config)
-    if not config.is_file():
-        raise ValueError(f"no training config at {config}")
+    config = resolve_config(args.config)
     try:
         from training.train import train
     except ImportError as exc:
         raise ValueError(
-            f"training needs stable-baselines3 and torch ({exc}); install with: pip install 'marine-cas-env[train]'"
+            f"training needs stable-baselines3 and torch ({exc}); install the CPU build of torch first, "
+            "then the extra: pip install torch --index-url https://download.pytorch.org/whl/cpu && "
+            "pip install 'marine-cas-env[train]' (see README, 'About torch')"
         ) from exc
     out = Path(args.out) if args.out else Path("runs") / config.stem
-    summary = train(config, out, resume=bool(args.resume))
+    summary = train(config, out, resume=bool(args.resume), progress=not args.quiet)
     print(json.dumps(summary, indent=2, sort_keys=True))
     print(f"wrote {out / 'final'} (evaluate with --policy ppo:{out / 'final'})")
     return 0
