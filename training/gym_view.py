@@ -5,9 +5,8 @@ by the scripted ``path_following`` baseline (``others="path_following"``, defaul
 from the scenario (``others="absent"``). Spaces are the parallel env's per-craft ones:
 observation ``Box(float32, (obs_size,))``, action ``Box(-1, 1, (2,), float32)``. The episode
 ends when the learner's craft terminates (collision, mission complete) or is truncated (step
-limit); ``info`` holds the plain-valued entries of that craft's parallel-env info
-(:data:`INFO_KEYS`: time, own state, gamma, cross-track error, reward terms, collision, ...);
-the full parallel-env infos (mission, tracks, broadcasts) are in :attr:`MarineCASGymEnv.parallel_infos`.
+limit); ``info`` is that craft's parallel-env info (plain values, ``docs/infos.md``); the
+infos of every craft are in :attr:`MarineCASGymEnv.parallel_infos`.
 
 ``scenario`` is a registered name, a :class:`~marine_cas_env.scenarios.spec.Scenario`, or
 ``"random"``: a new :func:`~marine_cas_env.scenarios.random_gen.random_scenario` at every
@@ -37,24 +36,9 @@ from marine_cas_env.scenarios.spec import Scenario
 GYM_ID = "MarineCAS-v0"
 PETTINGZOO_ID = "marine_cas_v0"
 OTHERS_MODES = ("path_following", "absent")
-INFO_KEYS = (
-    "time",
-    "own_state",
-    "gamma",
-    "gamma_dot",
-    "cross_track",
-    "mission_completed",
-    "reward_terms",
-    "collision",
-    "collided_with",
-    "clearance",
-    "finished",
-)
-"""Keys of the parallel env's info kept in the view's ``info`` (plain values only)."""
-
-
 def _plain_info(info: dict[str, Any]) -> dict[str, Any]:
-    return {k: info[k] for k in INFO_KEYS if k in info}
+    """The parallel env's info of the learner's craft (already plain values: docs/infos.md)."""
+    return dict(info)
 
 
 class MarineCASGymEnv(gymnasium.Env):

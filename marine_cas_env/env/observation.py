@@ -279,3 +279,15 @@ def sector_ranges(
     bearings = headings[:, None] + angles[None, :]
     directions = np.stack([np.cos(bearings), np.sin(bearings)], axis=-1)
     return ray_segment_ranges(xy, directions, seg_a, seg_b, max_range)
+
+
+def default_layout() -> ObservationLayout:
+    """The layout of an env built with the default config."""
+    from marine_cas_env.env.config import EnvConfig
+
+    c = EnvConfig()
+    return ObservationLayout(c.n_obstacle_slots, c.n_teammate_slots, c.n_sectors, c.sector_range)
+
+
+if __name__ == "__main__":  # README's observation table: python -m marine_cas_env.env.observation
+    print(default_layout().table())

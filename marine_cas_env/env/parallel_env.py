@@ -61,7 +61,7 @@ class MarineCASParallelEnv(ParallelEnv):
     Actions with NaN/inf, the wrong shape, or (by default) outside [-1, 1] raise ``ValueError``.
 
     **Observation space.** A float32 vector of ``18 + 8 K + 6 M + S`` entries (K obstacle slots,
-    M teammate slots, S sectors; 84 with the defaults K=5, M=3, S=16). The full table, with
+    M teammate slots, S sectors; 92 with the defaults K=5, M=3, S=16). The full table, with
     index, meaning, unit and range, is in :mod:`marine_cas_env.env.observation` and printed by
     ``env.observation_layout.table()``. Summary with the defaults:
 
@@ -81,7 +81,7 @@ class MarineCASParallelEnv(ParallelEnv):
                (m/s), radius (m), DCPA (m), TCPA (s), present
     58-75      3 x teammate (from broadcasts): body position (m), relative body    see table
                velocity (m/s), gamma lead (m), present
-    76-83      16 static-obstacle range sectors, CCW from the bow (m)              [0, sector_range]
+    76-91      16 static-obstacle range sectors, CCW from the bow (m)              [0, sector_range]
     =========  ==================================================================  ============
 
     Tracked-obstacle features come from the craft's own tracker (``tracker`` config:
@@ -89,19 +89,21 @@ class MarineCASParallelEnv(ParallelEnv):
     (constant velocity) and ``"truth"`` for ablations). No feature
     uses obstacle ground truth unless ``tracker="truth"``.
 
-    **What a policy may also read (``infos[agent]``).** ``"mission"``: :class:`MissionInfo`
-    (own path, nominal path, formation offsets, mission speed, own vessel parameters);
-    ``"own_state"``: own navigation [x, y, heading, u, v, r]; ``"gamma"``, ``"gamma_dot"``,
-    ``"cross_track"``; ``"radar_contacts"``: this step's raw :class:`RadarContact` fixes (empty
-    between scans); ``"static_obstacles"``: {id: vertices} of the polygons seen so far;
-    ``"broadcasts"``: {teammate id: latest received :class:`Broadcast`}; ``"tracks"``: the env
-    tracker's :class:`TrackEstimate` list; ``"time"``. After each step also
-    ``"reward_terms"`` (weighted), ``"collision"``, ``"collided_with"``, ``"clearance"``,
-    ``"finished"`` and ``"mission_completed"``.
+    **What a policy may also read (``infos[agent]``).** A flat dict of numbers and fixed-shape
+    numpy arrays (the same keys and shapes at reset and at every step; ``docs/infos.md`` has the
+    table): ``"time"``, ``"own_state"`` [x, y, heading, u, v, r], ``"gamma"``, ``"gamma_dot"``,
+    ``"cross_track"``; the padded arrays ``"radar_contacts"`` (this step's raw fixes),
+    ``"tracks"`` (the env tracker's estimates), ``"broadcasts"`` (latest message per teammate),
+    ``"static_seen"`` / ``"static_vertices"`` / ``"static_vertex_counts"`` (the polygons seen so
+    far); the ``"mission_*"`` entries (nominal waypoints and fillets, formation offsets, mission
+    speed, own vessel parameters); and the step outcome: ``"collision"``, ``"collision_kind"``,
+    ``"clearance"``, ``"finished"``, ``"mission_completed"`` and one ``"reward_<term>"`` per
+    weighted reward term. :func:`marine_cas_env.env.info.info_view` decodes them into objects
+    (``view["mission"].path``, ``view["tracks"]``, ...).
 
     **Rewards.** ``sum_k w_k term_k`` over the named terms progress, cross_track, formation,
     collision, near_miss, control_effort (:mod:`marine_cas_env.env.rewards`), weights in the
-    ``reward_weights`` config; each weighted term is reported in ``infos[agent]["reward_terms"]``.
+    ``reward_weights`` config; each weighted term is reported in ``infos[agent]["reward_<term>"]``.
 
     **Starting state.** Each craft on its formation path at its ``start_gamma``, heading along
     it at the mission speed (times the path speed factor), plus the scenario's optional jitter
@@ -563,7 +565,8 @@ class MarineCASParallelEnv(ParallelEnv):
                 "static_seen": seen.copy(),
                 "static_vertices": np.where(seen[:, None, None], self._static_vertices, 0.0),
                 "static_vertex_counts": np.where(seen, self._static_counts, 0),
-                **self._mission_entries[a],
+                # Fresh copies: callers may keep or modify what they are given (Gymnasium's rule).
+                **{k: v.copy() if isinstance(v, np.ndarray) else v for k, v in self._mission_entries[a].items()},
                 "mission_completed": bool(self._mission_completed),
                 "collision": bool(kind[i] > 0),
                 "collision_kind": int(kind[i]),

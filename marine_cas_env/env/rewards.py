@@ -12,7 +12,7 @@ For craft i over one step of length dt (s):
 * ``control_effort = -|a_t - a_{t-1}|^2 / 8`` in normalised action units (in [-1, 0]).
 
 The reward is ``sum_k w_k term_k`` with the weights of
-:class:`~marine_cas_env.env.config.RewardWeights`; ``infos[agent]["reward_terms"]`` holds
+:class:`~marine_cas_env.env.config.RewardWeights`; ``infos[agent]["reward_<term>"]`` holds
 each weighted term.
 """
 
