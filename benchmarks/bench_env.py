@@ -1,5 +1,5 @@
 """Env speed: steps per second of ``paper_fig1`` (random actions) against PettingZoo's ``mpe2``
-``simple_spread_v3`` (3 agents, parallel API, random actions), measured in the same run.
+``simple_spread`` (v4 in mpe2 1.2, v3 before; 3 agents, parallel API, random actions), measured in the same run.
 
 Usage::
 
@@ -19,9 +19,13 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse  # noqa: E402
+import importlib  # noqa: E402
+import pkgutil  # noqa: E402
+import re  # noqa: E402
 import statistics  # noqa: E402
 import time  # noqa: E402
 from collections.abc import Callable  # noqa: E402
+from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -52,6 +56,29 @@ def _time_parallel_env(make: Callable[[], object], steps: int, seed: int = 0) ->
     return steps / (time.perf_counter() - t0)
 
 
+def simple_spread_module() -> tuple[str, Any]:
+    """The newest ``simple_spread_vN`` module of mpe2 (v4 in mpe2 1.2, v3 before); fails loudly.
+
+    Raises:
+        SystemExit: mpe2 is missing or has no ``simple_spread_v*`` module: a benchmark without its
+            reference is not a result.
+    """
+    try:
+        import mpe2
+    except ImportError:
+        raise SystemExit(
+            "mpe2 is not installed: the reference is missing, so there is no result (pip install mpe2)"
+        ) from None
+    names = sorted(
+        (m.name for m in pkgutil.iter_modules(mpe2.__path__) if re.fullmatch(r"simple_spread_v\d+", m.name)),
+        key=lambda n: int(n.rsplit("_v", 1)[1]),
+    )
+    if not names:
+        raise SystemExit(f"mpe2 {getattr(mpe2, '__version__', '?')} has no simple_spread_v* module: no reference")
+    name = names[-1]
+    return name.rsplit("_", 1)[1], importlib.import_module(f"mpe2.{name}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=3000)
@@ -75,14 +102,9 @@ def main() -> None:
             "paper_fig1", tracker=args.tracker, collision_ends="none", dynamics="otter"
         ),
     }
-    try:
-        from mpe2 import simple_spread_v3
-
-        reference = "mpe2 simple_spread_v3 (N=3)"
-        cases = {reference: lambda: simple_spread_v3.parallel_env(N=3, max_cycles=25), **cases}
-    except ImportError:
-        reference = None
-        print("mpe2 is not installed: no reference (pip install mpe2)")
+    version, spread = simple_spread_module()
+    reference = f"mpe2 simple_spread_{version} (N=3)"
+    cases = {reference: lambda: spread.parallel_env(N=3, max_cycles=25), **cases}
     results: dict[str, float] = {}
     for _ in range(args.repeats):  # interleave the cases so drift hits all of them alike
         for name, make in cases.items():
@@ -90,10 +112,10 @@ def main() -> None:
             results[name].append(_time_parallel_env(make, args.steps))  # type: ignore[union-attr]
     print(f"| env | steps/s (median of {args.repeats} x {args.steps} steps) | ratio to simple_spread |")
     print("|---|---|---|")
-    ref = statistics.median(results[reference]) if reference else None  # type: ignore[arg-type]
+    ref = statistics.median(results[reference])  # type: ignore[arg-type]
     for name, values in results.items():
         med = statistics.median(values)  # type: ignore[arg-type]
-        ratio = f"{med / ref:.2f}" if ref else "n/a"
+        ratio = f"{med / ref:.2f}"
         print(f"| {name} | {med:,.0f} | {ratio} |")
 
 
