@@ -18,6 +18,13 @@ Keys of :meth:`EpisodeMetrics.summary` (all JSON-serialisable):
   to its formation slot ``|p_i - P_i(gamma_bar)|``, ``gamma_bar`` the mean path parameter of the
   active craft (the formation paths share gamma, so ``P_i(gamma_bar)`` is where craft i would be
   if the team were in formation at the team's mean progress); mean over craft and steps, max.
+* Schedule fairness (the mission is to sail in formation at the mission speed v_L; the random
+  scenarios time their encounters for that schedule, so a policy far from it meets other, often
+  fewer, encounters): ``mean_speed_ratio`` (each craft's distance sailed over its time in the
+  episode, over v_L, averaged over craft), ``nominal_time_s`` (time to complete on schedule:
+  remaining nominal path length at the start, less the goal tolerance, over v_L),
+  ``completion_time_ratio`` (completion time over the nominal time; None if not completed) and
+  ``time_ratio`` (episode time over the nominal time, completed or not).
 * Encounters with non-team vessels (:mod:`marine_cas_env.encounters`): ``encounters`` (one dict
   per encounter: class, onset and achieved DCPA/TCPA, clearance, COLREG compliance),
   ``n_encounters``, ``n_risk_encounters``, ``min_dcpa_m``, ``colreg_give_way_encounters``,
@@ -78,9 +85,17 @@ class EpisodeMetrics:
     _world: World | None = None
     _paths: tuple[Path, ...] = ()
     _encounters: EncounterLog | None = None
+    mission_speed: float | None = None
+    nominal_time: float | None = None
+    active_steps: FloatArray = field(default_factory=lambda: np.zeros(0))
 
     def start(
-        self, gammas: FloatArray, world: World | None = None, paths: tuple[Path, ...] | list[Path] = ()
+        self,
+        gammas: FloatArray,
+        world: World | None = None,
+        paths: tuple[Path, ...] | list[Path] = (),
+        mission_speed: float | None = None,
+        nominal_time: float | None = None,
     ) -> None:
         """Begin an episode at the initial path parameters.
 
@@ -90,8 +105,13 @@ class EpisodeMetrics:
                 recorded from ground truth after every step.
             paths: each craft's formation path (sharing gamma); with them the distance to the
                 formation slot is recorded.
+            mission_speed: v_L (m/s), for ``mean_speed_ratio``.
+            nominal_time: time to complete on schedule (s), for the time ratios.
         """
         n = len(self.agents)
+        self.mission_speed = mission_speed
+        self.nominal_time = nominal_time
+        self.active_steps = np.zeros(n)
         self.path_length = np.zeros(n)
         self.gamma_start = np.asarray(gammas, dtype=float).copy()
         self.gamma_last = self.gamma_start.copy()
@@ -131,6 +151,7 @@ class EpisodeMetrics:
         self.min_static = min(self.min_static, float(np.min(clearance_static, initial=math.inf)))
         self.min_teammate = min(self.min_teammate, float(np.min(clearance_vessel, initial=math.inf)))
         self.path_length += distance
+        self.active_steps += active
         if active.any():
             e = np.abs(cross_track[active])
             self.cross_track_sum += float(e.sum())
@@ -189,6 +210,12 @@ class EpisodeMetrics:
         progress = np.maximum(self.gamma_last - self.gamma_start, 1e-9)
         extra = self.path_length / progress - 1.0
         min_all = min(self.min_obstacle, self.min_static, self.min_teammate)
+        speed_ratio = None
+        if self.mission_speed and self.active_steps.size and self.active_steps.max() > 0:
+            sailed = self.active_steps > 0
+            speeds = self.path_length[sailed] / (self.active_steps[sailed] * self.dt)
+            speed_ratio = float(np.mean(speeds) / self.mission_speed)
+        nominal = self.nominal_time if self.nominal_time and self.nominal_time > 0 else None
         return {
             "collisions": int(self.collisions),
             "collided_agents": sorted(self.collided),
@@ -211,5 +238,11 @@ class EpisodeMetrics:
                 self.slot_error_sum / self.slot_error_count if self.slot_error_count else None
             ),
             "max_formation_position_error_m": float(self.slot_error_max) if self.slot_error_count else None,
+            "mean_speed_ratio": speed_ratio,
+            "nominal_time_s": nominal,
+            "completion_time_ratio": (
+                self.completion_time / nominal if nominal and self.completion_time is not None else None
+            ),
+            "time_ratio": self.steps * self.dt / nominal if nominal else None,
             **encounters,
         }

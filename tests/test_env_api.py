@@ -76,6 +76,7 @@ def test_infos_expose_what_a_policy_needs() -> None:
         "reward_progress",
         "reward_cross_track",
         "reward_formation",
+        "reward_schedule",
         "reward_collision",
         "reward_near_miss",
         "reward_control_effort",

@@ -59,6 +59,9 @@ def _f2(x: float) -> str:
 ROWS: tuple[MetricRow, ...] = (
     MetricRow("collision rate (95 % CI)", "collision_rate", _pct, "low", "collision_rate_ci95"),
     MetricRow("mission completion (95 % CI)", "completion_rate", _pct, "high", "completion_rate_ci95"),
+    MetricRow("mean speed / mission speed", "mean_speed_ratio", _f2),
+    MetricRow("time to complete / nominal time", "mean_completion_time_ratio", _f2),
+    MetricRow("risk encounters per episode", "mean_risk_encounters", _f1),
     MetricRow("mean time to complete (s)", "mean_completion_time_s", _f1),
     MetricRow("median time to complete (s)", "median_completion_time_s", _f1),
     MetricRow("mean episode time (s)", "mean_time_s", _f1),

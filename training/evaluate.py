@@ -477,6 +477,9 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     ``worst_min_separation_m``; ``mean_extra_path_length_ratio``; ``mean_formation_error_m``,
     ``mean_max_formation_error_m``; ``mean_cross_track_m``, ``mean_max_cross_track_m``;
     ``mean_formation_position_error_m``; ``mean_decision_time_ms``; ``total_wall_time_s``.
+    Schedule fairness: ``mean_speed_ratio`` (mean speed over mission speed),
+    ``mean_completion_time_ratio`` (completion time over the nominal time, completed episodes)
+    and ``mean_risk_encounters`` (risk encounters met per episode).
 
     Encounters (pooled over the episodes' ``encounters`` lists): ``n_encounters``,
     ``n_risk_encounters``; ``dcpa_p5_m``, ``dcpa_median_m``, ``dcpa_p95_m`` and ``worst_dcpa_m``
@@ -512,6 +515,9 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "mean_cross_track_m": _mean(_values(records, "mean_cross_track_m")),
         "mean_max_cross_track_m": _mean(_values(records, "max_cross_track_m")),
         "mean_formation_position_error_m": _mean(_values(records, "mean_formation_position_error_m")),
+        "mean_speed_ratio": _mean(_values(records, "mean_speed_ratio")),
+        "mean_completion_time_ratio": _mean(_values(completed, "completion_time_ratio")),
+        "mean_risk_encounters": _mean([float(r.get("n_risk_encounters", 0)) for r in records]) if records else None,
         **_encounter_aggregate(records),
         **_maneuver_aggregate(records),
         "mean_decision_time_ms": _mean(_values(records, "decision_time_ms_mean")),

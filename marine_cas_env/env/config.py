@@ -16,9 +16,12 @@ class RewardWeights:
     """Weights of the named reward terms; the reward is ``sum_k weight_k * term_k``.
 
     Terms (per agent, per step; see :mod:`marine_cas_env.env.rewards`):
-        progress: gamma advance this step divided by ``v_L * dt`` (1 at mission speed).
+        progress: gamma advance this step, counted only up to the coordinated schedule
+            ``gamma_s(t) = gamma_s(0) + v_L t``, divided by ``v_L * dt`` (1 at mission speed on
+            schedule; running ahead of the schedule earns nothing).
         cross_track: ``-|e| / 10 m`` (cross-track error to the craft's own path).
         formation: ``-mean_j |gamma_i - gamma_j| / 10 m`` over teammates.
+        schedule: ``-|gamma_i - gamma_s| / 10 m`` (clipped at 50 m): early or late on the schedule.
         collision: ``-1`` on a step with a collision.
         near_miss: ``-(1 - clearance / d_nm)`` when the clearance to anything is below ``d_nm``.
         control_effort: ``-|a_t - a_{t-1}|^2 / 8`` (action change, in normalised units).
@@ -27,6 +30,7 @@ class RewardWeights:
     progress: float = 1.0
     cross_track: float = 0.2
     formation: float = 0.2
+    schedule: float = 0.2
     collision: float = 50.0
     near_miss: float = 1.0
     control_effort: float = 0.05

@@ -285,7 +285,17 @@ class MarineCASParallelEnv(ParallelEnv):
         for tracker, rng in zip(self._trackers, tracker_rngs[: len(self._trackers)], strict=True):
             tracker.reset(rng)
         self.metrics = EpisodeMetrics(agents=tuple(self.possible_agents), dt=world.dt)
-        self.metrics.start(self._gamma, world=world, paths=self.vessel_paths)
+        self._schedule_start = float(np.mean(self._gamma))
+        self.metrics.start(
+            self._gamma,
+            world=world,
+            paths=self.vessel_paths,
+            mission_speed=self.scenario.mission_speed,
+            nominal_time=float(
+                (self.nominal_path.length - self.scenario.goal_tolerance - self._schedule_start)
+                / self.scenario.mission_speed
+            ),
+        )
         self._mission_completed = False
         self._static_vertices, self._static_counts = padded_polygons(
             [o.vertices for o in world.static_obstacles]
@@ -323,6 +333,7 @@ class MarineCASParallelEnv(ParallelEnv):
         u_ref, r_ref = decode_actions(self._action, world.max_speed, world.max_yaw_rate)
         acting = list(self.agents)
         gamma_before = self._gamma.copy()
+        schedule_before = self._schedule(world.time)
         report = world.step(u_ref, r_ref)
         self._steps += 1
         self._update_path_state()
@@ -354,6 +365,8 @@ class MarineCASParallelEnv(ParallelEnv):
                 self.scenario.mission_speed,
                 world.dt,
                 self.config.near_miss_distance,
+                schedule_before,
+                self._schedule(world.time),
             ),
             self.config.reward_weights,
         )
@@ -388,6 +401,14 @@ class MarineCASParallelEnv(ParallelEnv):
         if self.render_mode == "human":
             self.render()
         return observations, rewards, terminations, truncations, infos
+
+    def _schedule(self, time: float) -> FloatArray:
+        """The coordinated schedule ``gamma_s(t) = gamma_s(0) + v_L t`` of every craft (m).
+
+        ``gamma_s(0)`` is the team's mean starting path parameter, so the schedule is the team
+        sailing in formation at the mission speed from where it started.
+        """
+        return np.full(len(self._gamma), self._schedule_start + self.scenario.mission_speed * time)
 
     def _validate_actions(self, actions: dict[str, Any]) -> None:
         if not isinstance(actions, dict):

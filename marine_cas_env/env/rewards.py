@@ -2,7 +2,11 @@
 
 For craft i over one step of length dt (s):
 
-* ``progress = (gamma_i(t+dt) - gamma_i(t)) / (v_L dt)``: 1 when advancing at mission speed.
+* ``progress = (min(gamma_i, gamma_s)(t+dt) - min(gamma_i, gamma_s)(t)) / (v_L dt)``: progress
+  rewarded up to the coordinated schedule ``gamma_s(t) = gamma_s(0) + v_L t`` and not beyond, so
+  it is 1 per step when advancing at mission speed on schedule, less when late, and nothing is
+  gained by running ahead (a craft that fell behind earns it back by catching up).
+* ``schedule = -min(|gamma_i - gamma_s|, 50 m) / 10 m``: distance to the schedule, early or late.
 * ``cross_track = -min(|e_i|, 50 m) / 10 m``: distance to its own path.
 * ``formation = -min(mean_j |gamma_i - gamma_j|, 50 m) / 10 m``: along-path spread to the
   teammates (0 for a single craft).
@@ -25,7 +29,15 @@ from marine_cas_env.env.config import RewardWeights
 
 FloatArray = NDArray[np.float64]
 
-REWARD_TERMS = ("progress", "cross_track", "formation", "collision", "near_miss", "control_effort")
+REWARD_TERMS = (
+    "progress",
+    "cross_track",
+    "formation",
+    "schedule",
+    "collision",
+    "near_miss",
+    "control_effort",
+)
 
 
 def reward_terms(
@@ -40,10 +52,19 @@ def reward_terms(
     mission_speed: float,
     dt: float,
     near_miss_distance: float,
+    schedule_before: FloatArray,
+    schedule_after: FloatArray,
 ) -> dict[str, FloatArray]:
-    """Unweighted terms, each (N,). ``active`` selects the craft counted in the formation spread."""
+    """Unweighted terms, each (N,). ``active`` selects the craft counted in the formation spread.
+
+    ``schedule_before`` / ``schedule_after``: the coordinated schedule ``gamma_s`` at the start
+    and end of the step (m), ``gamma_s(t) = gamma_s(0) + v_L t``.
+    """
     n = gamma_after.shape[0]
-    progress = (gamma_after - gamma_before) / (mission_speed * dt)
+    progress = (np.minimum(gamma_after, schedule_after) - np.minimum(gamma_before, schedule_before)) / (
+        mission_speed * dt
+    )
+    schedule = -np.minimum(np.abs(gamma_after - schedule_after), 50.0) / 10.0
     cross = -np.minimum(np.abs(cross_track), 50.0) / 10.0
     formation = np.zeros(n)
     others = active.sum()
@@ -58,6 +79,7 @@ def reward_terms(
         "progress": progress,
         "cross_track": cross,
         "formation": formation,
+        "schedule": schedule,
         "collision": collision,
         "near_miss": near,
         "control_effort": effort,
