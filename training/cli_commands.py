@@ -67,10 +67,16 @@ def add_evaluate_arguments(subparsers: Any) -> None:
 
 
 def _validate_names(suite: str, policy: str) -> None:
-    from marine_cas_env.scenarios.suites import get_suite
+    from pathlib import Path
+
+    from marine_cas_env.scenarios.suites import get_suite, list_suites
     from training.evaluate import check_policy_spec
 
-    get_suite(suite)  # a suite name, a scenario file or a folder of them; raises naming the valid ones
+    if suite not in list_suites() and not Path(suite).exists():
+        raise ValueError(
+            f"unknown suite {suite!r}; valid: {', '.join(list_suites())}, a scenario file or a folder of them"
+        )
+    get_suite(suite)  # a file suite: checks the file or folder
     check_policy_spec(policy)
 
 

@@ -234,7 +234,7 @@ def get_suite(name: str) -> Suite:
     if Path(name).exists():
         return file_suite(name)
     raise ValueError(
-        f"unknown suite {name!r}; valid: {', '.join(list_suites())}, a scenario file or a folder of them"
+        f"unknown suite {name!r}; expected one of {list_suites()}, a scenario file or a folder of them"
     )
 
 
