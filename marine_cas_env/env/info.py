@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import fields
 from typing import Any
 
 import numpy as np
@@ -74,19 +75,9 @@ BROADCAST_COLUMNS: tuple[str, ...] = (
 )
 """Columns of ``info["broadcasts"]``: the latest message received from each teammate."""
 
-VESSEL_COLUMNS: tuple[str, ...] = (
-    "length",
-    "beam",
-    "radius",
-    "cruise_speed",
-    "max_speed",
-    "max_yaw_rate",
-    "max_deceleration",
-    "surge_time_constant",
-    "yaw_time_constant",
-    "dynamics",
-)
-"""Entries of ``info["mission_vessel"]`` (``dynamics`` is the index in ``DYNAMICS_MODELS``)."""
+VESSEL_COLUMNS: tuple[str, ...] = tuple(f.name for f in fields(VesselParams))
+"""Entries of ``info["mission_vessel"]``: the fields of :class:`VesselParams` in order (the last,
+``dynamics``, as its index in ``DYNAMICS_MODELS``)."""
 
 COLLISION_KINDS: tuple[str, ...] = ("none", "vessel", "static", "teammate")
 """Codes of ``info["collision_kind"]``: what the craft touched this step (0 = nothing)."""
