@@ -1,14 +1,25 @@
 """A trained PPO checkpoint as a team :class:`~baselines.base.Policy` (``ppo:PATH`` specs).
 
-``load_ppo_policy(path, env)`` loads a stable-baselines3 PPO model and builds one controller
-per craft; each controller normalises *its own* observation with the saved observation
-statistics and calls the shared model's ``predict(obs, deterministic=True)`` on it alone, so
-the learned policy is decentralised exactly like the scripted ones.
+``load_ppo_policy(path, env)`` loads a learned actor and builds one controller per craft; each
+controller normalises *its own* observation with the saved observation statistics and calls the
+shared actor's ``predict(obs, deterministic=True)`` on it alone, so the learned policy is
+decentralised exactly like the scripted ones.
 
-``path`` is the model zip (``.../model.zip``) or a directory holding ``model.zip``. When a
-``vecnormalize.pkl`` (saved by :mod:`training.train` from its
-:class:`~training.vec_env.MaskedVecNormalize`) lies next to the zip, observations are
-normalised as during training: ``clip((obs - mean) / sqrt(var + eps), -clip_obs, clip_obs)``.
+``path`` is a checkpoint directory, a file in one (``policy.json`` or ``model.zip``), or the
+name of a shipped checkpoint (:func:`shipped_checkpoints`). Two formats (``docs/checkpoints.md``):
+
+* **safe** (``policy.json`` + ``policy_weights.pt`` + ``normalizer.json``,
+  :mod:`training.policy_format`): loaded whenever ``policy.json`` is present, with JSON and
+  ``torch.load(weights_only=True)`` only, into a small torch module; stable-baselines3 is not
+  imported.
+* **SB3** ``model.zip`` (+ ``vecnormalize.pkl``): SB3 unpickles parts of it, so it is loaded
+  only with the explicit opt-in of :mod:`training.trust` (``trust_checkpoint=True``,
+  ``--trust-checkpoint``, or ``MARINE_CAS_TRUST_CHECKPOINT=1``); otherwise
+  :class:`UntrustedCheckpointError` says how to opt in or convert (:func:`export_safe`,
+  ``python -m training.ppo_policy export-safe DIR``).
+
+Observations are normalised as during training:
+``clip((obs - mean) / sqrt(var + eps), -clip_obs, clip_obs)``.
 
 :func:`decision_cost` times one decision of the learned policy against scripted ones in the
 same episode (for ``BENCHMARKS.md``).
@@ -31,11 +42,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.base import Action, Policy
+from training.policy_format import POLICY_JSON, WEIGHTS_FILE, has_safe_checkpoint
+from training.trust import TRUST_ENV_VAR, trust_requested
 
 MODEL_FILE = "model.zip"
 NORMALIZER_FILE = "vecnormalize.pkl"
 
-_CACHE: dict[tuple[str, float, float], tuple[Any, ObservationNormalizer | None]] = {}
+_CACHE: dict[tuple[Any, ...], tuple[Any, ObservationNormalizer | None]] = {}
+
+
+class UntrustedCheckpointError(ValueError):
+    """A checkpoint that can only be loaded by unpickling it, asked for without the opt-in."""
 
 
 @dataclass(frozen=True)
@@ -123,19 +140,20 @@ def shipped_checkpoints() -> dict[str, Path]:
     out: dict[str, Path] = {}
     if root.is_dir():
         for entry in sorted(root.iterdir(), key=lambda e: e.name):
-            if entry.is_dir() and (entry / MODEL_FILE).is_file():
+            if entry.is_dir() and ((entry / POLICY_JSON).is_file() or (entry / MODEL_FILE).is_file()):
                 out[entry.name] = Path(str(entry))
     return out
 
 
 def resolve_checkpoint(path: str | os.PathLike[str]) -> Path:
-    """The model zip named by ``path``: a zip, a directory holding ``model.zip``, or a shipped name.
+    """The checkpoint file named by ``path``.
 
-    A name of :func:`shipped_checkpoints` (``ppo_small``) that is not also an existing path
-    resolves to the package's copy.
+    ``path`` may be a file (``policy.json`` or a model zip), a directory (its ``policy.json``
+    if present, else its ``model.zip``), or a name of :func:`shipped_checkpoints` (``ppo_small``)
+    that is not also an existing path. The checkpoint's folder is the returned path's parent.
 
     Raises:
-        FileNotFoundError: no such zip (the message lists the shipped names).
+        FileNotFoundError: no such checkpoint (the message lists the shipped names).
     """
     p = Path(path)
     if not p.exists():
@@ -146,12 +164,12 @@ def resolve_checkpoint(path: str | os.PathLike[str]) -> Path:
             # The repository-relative spelling "training/checkpoints/NAME", used outside the repository.
             p = shipped[p.name]
     if p.is_dir():
-        p = p / MODEL_FILE
+        p = p / POLICY_JSON if (p / POLICY_JSON).is_file() else p / MODEL_FILE
     if not p.is_file():
         names = ", ".join(sorted(shipped_checkpoints())) or "none"
         raise FileNotFoundError(
-            f"no PPO checkpoint at {str(path)!r} (expected a .zip, a directory with {MODEL_FILE}, "
-            f"or a shipped policy name: {names})"
+            f"no PPO checkpoint at {str(path)!r} (expected a directory with {POLICY_JSON} or {MODEL_FILE}, "
+            f"one of those files, or a shipped policy name: {names})"
         )
     return p
 
@@ -164,8 +182,8 @@ def load_normalizer(model_zip: Path, allow_pickle: bool = False) -> ObservationN
     """The observation normaliser saved next to ``model_zip`` (None if there is none).
 
     Reads ``normalizer.json``. SB3's ``vecnormalize.pkl`` is a pickle, and unpickling runs
-    arbitrary code from the file, so it is read only with ``allow_pickle=True`` (for a run of
-    your own; :func:`export_normalizer_json` converts it once).
+    arbitrary code from the file, so it is read only with ``allow_pickle=True`` (a trusted
+    checkpoint; :func:`export_normalizer_json` converts it once).
     """
     js = model_zip.parent / NORMALIZER_JSON
     if js.is_file():
@@ -174,9 +192,10 @@ def load_normalizer(model_zip: Path, allow_pickle: bool = False) -> ObservationN
     if not stats.is_file():
         return None
     if not allow_pickle:
-        raise ValueError(
+        raise UntrustedCheckpointError(
             f"{model_zip.parent}: only a pickled {NORMALIZER_FILE} is present; refusing to unpickle it. "
-            f"Convert a checkpoint you trust with training.ppo_policy.export_normalizer_json('{model_zip.parent}')"
+            f"If you trust it, pass --trust-checkpoint (or set {TRUST_ENV_VAR}=1), or convert it once with "
+            f"training.ppo_policy.export_normalizer_json('{model_zip.parent}')"
         )
     with open(stats, "rb") as fh:
         vec_normalize = pickle.load(fh)
@@ -185,60 +204,185 @@ def load_normalizer(model_zip: Path, allow_pickle: bool = False) -> ObservationN
 
 def export_normalizer_json(checkpoint_dir: str | os.PathLike[str]) -> Path | None:
     """Convert a trusted checkpoint's ``vecnormalize.pkl`` to ``normalizer.json`` (returns its path)."""
-    model_zip = resolve_checkpoint(checkpoint_dir)
-    norm = load_normalizer(model_zip, allow_pickle=True)
+    folder = resolve_checkpoint(checkpoint_dir).parent
+    norm = load_normalizer(folder / MODEL_FILE, allow_pickle=True)
     if norm is None:
         return None
-    out = model_zip.parent / NORMALIZER_JSON
+    out = folder / NORMALIZER_JSON
     norm.to_json(out)
     return out
 
 
-def load_model(path: str | os.PathLike[str]) -> tuple[Any, ObservationNormalizer | None]:
-    """The PPO model and observation normaliser of a checkpoint (cached per file version)."""
-    from stable_baselines3 import PPO
+def _mtime(path: Path) -> float:
+    return path.stat().st_mtime if path.is_file() else 0.0
 
-    model_zip = resolve_checkpoint(path)
-    stats = model_zip.parent / NORMALIZER_FILE
-    key = (
-        str(model_zip.resolve()),
-        model_zip.stat().st_mtime,
-        stats.stat().st_mtime if stats.is_file() else 0.0,
-    )
+
+def load_safe_model(folder: Path) -> tuple[Any, ObservationNormalizer | None]:
+    """The actor and normaliser of the safe checkpoint in ``folder`` (no SB3, no unpickling).
+
+    Raises:
+        training.policy_format.CheckpointFormatError: malformed or inconsistent files.
+        FileNotFoundError: a file named by ``policy.json`` is missing.
+    """
+    from training.policy_format import CheckpointFormatError, load_safe_actor
+
+    actor, spec, normalizer_file = load_safe_actor(folder)
+    normalizer = None
+    if normalizer_file is not None:
+        normalizer = ObservationNormalizer.from_json(folder / normalizer_file)
+        if normalizer.mean.shape != (spec.obs_dim,):
+            raise CheckpointFormatError(
+                f"{folder / normalizer_file}: {normalizer.mean.shape[0]} statistics for {spec.obs_dim} observations"
+            )
+    return actor, normalizer
+
+
+def load_model(
+    path: str | os.PathLike[str], trust_checkpoint: bool | None = None
+) -> tuple[Any, ObservationNormalizer | None]:
+    """The actor and observation normaliser of a checkpoint (cached per file version).
+
+    The safe format is loaded whenever the checkpoint's folder holds ``policy.json`` (even if
+    ``path`` names its ``model.zip``): the result is an :class:`~training.policy_format.MlpActor`
+    and stable-baselines3 is not imported. A folder with only ``model.zip`` is loaded with SB3's
+    ``PPO.load`` (which unpickles) only if trusted.
+
+    Args:
+        path: see :func:`resolve_checkpoint`.
+        trust_checkpoint: opt in to unpickling ``model.zip`` / ``vecnormalize.pkl``; None reads
+            ``MARINE_CAS_TRUST_CHECKPOINT`` (:mod:`training.trust`).
+
+    Raises:
+        FileNotFoundError: no checkpoint at ``path``.
+        UntrustedCheckpointError: only an SB3 zip is there and it is not trusted.
+    """
+    file = resolve_checkpoint(path)
+    folder = file.parent
+    if has_safe_checkpoint(folder):
+        key: tuple[Any, ...] = (
+            "safe",
+            str(folder.resolve()),
+            _mtime(folder / POLICY_JSON),
+            _mtime(folder / WEIGHTS_FILE),
+            _mtime(folder / NORMALIZER_JSON),
+        )
+        loader: Any = lambda: load_safe_model(folder)  # noqa: E731
+    else:
+        if not trust_requested(trust_checkpoint):
+            raise UntrustedCheckpointError(
+                f"{folder} holds only an SB3 {file.name}, which SB3 loads by unpickling parts of it: a crafted "
+                f"file runs arbitrary code. Load it only if you trust where it came from: pass --trust-checkpoint "
+                f"(marine-cas run / evaluate), trust_checkpoint=True, or set {TRUST_ENV_VAR}=1; or convert it once "
+                f"to the safe format with: python -m training.ppo_policy export-safe {folder}"
+            )
+        key = ("sb3", str(file.resolve()), _mtime(file), _mtime(folder / NORMALIZER_FILE), _mtime(folder / NORMALIZER_JSON))
+
+        def loader() -> tuple[Any, ObservationNormalizer | None]:
+            from stable_baselines3 import PPO
+
+            return PPO.load(str(file), device="cpu"), load_normalizer(file, allow_pickle=True)
+
     cached = _CACHE.get(key)
     if cached is None:
-        model = PPO.load(str(model_zip), device="cpu")
-        cached = (model, load_normalizer(model_zip))
+        cached = loader()
         _CACHE.clear()
         _CACHE[key] = cached
     return cached
 
 
+def _observation_shape(model: Any) -> tuple[int, ...]:
+    shape = getattr(model, "observation_shape", None)
+    if shape is None:
+        shape = model.observation_space.shape
+    return tuple(shape)
+
+
 def policy_from_model(model: Any, normalizer: ObservationNormalizer | None, name: str, env: Any) -> Policy:
-    """A team :class:`Policy` of :class:`PPOController` s sharing ``model``."""
+    """A team :class:`Policy` of :class:`PPOController` s sharing ``model`` (SB3 model or safe actor)."""
     if env is not None and getattr(env, "possible_agents", None):
         expected = env.observation_space(env.possible_agents[0]).shape
-        if tuple(model.observation_space.shape) != tuple(expected):
+        if _observation_shape(model) != tuple(expected):
             raise ValueError(
-                f"PPO policy {name!r} expects observations of shape {model.observation_space.shape}, "
+                f"PPO policy {name!r} expects observations of shape {_observation_shape(model)}, "
                 f"but the env's are {expected} (different n_obstacle_slots / n_teammate_slots / n_sectors?)"
             )
     return Policy(lambda agent, info: PPOController(model, normalizer), name=name, env=env)
 
 
-def load_ppo_policy(path: str, env: Any) -> Policy:
+def load_ppo_policy(path: str, env: Any, trust_checkpoint: bool | None = None) -> Policy:
     """The ``ppo:PATH`` policy: a trained checkpoint acting for every craft of ``env``.
 
     Args:
-        path: model zip, or a directory with ``model.zip`` (and ``vecnormalize.pkl``).
+        path: a checkpoint directory, a file in one, or a shipped name (:func:`resolve_checkpoint`).
         env: the parallel env acted on.
+        trust_checkpoint: allow unpickling an SB3 ``model.zip`` when no safe format is present;
+            None reads ``MARINE_CAS_TRUST_CHECKPOINT`` (:mod:`training.trust`).
 
     Raises:
         FileNotFoundError: no checkpoint at ``path``.
+        UntrustedCheckpointError: only an SB3 zip, not trusted.
         ValueError: the checkpoint's observation shape does not match the env's.
     """
-    model, normalizer = load_model(path)
+    model, normalizer = load_model(path, trust_checkpoint)
     return policy_from_model(model, normalizer, f"ppo:{path}", env)
+
+
+def export_safe(
+    checkpoint: str | os.PathLike[str], n_check: int = 2000, seed: int = 0
+) -> Path:
+    """Convert a **trusted** SB3 checkpoint to the safe format, in the same folder.
+
+    Loads ``model.zip`` with SB3 (unpickling: calling this is the opt-in), turns a
+    ``vecnormalize.pkl`` without ``normalizer.json`` into JSON, writes ``policy.json`` and
+    ``policy_weights.pt``, then checks the safe actor against SB3's ``predict(deterministic=True)``
+    on ``n_check`` observations drawn from ``numpy.random.default_rng(seed)`` (standard normal,
+    times 3, clipped like normalised observations).
+
+    Returns:
+        The path of ``policy.json``.
+
+    Raises:
+        FileNotFoundError: no ``model.zip`` at ``checkpoint``.
+        RuntimeError: the safe actor's actions differ from SB3's by 1e-6 or more (the written
+            safe files are removed).
+    """
+    from stable_baselines3 import PPO
+
+    from training.policy_format import load_safe_actor, max_action_difference, write_safe_checkpoint
+
+    p = Path(checkpoint)
+    if p.is_file():
+        file = p if p.suffix == ".zip" else p.parent / MODEL_FILE
+    elif p.is_dir():
+        file = p / MODEL_FILE
+    else:  # a shipped name
+        file = resolve_checkpoint(p).parent / MODEL_FILE
+    if not file.is_file():
+        raise FileNotFoundError(f"no SB3 {MODEL_FILE} at {str(checkpoint)!r} to convert")
+    folder = file.parent
+    model = PPO.load(str(file), device="cpu")
+    normalizer = load_normalizer(file, allow_pickle=True)
+    if normalizer is not None and not (folder / NORMALIZER_JSON).is_file():
+        normalizer.to_json(folder / NORMALIZER_JSON)
+    import stable_baselines3
+    import torch
+
+    out = write_safe_checkpoint(
+        model.policy,
+        folder,
+        NORMALIZER_JSON if normalizer is not None else None,
+        extra={"source": file.name, "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__},
+    )
+    actor, spec, _ = load_safe_actor(folder)
+    rng = np.random.default_rng(seed)
+    clip = normalizer.clip if normalizer is not None else 10.0
+    xs = np.clip(3.0 * rng.standard_normal((n_check, spec.obs_dim)), -clip, clip).astype(np.float32)
+    diff = max_action_difference(actor, model, list(xs))
+    if not diff < 1e-6:
+        (folder / POLICY_JSON).unlink()
+        (folder / WEIGHTS_FILE).unlink()
+        raise RuntimeError(f"safe actor differs from SB3's predict by {diff:g} on {folder}; nothing written")
+    return out
 
 
 def decision_cost(
@@ -355,3 +499,30 @@ def write_checkpoint_metrics(
         fh.write("\n")
     os.replace(tmp, target)
     return target
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m training.ppo_policy export-safe DIR...``: convert trusted SB3 checkpoints."""
+    import argparse
+    import sys
+
+    parser = argparse.ArgumentParser(prog="python -m training.ppo_policy", description="learned-policy checkpoints")
+    sub = parser.add_subparsers(dest="command", required=True)
+    exp = sub.add_parser(
+        "export-safe",
+        help="write policy.json + policy_weights.pt (+ normalizer.json) beside a TRUSTED SB3 model.zip",
+    )
+    exp.add_argument("checkpoints", nargs="+", help="checkpoint directories (or model.zip files) you trust")
+    args = parser.parse_args(argv)
+    for checkpoint in args.checkpoints:
+        try:
+            out = export_safe(checkpoint)
+        except (FileNotFoundError, ValueError, RuntimeError) as err:
+            print(f"{parser.prog}: error: {err}", file=sys.stderr)
+            return 2
+        print(f"wrote {out} and {out.parent / WEIGHTS_FILE}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

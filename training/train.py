@@ -32,7 +32,9 @@ range; a violation raises ``ValueError`` before anything runs.
 Outputs in ``out_dir``: ``config.yaml`` (the config used), ``monitor/part_NNN.monitor.csv``
 (one file per run segment: every craft episode's return ``r``, length ``l``, time ``t``,
 ``is_success``, ``collision`` and the running ``agent_steps``), ``tb/`` (TensorBoard),
-``checkpoints/step_NNNNNNNNNN/`` (``model.zip``, ``vecnormalize.pkl``, ``state.json``; each
+``checkpoints/step_NNNNNNNNNN/`` (``model.zip`` and ``vecnormalize.pkl`` for resuming, the safe
+format ``policy.json`` + ``policy_weights.pt`` + ``normalizer.json`` for inference
+(``docs/checkpoints.md``), ``state.json``; each
 written into a temporary directory and renamed, so a checkpoint directory is always complete;
 the ``keep`` newest are kept), ``eval.jsonl`` (one line per periodic evaluation),
 ``final/`` (the last model, loadable with ``ppo:OUT/final``), ``training_curve.png`` and
@@ -259,8 +261,26 @@ def _write_json(path: Path, payload: Any) -> None:
         fh.write("\n")
 
 
+def _write_safe_format(model: Any, folder: Path, normalizer_file: str | None) -> None:
+    import stable_baselines3
+    import torch
+
+    from training.policy_format import write_safe_checkpoint
+
+    write_safe_checkpoint(
+        model.policy,
+        folder,
+        normalizer_file,
+        extra={"source": "model.zip", "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__},
+    )
+
+
 def save_checkpoint(target: Path, model: Any, venv: Any, state: Mapping[str, Any]) -> Path:
-    """Write ``model.zip``, ``vecnormalize.pkl`` and ``state.json`` into ``target`` atomically.
+    """Write ``model.zip``, ``vecnormalize.pkl``, the safe format and ``state.json`` into ``target`` atomically.
+
+    The safe format (``policy.json``, ``policy_weights.pt``, ``normalizer.json``;
+    ``docs/checkpoints.md``) is what ``ppo:DIR`` loads without unpickling; ``model.zip`` and
+    ``vecnormalize.pkl`` are for resuming the run (our own files) and for plain SB3 users.
 
     Everything goes to a temporary sibling directory first, which is then renamed to
     ``target`` (replacing an older one), so ``target`` is either absent, the previous version
@@ -270,6 +290,7 @@ def save_checkpoint(target: Path, model: Any, venv: Any, state: Mapping[str, Any
     tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp"))
     try:
         model.save(str(tmp / "model.zip"))
+        normalizer_file = None
         if isinstance(venv, MaskedVecNormalize):
             venv.save(str(tmp / "vecnormalize.pkl"))  # for resuming this run (trusted: our own file)
             from training.ppo_policy import NORMALIZER_JSON, ObservationNormalizer
@@ -277,6 +298,8 @@ def save_checkpoint(target: Path, model: Any, venv: Any, state: Mapping[str, Any
             normalizer = ObservationNormalizer.from_vecnormalize(venv)
             if normalizer is not None:
                 normalizer.to_json(tmp / NORMALIZER_JSON)  # what inference loads: no unpickling
+                normalizer_file = NORMALIZER_JSON
+        _write_safe_format(model, tmp, normalizer_file)
         _write_json(tmp / STATE_FILE, dict(state))
         if target.exists():
             old = target.with_name(f".{target.name}.old")
@@ -698,7 +721,7 @@ def plot_training_curve(out_dir: Path, path: Path, window: int = 100, title: str
     return path
 
 
-SHIPPED_FILES = ("model.zip", "normalizer.json", "state.json")
+SHIPPED_FILES = ("model.zip", "normalizer.json", "policy.json", "policy_weights.pt", "state.json")
 
 
 def export_run(
@@ -706,7 +729,8 @@ def export_run(
 ) -> Path:
     """Copy a finished run's final policy into ``target`` with what documents it.
 
-    ``target`` receives ``model.zip``, ``normalizer.json``, ``state.json`` (from
+    ``target`` receives ``model.zip``, the safe format (``policy.json``, ``policy_weights.pt``,
+    ``normalizer.json``), ``state.json`` (from
     ``run_dir/final``), ``config.yaml``, ``train_summary.json``, ``eval.jsonl``, the monitor
     log (``monitor.csv``, all segments), ``training_curve.png`` and ``metrics.json``: the
     policy's metrics on ``episodes`` (``(suite, episode_id)`` pairs), which
@@ -729,5 +753,5 @@ def export_run(
             fh.writelines(lines if k == 0 else lines[2:])
     cfg_name = yaml.safe_load((run / "config.yaml").read_text()).get("name", run.name)
     plot_training_curve(run, out / "training_curve.png", title=str(cfg_name))
-    write_checkpoint_metrics(out / "model.zip", episodes)
+    write_checkpoint_metrics(out, episodes)
     return out
