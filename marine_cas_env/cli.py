@@ -44,14 +44,20 @@ def run_episode(
     out: Path | None,
     gif: bool,
     quiet: bool = False,
+    trust_checkpoint: bool = False,
     **config: Any,
 ) -> dict[str, Any]:
-    """Run one episode of ``policy_name`` on ``scenario``; optionally write the outputs to ``out``."""
+    """Run one episode of ``policy_name`` on ``scenario``; optionally write the outputs to ``out``.
+
+    ``trust_checkpoint`` allows a ``ppo:PATH`` policy to be loaded from an SB3 ``model.zip``,
+    which unpickles (``docs/checkpoints.md``); ``config`` goes to the env.
+    """
     from tqdm import tqdm
 
     from marine_cas_env import list_scenarios, parallel_env
     from marine_cas_env.scenarios.registry import SCENARIO_FILE_SUFFIXES
     from training.evaluate import check_policy_spec, resolve_policy
+    from training.trust import trusting
 
     if scenario not in list_scenarios() and not scenario.endswith(SCENARIO_FILE_SUFFIXES):
         raise CLIError(
@@ -63,7 +69,8 @@ def run_episode(
         raise CLIError(str(err)) from None
     env = parallel_env(scenario, render_mode="rgb_array" if gif else None, **config)
     try:
-        policy = resolve_policy(policy_name, env)
+        with trusting(trust_checkpoint):
+            policy = resolve_policy(policy_name, env)
     except (FileNotFoundError, ImportError, ValueError) as err:
         raise CLIError(str(err)) from None
     observations, infos = env.reset(seed=seed)
@@ -97,7 +104,15 @@ def run_episode(
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    metrics = run_episode(args.scenario, args.policy, args.seed, Path(args.out), args.gif, quiet=args.quiet)
+    metrics = run_episode(
+        args.scenario,
+        args.policy,
+        args.seed,
+        Path(args.out),
+        args.gif,
+        quiet=args.quiet,
+        trust_checkpoint=args.trust_checkpoint,
+    )
     keys = ("collisions", "mission_completed", "min_separation_m", "steps", "mean_formation_error_m")
     print(json.dumps({k: metrics[k] for k in keys}))
     print(
@@ -174,6 +189,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=int, default=0)
     run.add_argument("--gif", action="store_true", help="also write an animated GIF of the episode")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument(
+        "--trust-checkpoint",
+        action="store_true",
+        help="allow ppo:PATH to load an SB3 model.zip, which runs code from the file (docs/checkpoints.md)",
+    )
     run.set_defaults(func=_cmd_run)
     lst = sub.add_parser("list", help="list scenarios, policies and suites")
     lst.set_defaults(func=_cmd_list)

@@ -249,6 +249,7 @@ def test_short_ppo_run_checkpoints_resumes_and_evaluates(tmp_path: Path) -> None
     budget = yaml.safe_load(SMOKE.read_text())["budget_agent_steps"]
     assert budget <= summary["agent_steps"] < budget + 200
     assert (out / "final" / "model.zip").is_file() and (out / "final" / "normalizer.json").is_file()
+    assert (out / "final" / "policy.json").is_file() and (out / "final" / "policy_weights.pt").is_file()
     assert 1 <= len(checkpoint_dirs(out)) <= 2
     assert (out / "training_curve.png").is_file()
     assert list((out / "tb").iterdir())
@@ -279,6 +280,15 @@ def test_short_ppo_run_checkpoints_resumes_and_evaluates(tmp_path: Path) -> None
     )
     policy = load_ppo_policy(str(out / "final"), env)
     assert policy.name == f"ppo:{out / 'final'}"
+    from stable_baselines3 import PPO
+
+    from training.policy_format import MlpActor
+    from training.ppo_policy import ObservationNormalizer, PPOController
+
+    sb3 = PPOController(
+        PPO.load(str(out / "final" / "model.zip"), device="cpu"),
+        ObservationNormalizer.from_json(out / "final" / "normalizer.json"),
+    )
     observations, infos = env.reset(seed=3_950_000)
     policy.reset(3_950_000)
     steps = 0
@@ -286,6 +296,9 @@ def test_short_ppo_run_checkpoints_resumes_and_evaluates(tmp_path: Path) -> None
         actions = policy.act(observations, infos)
         assert set(actions) == set(env.agents)
         assert all(env.action_space(a).contains(v) for a, v in actions.items())
+        ctrl = policy.controller(env.agents[0])
+        assert isinstance(ctrl.model, MlpActor)  # the safe format training wrote, not the zip
+        assert np.array_equal(actions[env.agents[0]], sb3.act(observations[env.agents[0]], {}))
         observations, _, _, _, infos = env.step(actions)
         steps += 1
     assert 1 <= steps <= 40 and env.metrics.summary()["steps"] == steps
@@ -317,7 +330,7 @@ def test_shipped_checkpoint_reproduces_recorded_metrics() -> None:
     shipped_config = yaml.safe_load((SHIPPED / "config.yaml").read_text())
     assert shipped_config == yaml.safe_load((REPO / "training" / "configs" / "ppo_small.yaml").read_text())
     for episode in recorded["episodes"]:
-        replay = run_checkpoint_episode(SHIPPED / "model.zip", episode["suite"], episode["episode_id"])
+        replay = run_checkpoint_episode(SHIPPED, episode["suite"], episode["episode_id"])  # the safe format
         assert replay["env_seed"] == episode["env_seed"]
         got, want = replay["metrics"], episode["metrics"]
         for key in ("collisions", "collided_agents", "mission_completed", "steps"):

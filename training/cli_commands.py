@@ -4,6 +4,7 @@
 
     marine-cas evaluate --suite S --policy P --out DIR [--workers N] [--backend local|ray]
                         [--episodes K] [--ray-address ADDR] [--worst-plots K] [--quiet]
+                        [--trust-checkpoint]
     marine-cas compare DIR... [--png FILE] [--out FILE.md]
 
 Unknown suite or policy names raise ``ValueError`` with a one-line message listing the valid
@@ -41,6 +42,12 @@ def configure_evaluate_parser(parser: argparse.ArgumentParser) -> argparse.Argum
         "--worst-plots", type=int, default=3, help="plot the trajectories of the K worst episodes (default 3)"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--trust-checkpoint",
+        action="store_true",
+        help="allow ppo:PATH to load an SB3 model.zip, which runs code from the file; workers inherit it "
+        "(docs/checkpoints.md)",
+    )
     parser.set_defaults(func=cmd_evaluate)
     return parser
 
@@ -90,6 +97,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         ray_address=args.ray_address,
         progress=not args.quiet,
         worst_plots=args.worst_plots,
+        trust_checkpoint=args.trust_checkpoint,
     )
     print(markdown_table([(str(result.out_dir), result.summary)]))
     print(

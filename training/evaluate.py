@@ -77,8 +77,8 @@ TIMING_FIELDS: tuple[str, ...] = ("wall_time_s", "decision_time_ms_mean", "decis
 POLICY_PREFIXES: dict[str, str] = {"ppo": "training.ppo_policy:load_ppo_policy"}
 """``PREFIX -> "module:function"``: resolvers of ``PREFIX:ARGUMENT`` policy specs.
 
-``ppo:PATH``: a stable-baselines3 PPO checkpoint (:func:`training.ppo_policy.load_ppo_policy`;
-needs the ``train`` extra).
+``ppo:PATH``: a learned checkpoint (:func:`training.ppo_policy.load_ppo_policy`): the safe format,
+or a stable-baselines3 ``model.zip`` only with ``trust_checkpoint`` (``docs/checkpoints.md``).
 
 The function is called as ``function(argument, env) -> Policy``. Resolvers are import strings,
 not callables, so that worker processes (spawned or Ray) can resolve the same spec: the parent
@@ -219,12 +219,18 @@ def policy_maneuver_stats(policy: Any) -> dict[str, Any]:
 
 
 def run_suite_episode(
-    suite: str, policy: str, episode_id: str, prefixes: Mapping[str, str] | None = None
+    suite: str,
+    policy: str,
+    episode_id: str,
+    prefixes: Mapping[str, str] | None = None,
+    trust_checkpoint: bool = False,
 ) -> Record:
     """Run one episode of ``suite`` and return its ``episodes.jsonl`` record.
 
     ``prefixes`` (the caller's :data:`POLICY_PREFIXES`) are registered first, so a worker process
-    resolves ``PREFIX:ARGUMENT`` specs the way the parent does.
+    resolves ``PREFIX:ARGUMENT`` specs the way the parent does. ``trust_checkpoint`` (the
+    caller's opt-in, passed on to spawned and Ray workers) allows the policy to be loaded from a
+    pickled checkpoint (:mod:`training.trust`, ``docs/checkpoints.md``).
 
     The episode is fully determined by ``(suite, episode_id, policy)``: the scenario and env
     seed come from the suite, the policy is reset with the env seed.
@@ -240,6 +246,7 @@ def run_suite_episode(
     """
     import marine_cas_env
     from marine_cas_env.scenarios.suites import get_suite
+    from training.trust import trusting
 
     t0 = time.perf_counter()
     for prefix, target in (prefixes or {}).items():
@@ -249,7 +256,8 @@ def run_suite_episode(
     env = marine_cas_env.parallel_env(scenario)
     try:
         observations, infos = env.reset(seed=env_seed)
-        agent_policy = resolve_policy(policy, env)
+        with trusting(trust_checkpoint):
+            agent_policy = resolve_policy(policy, env)
         agent_policy.reset(env_seed)
         decision_times: list[float] = []
         while env.agents:
@@ -680,16 +688,18 @@ def _check_run_dir(out_dir: Path, suite: str, policy: str) -> None:
         )
 
 
-def _iter_local(suite: str, policy: str, todo: Sequence[str], workers: int) -> Iterator[Record]:
+def _iter_local(
+    suite: str, policy: str, todo: Sequence[str], workers: int, trust: bool = False
+) -> Iterator[Record]:
     if workers <= 1:
         for episode_id in todo:
-            yield run_suite_episode(suite, policy, episode_id, dict(POLICY_PREFIXES))
+            yield run_suite_episode(suite, policy, episode_id, dict(POLICY_PREFIXES), trust)
         return
     context = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=context)
     try:
         pending: set[Future[Record]] = {
-            pool.submit(run_suite_episode, suite, policy, e, dict(POLICY_PREFIXES)) for e in todo
+            pool.submit(run_suite_episode, suite, policy, e, dict(POLICY_PREFIXES), trust) for e in todo
         }
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -720,7 +730,7 @@ def _ray_session(ray_address: str | None, workers: int) -> Iterator[Any]:
 
 
 def _iter_ray(
-    suite: str, policy: str, todo: Sequence[str], workers: int, ray_address: str | None
+    suite: str, policy: str, todo: Sequence[str], workers: int, ray_address: str | None, trust: bool = False
 ) -> Iterator[Record]:
     with _ray_session(ray_address, workers) as ray:
         task = ray.remote(num_cpus=1, max_retries=0)(run_suite_episode)
@@ -729,7 +739,7 @@ def _iter_ray(
         try:
             while queue or in_flight:
                 while queue and len(in_flight) < max(workers, 1):
-                    in_flight.append(task.remote(suite, policy, queue.pop(0), dict(POLICY_PREFIXES)))
+                    in_flight.append(task.remote(suite, policy, queue.pop(0), dict(POLICY_PREFIXES), trust))
                 ready, in_flight = ray.wait(in_flight, num_returns=1)
                 for ref in ready:
                     yield ray.get(ref)
@@ -785,6 +795,7 @@ def evaluate(
     ray_address: str | None = None,
     progress: bool = True,
     worst_plots: int = 0,
+    trust_checkpoint: bool = False,
 ) -> EvaluationResult:
     """Run (or resume) the evaluation of ``policy`` on ``suite``; see the module docstring.
 
@@ -800,6 +811,9 @@ def evaluate(
             starts Ray locally unless it is already initialised in this process.
         progress: show a tqdm progress bar.
         worst_plots: also write the trajectories of this many worst episodes to ``out_dir/worst``.
+        trust_checkpoint: allow a ``ppo:PATH`` policy to be loaded from a pickled SB3
+            ``model.zip`` (``docs/checkpoints.md``); also on when ``MARINE_CAS_TRUST_CHECKPOINT=1``.
+            Every worker (spawned process or Ray task) gets the same setting.
 
     Returns:
         The records of the selected episodes (resumed and new) and their summary.
@@ -812,8 +826,10 @@ def evaluate(
 
     import marine_cas_env
     from marine_cas_env.scenarios.suites import get_suite
+    from training.trust import trust_requested, trusting
 
     t0 = time.perf_counter()
+    trust = bool(trust_checkpoint) or trust_requested(None)
     the_suite = get_suite(suite)
     check_policy_spec(policy)
     if backend not in BACKENDS:
@@ -850,7 +866,8 @@ def evaluate(
         probe_env = marine_cas_env.parallel_env(probe_scenario)
         try:
             probe_env.reset(seed=probe_seed)
-            resolve_policy(policy, probe_env)
+            with trusting(trust):
+                resolve_policy(policy, probe_env)
         except (FileNotFoundError, ImportError) as exc:
             raise EvaluationError(f"policy {policy!r} cannot be built: {exc}") from exc
         finally:
@@ -879,9 +896,9 @@ def evaluate(
         with EpisodeWriter(episodes_path) as writer:
             if todo:
                 stream = (
-                    _iter_ray(suite, policy, todo, workers, ray_address)
+                    _iter_ray(suite, policy, todo, workers, ray_address, trust)
                     if backend == "ray"
-                    else _iter_local(suite, policy, todo, workers)
+                    else _iter_local(suite, policy, todo, workers, trust)
                 )
                 for record in stream:
                     writer.write(record)

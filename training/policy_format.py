@@ -248,6 +248,7 @@ def _make_actor_class() -> type:
             return np.clip(action, self._low, self._high), None
 
     MlpActor.__module__ = __name__
+    MlpActor.__qualname__ = "MlpActor"
     return MlpActor
 
 
