@@ -325,3 +325,29 @@ def test_evaluate_workers_honour_the_trust_flag(tmp_path: Path, monkeypatch) -> 
         evaluate(str(suite), spec, tmp_path / "refused", workers=2, progress=False)
     result = evaluate(str(suite), spec, tmp_path / "ok", workers=2, progress=False, trust_checkpoint=True)
     assert result.ran == 2 and all(r["steps"] > 0 for r in result.records)
+
+
+def test_docs_snippets_give_the_shipped_policy_actions(monkeypatch) -> None:
+    """The two Python blocks of docs/checkpoints.md (plain SB3 + JSON normaliser; torch alone) work."""
+    import re
+
+    import marine_cas_env
+
+    text = (REPO / "docs" / "checkpoints.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) == 2
+    monkeypatch.chdir(REPO)
+    env = marine_cas_env.parallel_env("paper_fig1")
+    observations, infos = env.reset(seed=0)
+    policy = load_ppo_policy("ppo_small", env)
+    policy.reset(0)
+    for _ in range(60):
+        observations, _, _, _, infos = env.step(policy.act(observations, infos))
+    agent = env.agents[0]
+    want = policy.controller(agent).act(observations[agent], infos[agent])
+    for block in blocks:
+        namespace = {"obs": observations[agent]}
+        exec(compile(block, "docs/checkpoints.md", "exec"), namespace)  # noqa: S102 - our own doc
+        got = np.clip(np.asarray(namespace["action"], dtype=np.float64), -1.0, 1.0)
+        assert np.max(np.abs(got - want)) < 1e-6
+    env.close()
