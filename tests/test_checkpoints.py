@@ -108,12 +108,13 @@ def _tiny_sb3_checkpoint(folder: Path, seed: int = 3) -> tuple[object, Observati
 
 def test_export_round_trip_gives_the_same_actions_as_sb3(tmp_path: Path) -> None:
     from training.policy_format import MlpActor
-    from training.ppo_policy import export_safe
+    from training.ppo_policy import main
 
     model, normalizer = _tiny_sb3_checkpoint(tmp_path / "ck")
     with pytest.raises(UntrustedCheckpointError, match="--trust-checkpoint"):
         load_model(tmp_path / "ck", trust_checkpoint=False)
-    export_safe(tmp_path / "ck", n_check=200)
+    assert main(["export-safe", str(tmp_path / "nowhere")]) == 2
+    assert main(["export-safe", str(tmp_path / "ck")]) == 0
     meta = json.loads((tmp_path / "ck" / POLICY_JSON).read_text())
     assert meta["architecture"]["hidden_sizes"] == [32, 16] and meta["architecture"]["activation"] == "relu"
     actor, loaded_norm = load_model(tmp_path / "ck", trust_checkpoint=False)
@@ -129,6 +130,22 @@ def test_export_round_trip_gives_the_same_actions_as_sb3(tmp_path: Path) -> None
     actions = np.array(actions)
     # The check means something: actions vary, and many sit on the clipping bounds.
     assert actions.std(axis=0).min() > 0.1 and 0.05 < np.mean(np.abs(actions) == 1.0) < 0.95
+
+
+def test_exporter_refuses_what_the_safe_actor_cannot_reproduce(tmp_path: Path) -> None:
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    from training.policy_format import write_safe_checkpoint
+
+    env = gym.make("Pendulum-v1")
+    sde = PPO("MlpPolicy", env, use_sde=True, n_steps=16, batch_size=16, device="cpu", seed=0)
+    with pytest.raises(CheckpointFormatError, match="only an unsquashed diagonal Gaussian actor"):
+        write_safe_checkpoint(sde.policy, tmp_path, None)
+    discrete = gym.make("CartPole-v1")
+    with pytest.raises(CheckpointFormatError, match="only flat Box actions"):
+        write_safe_checkpoint(PPO("MlpPolicy", discrete, n_steps=16, batch_size=16, device="cpu").policy, tmp_path, None)
+    assert not any(tmp_path.iterdir())
 
 
 def test_shipped_policy_is_safe_and_matches_its_sb3_export() -> None:
