@@ -20,7 +20,7 @@ def test_shipped_checkpoint_and_configs_resolve_from_any_directory(tmp_path: Pat
     here = os.getcwd()
     os.chdir(tmp_path)
     try:
-        assert resolve_checkpoint("ppo_small").name == "model.zip"
+        assert resolve_checkpoint("ppo_small").name == "policy.json"  # the safe format
         assert resolve_checkpoint("training/checkpoints/ppo_small") == resolve_checkpoint("ppo_small")
         assert resolve_config("smoke").name == "smoke.yaml"
         assert resolve_config("training/configs/smoke.yaml") == resolve_config("smoke")
