@@ -15,6 +15,7 @@ from marine_cas_env.core.dynamics import (
     OtterDynamics,
     make_dynamics,
 )
+from marine_cas_env.core.otter_hull import crossflow_drag
 from marine_cas_env.core.vessel import DYNAMICS_MODELS, VesselParams
 
 DT = 0.1
@@ -156,7 +157,9 @@ def test_kinematic_pose_accurate_during_transients() -> None:
 
 def test_otter_top_speed_under_full_thrust() -> None:
     c = OtterConstants()
-    assert c.top_speed == pytest.approx(2.0 * 0.01108 * 103.9**2 / 77.55, rel=1e-12)
+    assert c.top_speed == pytest.approx(2.0 * c.k_forward * c.n_max**2 / -c.x_u, rel=1e-12)
+    # Fossen sets X_u so that the bollard pull 24.4 g N gives 6 knots: the top speed is 6 knots.
+    assert c.top_speed == pytest.approx(6 * 0.5144, rel=1e-5)
     model = OtterDynamics([VesselParams()])
     eta = np.zeros((1, 3))
     nu = np.zeros((1, 3))
@@ -229,7 +232,11 @@ def test_otter_initial_internal_holds_steady_motion() -> None:
     c = model.constants
     # Straight at 1.5 m/s, and a steady turn at r = 0.1 rad/s with its steady sway.
     u, r = 1.5, 0.1
-    v_ss = c.m11 * u * r / c.y_v
+    v_ss = float(model.steady_sway(np.array([u]), np.array([r]))[0])
+    # The sway balance with the crossflow drag holds at v_ss; the linear root does not.
+    y_cf, _ = crossflow_drag(c, np.array([v_ss]), np.array([r]))
+    assert -c.m11 * u * r + c.y_v * v_ss + y_cf[0] == pytest.approx(0.0, abs=1e-9)
+    assert abs(v_ss - c.m11 * u * r / c.y_v) > 1e-3
     nu0 = np.array([[1.5, 0.0, 0.0], [u, v_ss, r]])
     _, nus, _ = simulate(model, np.zeros((2, 3)), nu0, nu0[:, 0], nu0[:, 2], duration=20.0)
     np.testing.assert_allclose(nus[-1], nu0, atol=1e-9)
@@ -278,8 +285,10 @@ def test_otter_integrator_accuracy(method: str, fine_propeller_run: tuple[np.nda
     """Integration error against a 5 ms RK4 reference, same propeller commands held per 0.1 s."""
     etas_c, nus_c = _propeller_run(OtterDynamics([VesselParams()], method=method))
     etas_f, nus_f = fine_propeller_run
-    # RK4 loses an order where a propeller reverses (k n|n| has a kink in its 2nd derivative).
-    tol = 3e-4 if method == "rk4" else 1e-2
+    # RK4 loses an order where a propeller reverses (k n|n| has a kink in its 2nd derivative),
+    # and the crossflow drag |w| w has one too. Measured: 3.0e-3 m (RK4), 3.5e-2 m (Heun) after
+    # 30 s of random full-range commands; 2.6e-4 m / 9.9e-3 m with 0.05 s steps.
+    tol = 5e-3 if method == "rk4" else 5e-2
     assert np.max(np.abs(etas_c[..., :2] - etas_f[..., :2])) < tol
     assert np.max(np.abs(nus_c - nus_f)) < tol
     assert np.max(np.abs(nus_f[..., 2])) > 0.05  # it did manoeuvre

@@ -35,13 +35,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
 from marine_cas_env.core.geometry import wrap_angle
+from marine_cas_env.core.otter_hull import OtterConstants, crossflow_drag, crossflow_sway_slope
 from marine_cas_env.core.vessel import VesselParams
 
 FloatArray = NDArray[np.float64]
@@ -344,104 +344,14 @@ class KinematicLagDynamics:
 # ---------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class OtterConstants:
-    """Constants of the 3-DOF Otter USV model and of its low-level controller.
-
-    Defaults are SPEC section 2 (figures from Fossen's public Otter model, MSS ``otter.py``).
-    All values are in this project's body frame (sway to port, yaw counter-clockwise); for the
-    quantities listed here that frame change (flipping the signs of both v and r) leaves every
-    value unchanged, except the sign of the propeller yaw moment (see :class:`OtterDynamics`).
-
-    Attributes:
-        m11: surge inertia, rigid body + added mass (kg).
-        m22: sway inertia, rigid body + added mass (kg).
-        m23: sway-yaw coupling inertia, M[1, 2] = M[2, 1] (kg m).
-        m33: yaw inertia, rigid body + added mass (kg m^2).
-        x_u: linear surge damping X_u (N s/m), < 0.
-        y_v: linear sway damping Y_v (N s/m), < 0. Not given by the SPEC; chosen as in Fossen's
-            model, Y_v = -m22 / T_sway with T_sway = 1 s, i.e. -162.5 N s/m.
-        n_r: linear yaw damping N_r (N m s), < 0.
-        n_rr: quadratic yaw damping N_|r|r (N m s^2): yaw moment n_rr |r| r, < 0.
-        k_forward: propeller thrust coefficient for n > 0 (N s^2): T = k n |n|.
-        k_reverse: propeller thrust coefficient for n < 0 (N s^2).
-        n_max: maximum propeller speed (rad/s), > 0.
-        n_min: minimum (full reverse) propeller speed (rad/s), < 0.
-        arm: lateral distance of each propeller from the centre line (m).
-        t_prop: propeller-speed time constant (s): t_prop n_dot = n_cmd - n.
-        k_u: surge feedback gain of the low-level controller (N per m/s). The default 100
-            gives, with the 1 s propeller lag, a surge loop damping ratio of about 0.65.
-        k_r0: yaw-rate feedback gain at zero speed (N m s/rad).
-        k_r2: speed-scheduled part of the yaw-rate gain (N m s^3/(rad m^2)): the controller uses
-            k_r(u) = k_r0 + k_r2 u^2. The Munk moment (m22 - m11) u v makes straight-line motion
-            yaw-unstable above about 1.5 m/s, and behind the 1 s propeller lag a fixed gain
-            cannot both stabilise it at 3 m/s and stay well damped at low speed. The defaults
-            (50 and 33) keep the linearised sway-yaw-propeller loop at a damping ratio >= 0.6,
-            with its slowest pole at about -1/s, for every u in [0, 3.1] m/s.
-    """
-
-    m11: float = 85.5
-    m22: float = 162.5
-    m23: float = 11.0
-    m33: float = 41.45
-    x_u: float = -77.55
-    y_v: float = -162.5
-    n_r: float = -41.45
-    n_rr: float = -414.5
-    k_forward: float = 0.01108
-    k_reverse: float = 0.006445
-    n_max: float = 103.9
-    n_min: float = -101.7
-    arm: float = 0.395
-    t_prop: float = 1.0
-    k_u: float = 100.0
-    k_r0: float = 50.0
-    k_r2: float = 33.0
-
-    def __post_init__(self) -> None:
-        positive = ("m11", "m22", "m33", "k_forward", "k_reverse", "n_max", "arm", "t_prop")
-        for name in positive:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"OtterConstants.{name} must be a finite number > 0, got {value!r}")
-        for name in ("x_u", "y_v", "n_r"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value < 0.0):
-                raise ValueError(f"OtterConstants.{name} must be a finite number < 0, got {value!r}")
-        for name in ("n_rr", "n_min"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value <= 0.0):
-                raise ValueError(f"OtterConstants.{name} must be a finite number <= 0, got {value!r}")
-        for name in ("k_u", "k_r0", "k_r2", "m23"):
-            value = getattr(self, name)
-            if not math.isfinite(value) or (name != "m23" and value < 0.0):
-                raise ValueError(f"OtterConstants.{name} is invalid: {value!r}")
-        if self.m22 * self.m33 - self.m23**2 <= 0.0:
-            raise ValueError("OtterConstants: the mass matrix must be positive definite")
-
-    @property
-    def max_thrust(self) -> float:
-        """Largest forward thrust of one propeller, k_forward n_max^2 (N)."""
-        return self.k_forward * self.n_max**2
-
-    @property
-    def min_thrust(self) -> float:
-        """Largest reverse thrust of one propeller (negative), -k_reverse n_min^2 (N)."""
-        return -self.k_reverse * self.n_min**2
-
-    @property
-    def top_speed(self) -> float:
-        """Straight-line speed under full forward thrust, 2 k_forward n_max^2 / -X_u (m/s)."""
-        return 2.0 * self.max_thrust / -self.x_u
-
-
 class OtterDynamics:
     """3-DOF surge-sway-yaw Fossen model of the Otter USV, with propellers and a controller.
 
     State per vessel: eta = [x, y, psi], nu = [u, v, r], internal = [n_L, n_R] (propeller
-    speeds, rad/s). Equations of motion (Fossen 2011), in this project's body frame::
+    speeds, rad/s). Equations of motion (Fossen 2021, the surge-sway-yaw reduction of Fossen's
+    6-DOF Otter model; docs/dynamics.md), in this project's body frame::
 
-        M nu_dot + C(nu) nu + D(nu) nu = tau,        tau = [tau_X, 0, tau_N]
+        M nu_dot + C(nu) nu + D(nu) nu = tau + tau_cf,   tau = [tau_X, 0, tau_N]
 
         M = [[m11, 0,   0  ],
              [0,   m22, m23],
@@ -453,15 +363,18 @@ class OtterDynamics:
 
         D(nu) nu = -[X_u u,  Y_v v,  N_r r + N_|r|r |r| r]
 
+        tau_cf = [0, Y_cf(v, r), N_cf(v, r)]   (strip-theory crossflow drag, see
+                                                :func:`~marine_cas_env.core.otter_hull.crossflow_drag`)
+
     C(nu) is the 3-DOF Coriolis-centripetal matrix (rigid body + added mass) of a symmetric M
-    with zero surge coupling (Fossen 2011, eq. 6.43 with M = M_RB + M_A, m23 = m32). Written out,
+    with zero surge coupling (Fossen 2021, section 6.5 with M = M_RB + M_A, m23 = m32). Written out,
     C(nu) nu = [-(m22 v + m23 r) r,  m11 u r,  (m22 - m11) u v + m23 u r]; the last term
     includes the (destabilising) Munk moment (m22 - m11) u v, which the controller's speed-
-    scheduled yaw gain overcomes.
+    scheduled yaw gain and the crossflow drag overcome.
 
     Frame conversion: Fossen's body frame has sway to starboard and yaw clockwise. With
     T = diag(1, -1, -1) (nu_ours = T nu_Fossen) the mass matrix T M T, the damping and the
-    vector C(nu) nu are unchanged in form, but the propeller yaw moment changes sign: Fossen's
+    vector C(nu) nu and the crossflow drag are unchanged in form, but the propeller yaw moment changes sign: Fossen's
     tau_N = arm (T_L - T_R) becomes, here, tau_N = arm (T_R - T_L) (right propeller pushing
     harder turns the boat counter-clockwise, to port).
 
@@ -474,18 +387,22 @@ class OtterDynamics:
     Low-level controller (evaluated once per integration step, held over it), with references saturated
     to u_ref in [0, u_max] and r_ref in [-r_max, r_max] (VesselParams.max_speed, max_yaw_rate)::
 
-        v_ss    = m11 u r_ref / Y_v                        (steady sway of the turn r_ref at u)
-        tau_X_d = -X_u u_ref                        + C_X(u, v_ss, r_ref) + k_u (u_ref - u)
-        tau_N_d = -N_r r_ref - N_|r|r |r_ref| r_ref + C_N(u, v_ss, r_ref) + k_r(u) (r_ref - r)
+        v_ss    : root of  -m11 u r_ref + Y_v v + Y_cf(v, r_ref) = 0   (steady sway of the turn)
+        tau_X_d = -X_u u_ref + C_X(u, v_ss, r_ref) + k_u (u_ref - u)
+        tau_N_d = -N_r r_ref - N_|r|r |r_ref| r_ref - N_cf(v_ss, r_ref) + C_N(u, v_ss, r_ref)
+                  + k_r(u) (r_ref - r)
         k_r(u)  = k_r0 + k_r2 u^2
 
+    v_ss is found by three Newton steps from the linear root m11 u r_ref / Y_v (the sway
+    balance is monotone in v, so Newton converges from there; three steps reach ~1e-9 m/s).
+
     with u the measured surge speed: feed-forward of the steady-state damping at the reference
-    and of the Coriolis-centripetal forces of the steady turn (C_X, C_N = the surge and yaw
+    and of the Coriolis-centripetal and crossflow forces of the steady turn (C_X, C_N = the surge and yaw
     components of C(nu) nu above, at (u, v_ss, r_ref)), plus proportional feedback. The
     feed-forward is the exact steady-state force balance, so the steady tracking error in u and
     r is zero without integral action while the propellers are unsaturated, and the yaw rate is
     still tracked when the surge force saturates (u settles below u_ref). The measured sway v is
-    deliberately not fed back: compensating the measured Munk moment through the 1 s propeller
+    deliberately not fed back: compensating the measured Munk moment through the propeller
     lag destabilises the yaw loop at speed. Note that at high speed a steady turn needs a yaw
     moment *against* the turn (the Munk moment exceeds the yaw damping): the hull is
     directionally unstable there and only the feedback keeps it straight.
@@ -500,14 +417,15 @@ class OtterDynamics:
     where T_max = k_forward n_max^2, T_min = -k_reverse n_min^2: when both cannot be met the
     yaw moment is kept and the surge force reduced (turning matters more for avoidance).
 
-    The controller output is held over each integration step, and the full state
-    [eta, nu, n_L, n_R] is integrated with classical RK4 (or Heun, RK2), batched over vessels; a
+    The controller output is held over each integration step, and the state [eta, nu] is
+    integrated with classical RK4 (or Heun, RK2), batched over vessels, with the propeller
+    speeds [n_L, n_R] taken exactly from their linear lag at every stage; a
     sub-step longer than ``max_step`` (default 0.1 s) is split into equal integration steps.
 
     The Otter ignores VesselParams' lag constants (its physics set them; the open-loop time
-    constants are about m11 / -X_u = 1.1 s in surge and m33 / -N_r = 1 s in yaw) but saturates
-    the references with max_speed and max_yaw_rate. Under full thrust the top speed is
-    2 k_forward n_max^2 / -X_u = 3.08 m/s. All vessels of one instance share the constants.
+    constants are about m11 / -X_u = 1.1 s in surge and m33 / -N_r = 1 s in yaw, the propeller
+    lag 0.1 s) but saturates the references with max_speed and max_yaw_rate. Under full thrust
+    the top speed is 2 k_forward n_max^2 / -X_u = 3.08 m/s. All vessels of one instance share the constants.
     """
 
     name: str = "otter"
@@ -524,7 +442,7 @@ class OtterDynamics:
 
         Args:
             params: one :class:`VesselParams` per vessel (only max_speed and max_yaw_rate used).
-            constants: hull, propeller and controller constants (default: SPEC numbers).
+            constants: hull, propeller and controller constants (default: Fossen's Otter, docs/dynamics.md).
             method: integrator per sub-step, ``"rk4"`` (default) or ``"heun"``.
             max_step: longest integration step (s). A sub-step ``dt`` longer than this is split
                 into ceil(dt / max_step) equal steps, each with its own controller update (the
@@ -595,22 +513,39 @@ class OtterDynamics:
         ur = np.minimum(np.maximum(np.asarray(u_ref, dtype=float), 0.0), self.u_max)
         rr = np.minimum(np.maximum(np.asarray(r_ref, dtype=float), -self.r_max), self.r_max)
         u = nu[:, 0]
-        v_ss = (c.m11 / c.y_v) * u * rr
+        v_ss = self.steady_sway(u, rr)
         a = c.m22 * v_ss + c.m23 * rr
         cx = -a * rr
         cn = (a - c.m11 * v_ss) * u
+        _, n_cf = crossflow_drag(c, v_ss, rr)
         tau_x = -c.x_u * ur + cx + c.k_u * (ur - u)
         k_r = c.k_r0 + c.k_r2 * (u * u)
-        tau_n = -(c.n_r + c.n_rr * np.abs(rr)) * rr + cn + k_r * (rr - nu[:, 2])
+        tau_n = -(c.n_r + c.n_rr * np.abs(rr)) * rr - n_cf + cn + k_r * (rr - nu[:, 2])
         return self.allocate(tau_x, tau_n)
+
+    def steady_sway(self, u: FloatArray, r: FloatArray, iterations: int = 3) -> FloatArray:
+        """Steady sway v (m/s) of a turn at surge u (m/s) and yaw rate r (rad/s), each (n,).
+
+        Root of the sway balance g(v) = -m11 u r + Y_v v + Y_cf(v, r) = 0 by Newton's method
+        from the linear root m11 u r / Y_v; g is decreasing in v (g' = Y_v + dY_cf/dv <= Y_v).
+        """
+        c = self.constants
+        v = (c.m11 / c.y_v) * u * r
+        if c.n_strips == 0:
+            return v
+        for _ in range(iterations):
+            y_cf, _ = crossflow_drag(c, v, r)
+            g = c.y_v * v + y_cf - c.m11 * u * r
+            v = v - g / (c.y_v + crossflow_sway_slope(c, v, r))
+        return v
 
     # -- interface --------------------------------------------------------------------------------
 
     def initial_internal(self, nu: FloatArray) -> FloatArray:
         """Propeller speeds (n, 2) that hold the steady motion ``nu`` (n, 3).
 
-        Solves tau = C(nu) nu + D(nu) nu for tau_X and tau_N (the sway balance is not
-        actuated), then allocates and saturates as the controller does.
+        Solves tau = C(nu) nu + D(nu) nu - tau_cf for tau_X and tau_N (the sway balance is not
+        actuated: a steady turn needs nu[:, 1] = :meth:`steady_sway`), then allocates and saturates as the controller does.
         """
         c = self.constants
         nu = np.asarray(nu, dtype=float)
@@ -621,7 +556,8 @@ class OtterDynamics:
         cx, cn = self._coriolis_xn(nu)
         r = nu[:, 2]
         tau_x = cx - c.x_u * nu[:, 0]
-        tau_n = cn - (c.n_r + c.n_rr * np.abs(r)) * r
+        _, n_cf = crossflow_drag(c, nu[:, 1], r)
+        tau_n = cn - (c.n_r + c.n_rr * np.abs(r)) * r - n_cf
         return self.allocate(tau_x, tau_n)
 
     def derivatives(self, state: FloatArray, n_cmd: FloatArray) -> FloatArray:
@@ -635,10 +571,11 @@ class OtterDynamics:
         t_prop = np.where(n_prop > 0.0, c.k_forward, c.k_reverse) * n_prop * np.abs(n_prop)
         t_l, t_r = t_prop[:, 0], t_prop[:, 1]
         a = c.m22 * v + c.m23 * r
-        # Generalised force minus Coriolis and damping: f = tau - C(nu) nu - D(nu) nu.
+        y_cf, n_cf = crossflow_drag(c, v, r)
+        # Generalised force minus Coriolis and damping: f = tau + tau_cf - C(nu) nu - D(nu) nu.
         f_x = t_l + t_r + a * r + c.x_u * u
-        f_y = -c.m11 * u * r + c.y_v * v
-        f_n = c.arm * (t_r - t_l) - a * u + c.m11 * u * v + (c.n_r + c.n_rr * np.abs(r)) * r
+        f_y = -c.m11 * u * r + c.y_v * v + y_cf
+        f_n = c.arm * (t_r - t_l) - a * u + c.m11 * u * v + (c.n_r + c.n_rr * np.abs(r)) * r + n_cf
         cos_psi, sin_psi = np.cos(psi), np.sin(psi)
         out = np.empty_like(state)
         out[:, 0] = u * cos_psi - v * sin_psi
@@ -714,21 +651,39 @@ class OtterDynamics:
     def _integrate(
         self, eta: FloatArray, nu: FloatArray, internal: FloatArray, n_cmd: FloatArray, dt: float
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """One RK4 / Heun step of the stacked state with ``n_cmd`` held."""
+        """One RK4 / Heun step of the stacked state with ``n_cmd`` held.
+
+        The propeller lag is linear with n_cmd held, so the propeller speeds are taken exactly,
+        n(t + c h) = n_cmd + (n(t) - n_cmd) exp(-c h / t_prop), at every stage (c = 0, 1/2, 1)
+        and at the end of the step; RK4 / Heun integrates the hull with that thrust history.
+        (The 0.1 s propeller lag equals the 0.1 s step: a plain RK4 step of it would be the
+        largest error of the scheme.)
+        """
         state = np.concatenate([eta, nu, internal], axis=1)
         f = self.derivatives
+        gap = internal - n_cmd
+        n_end = n_cmd + gap * math.exp(-dt / self.constants.t_prop)
         k1 = f(state, n_cmd)
         if self.method == "rk4":
-            k2 = f(state + (0.5 * dt) * k1, n_cmd)
-            k3 = f(state + (0.5 * dt) * k2, n_cmd)
-            k4 = f(state + dt * k3, n_cmd)
-            new = state + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+            n_mid = n_cmd + gap * math.exp(-0.5 * dt / self.constants.t_prop)
+            s2 = state + (0.5 * dt) * k1
+            s2[:, 6:8] = n_mid
+            k2 = f(s2, n_cmd)
+            s3 = state + (0.5 * dt) * k2
+            s3[:, 6:8] = n_mid
+            k3 = f(s3, n_cmd)
+            s4 = state + dt * k3
+            s4[:, 6:8] = n_end
+            k4 = f(s4, n_cmd)
+            new = state[:, 0:6] + (dt / 6.0) * (k1[:, 0:6] + 2.0 * (k2[:, 0:6] + k3[:, 0:6]) + k4[:, 0:6])
         else:
-            k2 = f(state + dt * k1, n_cmd)
-            new = state + (0.5 * dt) * (k1 + k2)
+            s2 = state + dt * k1
+            s2[:, 6:8] = n_end
+            k2 = f(s2, n_cmd)
+            new = state[:, 0:6] + (0.5 * dt) * (k1[:, 0:6] + k2[:, 0:6])
         eta_new = new[:, 0:3].copy()
         eta_new[:, 2] = wrap_angle(eta_new[:, 2])
-        return eta_new, new[:, 3:6].copy(), new[:, 6:8].copy()
+        return eta_new, new[:, 3:6].copy(), n_end
 
 
 # ---------------------------------------------------------------------------------------------
