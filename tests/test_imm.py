@@ -190,7 +190,7 @@ def test_tracker_backends_agree() -> None:
 OMEGA_TRUE, V_TRUE, SIGMA = 0.0312, 1.5723, 3.0
 #: Tuned parameters of the consistency test: 21 models (SPEC), a high stay probability
 #: (reduces the bias of omega_hat toward the grid centre), a slowly drifting speed.
-TUNED = IMMParams(n_models=21, stay_probability=0.99, q_heading=0.02, q_speed=0.01, measurement_sigma=SIGMA)
+TUNED = IMMParams(n_models=21, stay_probability=0.99, q_heading=0.01, q_speed=0.005, measurement_sigma=SIGMA)
 
 
 def _constant_turn_monte_carlo(params: IMMParams, n_runs: int = 50, n_steps: int = 101, seed: int = 2024):
@@ -235,7 +235,7 @@ def _nis_bands(nis: np.ndarray) -> tuple[float, tuple[float, float], float]:
 
 
 def test_constant_turn_monte_carlo_is_consistent() -> None:
-    """SPEC case, 50 runs, tuned parameters (21 models, stay 0.99, q_theta 0.02, q_v 0.01).
+    """SPEC case, 50 runs, tuned parameters (21 models, stay 0.99, q_theta 0.01, q_v 0.005).
 
     Average NIS inside its 95 % chi-square band (and the per-step 50-run average inside its
     band for at least 90 % of the steps, 95 % expected); speed RMSE <= 0.1 m/s after 30 s and
@@ -253,10 +253,10 @@ def test_constant_turn_monte_carlo_is_consistent() -> None:
 
 
 def test_constant_turn_monte_carlo_with_defaults() -> None:
-    """Defaults (7 models, stay 0.97, q_theta 0.01, q_v 0.015) meet the speed targets.
+    """Defaults (7 models, stay 0.99, q_theta 0.005, q_v 0.001) meet the speed targets.
 
-    Their NIS is slightly conservative (the mixing of 7 models with stay 0.97 widens the
-    predicted spread): the average lies within 5 % below 2 and not above the band, and the
+    Their NIS may be slightly conservative (the mixing of 7 models widens the predicted
+    spread): the average lies within 5 % below 2 and not above the band, and the
     per-step averages are in their band for at least 90 % of the steps. Their turn-rate RMSE
     at 60 s is biased toward the grid centre (SPEC 4.1) and only asserted <= 0.02 rad/s.
     """
@@ -271,7 +271,7 @@ def test_constant_turn_monte_carlo_with_defaults() -> None:
 
 
 def test_dominant_mode_follows_a_manoeuvre() -> None:
-    """Straight 60 s, turn at 0.06 rad/s for 60 s, straight 60 s (defaults: 7 models, 0.97).
+    """Straight 60 s, turn at 0.06 rad/s for 60 s, straight 60 s (defaults: 7 models, 0.99).
 
     Stated delay: 20 s after each change of the true turn rate, the dominant mode (largest
     mu_j) is within one grid step (1/30 rad/s) of the truth in at least 95 % of the samples

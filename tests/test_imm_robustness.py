@@ -356,16 +356,21 @@ def test_fast_wrap_follows_the_wrap_angle_convention() -> None:
 
 
 def test_least_squares_init_exact_and_honest() -> None:
-    """Noise-free fixes give the exact state; the covariance matches the Monte Carlo scatter."""
+    """Exact fixes give the exact state as the noise vanishes; with noise the claimed covariance
+    matches the Monte Carlo scatter; a target at rest has a uniform heading."""
     times = np.array([0.0, 1.0, 2.5])
     truth = np.array([3.0, -4.0, 0.7, 6.0])  # at the last fix time
     tau = times - times[-1]
     line = truth[:2] + tau[:, None] * truth[3] * np.array([math.cos(truth[2]), math.sin(truth[2])])
-    x0, p0 = least_squares_init(times, line, 0.5)
-    np.testing.assert_allclose(x0, truth, atol=1e-12)
+    x0, p0 = least_squares_init(times, line, 1e-3)
+    np.testing.assert_allclose(x0, truth, atol=1e-6)
     a = np.column_stack([np.ones(3), tau])
     n_inv = np.linalg.inv(a.T @ a)
-    assert p0[0, 0] == pytest.approx(0.25 * n_inv[0, 0]) and p0[3, 3] == pytest.approx(0.25 * n_inv[1, 1])
+    # well resolved (6 m/s against 0.2 m/s of velocity noise): the Gaussian limit
+    x0, p0 = least_squares_init(times, line, 0.5)
+    assert p0[0, 0] == pytest.approx(0.25 * n_inv[0, 0], rel=1e-3)
+    assert p0[3, 3] == pytest.approx(0.25 * n_inv[1, 1], rel=1e-2)
+    assert p0[2, 2] == pytest.approx(0.25 * n_inv[1, 1] / 36.0, rel=2e-2)
     assert np.all(np.linalg.eigvalsh(p0) > 0.0)
     rng = np.random.default_rng(10)
     draws = np.array(
@@ -374,11 +379,16 @@ def test_least_squares_init_exact_and_honest() -> None:
     draws[:, 2] = wrap_angle(draws[:, 2] - truth[2])
     emp = np.cov(draws.T)
     np.testing.assert_allclose(np.diag(emp), np.diag(p0), rtol=0.1)
-    # a target at rest: the heading is not resolved and its variance is capped at pi^2 / 3
+    # a target at rest: heading uniform (variance pi^2 / 3), speed half-normal E[v] = s sqrt(2 / pi)
     x_rest, p_rest = least_squares_init(times, np.zeros((3, 2)), 0.5)
-    assert x_rest[3] == 0.0 and p_rest[2, 2] == pytest.approx(math.pi**2 / 3)
+    s = 0.5 * math.sqrt(n_inv[1, 1])
+    assert x_rest[3] == pytest.approx(s * math.sqrt(2.0 / math.pi), rel=1e-6)
+    assert p_rest[3, 3] == pytest.approx(s * s * (1.0 - 2.0 / math.pi), rel=1e-6)
+    assert p_rest[2, 2] == pytest.approx(math.pi**2 / 3, rel=1e-6)
     assert np.all(np.linalg.eigvalsh(p_rest) > 0.0)
     with pytest.raises(ValueError, match="increasing"):
         least_squares_init([0.0, 0.0, 1.0], np.zeros((3, 2)), 1.0)
     with pytest.raises(ValueError, match="n >= 2"):
         least_squares_init([0.0], np.zeros((1, 2)), 1.0)
+    with pytest.raises(ValueError, match="sigma"):
+        least_squares_init([0.0, 1.0], np.zeros((2, 2)), 0.0)

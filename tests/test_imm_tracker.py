@@ -14,6 +14,7 @@ from marine_cas_env.core.contacts import RadarContact
 from marine_cas_env.tracking.base import Tracker, TrackEstimate
 from marine_cas_env.tracking.imm import IMMParams, IMMTracker
 from marine_cas_env.tracking.imm_filterpy import FilterpyIMMTracker
+from marine_cas_env.tracking.initiation import least_squares_init
 
 BACKENDS = [IMMTracker, FilterpyIMMTracker]
 
@@ -43,14 +44,18 @@ def test_tracker_protocol_and_initiation_after_init_fixes(cls: type) -> None:
     est = tracks[1]
     assert isinstance(est, TrackEstimate)
     assert est.time == 2.0 and est.last_seen == 2.0 and est.radius == 4.0
-    np.testing.assert_allclose(est.position, [4.0, 0.0], atol=1e-9)
-    np.testing.assert_allclose(est.velocity, [2.0, 0.0], atol=1e-9)
-    assert est.speed == pytest.approx(2.0) and est.course == pytest.approx(0.0, abs=1e-9)
+    # The track starts from the least-squares initiation of its three fixes (the posterior
+    # mean: on the fitted line, heading exact, speed a little below the fitted 2 m/s).
+    x0, _ = least_squares_init([0.0, 1.0, 2.0], [[0.0, 0.0], [2.0, 0.0], [4.0, 0.0]], 1.0)
+    np.testing.assert_allclose(est.position, x0[:2], atol=1e-9)
+    assert est.position[1] == pytest.approx(0.0, abs=1e-9) and abs(est.position[0] - 4.0) < 0.5
+    np.testing.assert_allclose(est.velocity, [x0[3], 0.0], atol=1e-9)
+    assert 1.5 < est.speed < 2.0 and est.course == pytest.approx(0.0, abs=1e-9)
     m = IMMParams().num_models
     assert est.extras["mode_probabilities"].shape == (m,)
     assert est.extras["mode_probabilities"].sum() == pytest.approx(1.0)
     np.testing.assert_allclose(est.extras["omega_grid"], IMMParams().omegas())
-    assert est.extras["speed"] == pytest.approx(2.0) and est.extras["heading"] == pytest.approx(0.0, abs=1e-9)
+    assert est.extras["speed"] == pytest.approx(x0[3]) and est.extras["heading"] == pytest.approx(0.0, abs=1e-9)
     assert est.extras["state_cov"].shape == (4, 4)
     np.testing.assert_array_equal(est.position_cov, est.extras["state_cov"][:2, :2])
     assert est.turn_rate == pytest.approx(float(est.extras["mode_probabilities"] @ IMMParams().omegas()))
@@ -124,7 +129,8 @@ def test_tentative_fixes_restart_after_a_long_gap_and_expire(cls: type) -> None:
     assert tracker.tracks() == []
     tracker.update(8.0, [_straight(1, 8.0)], own)
     assert [e.track_id for e in tracker.tracks()] == [1]
-    np.testing.assert_allclose(tracker.tracks()[0].velocity, [2.0, 0.0], atol=1e-6)
+    x0, _ = least_squares_init([6.0, 7.0, 8.0], [[12.0, 0.0], [14.0, 0.0], [16.0, 0.0]], 1.0)
+    np.testing.assert_allclose(tracker.tracks()[0].velocity, [x0[3], 0.0], atol=1e-9)
 
 
 @pytest.mark.parametrize("cls", BACKENDS)
@@ -227,8 +233,8 @@ def test_default_params_grid_and_markov_matrix() -> None:
     np.testing.assert_allclose(grid, np.linspace(-0.1, 0.1, 7))
     mk = p.transition_matrix()
     np.testing.assert_allclose(mk.sum(axis=1), 1.0)
-    np.testing.assert_allclose(np.diag(mk), 0.97)
-    np.testing.assert_allclose(mk[0, 1:], 0.005)
+    np.testing.assert_allclose(np.diag(mk), 0.99)
+    np.testing.assert_allclose(mk[0, 1:], 0.01 / 6)
     with pytest.raises(dataclasses.FrozenInstanceError):
         p.n_models = 5  # type: ignore[misc]
 

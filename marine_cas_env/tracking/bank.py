@@ -1,7 +1,7 @@
 """The IMM trackers of every craft of an env as one filter bank (one :class:`BatchedIMM` step).
 
 Each craft still has its own tracks, built only from its own radar contacts: track management
-(tentative tracks, confirmation by :func:`~marine_cas_env.tracking.imm.least_squares_init`,
+(tentative tracks, confirmation by :func:`~marine_cas_env.tracking.initiation.least_squares_init`,
 deletion when stale or out of range) is per craft, exactly as in
 :class:`~marine_cas_env.tracking.imm.IMMTracker` (the shared code is
 :mod:`marine_cas_env.tracking.management`). Only the filter arithmetic is shared: the confirmed

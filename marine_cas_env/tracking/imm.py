@@ -63,6 +63,7 @@ from numpy.typing import ArrayLike, NDArray
 from marine_cas_env.core.contacts import RadarContact
 from marine_cas_env.core.geometry import wrap_angle
 from marine_cas_env.tracking.base import TrackEstimate
+from marine_cas_env.tracking.initiation import least_squares_init
 from marine_cas_env.tracking.management import (
     check_update_inputs,
     collect_tentative,
@@ -77,8 +78,6 @@ BoolArray = NDArray[np.bool_]
 #: Floor of the log mode probabilities (about 1e-100): keeps every model alive, log-sum-exp
 #: finite, and products of mixing weights clear of subnormal numbers.
 LOG_MU_FLOOR = -230.0
-#: Variance of a heading uniform on the circle (rad^2): the cap of an initial heading variance.
-HEADING_VARIANCE_CAP = math.pi**2 / 3.0
 _TWO_PI = 2.0 * math.pi
 
 
@@ -150,24 +149,25 @@ class IMMParams:
         max_unseen: a track (or tentative track) without an accepted fix for longer than this
             (s) is deleted.
 
-    Defaults: ``q_heading = 0.01 rad/sqrt(s)`` (about 0.6 deg of heading random walk per
-    sqrt(s) on top of the turn-rate grid, which carries the manoeuvres; the IMM's own mixing
-    already spreads the heading by a similar amount, so the filter is insensitive to it) and
-    ``q_speed = 0.015 m/s/sqrt(s)`` (a slowly drifting speed: 0.15 m/s over 100 s). With the
-    SPEC's Monte Carlo case (``tests/test_imm.py``) they give a speed RMSE of about 0.09 m/s at
-    30 s and 0.04 m/s at 60 s, an average NIS within 5 % of 2 (slightly conservative); a larger
-    ``q_speed`` follows speed changes faster at the price of a noisier speed. The turn-rate
-    estimate at ``stay_probability = 0.97`` is biased toward 0 (RMSE 0.01 to 0.018 rad/s at
-    60 s); ``stay_probability = 0.99`` with 21 models brings it to about 0.007 rad/s.
+    Defaults (docs/tracking.md, "Consistency"): 7 models over +-0.1 rad/s,
+    ``stay_probability = 0.99``, ``q_heading = 0.005 rad/sqrt(s)`` and
+    ``q_speed = 0.001 m/s/sqrt(s)``. The targets of the env move on piecewise-constant legs,
+    so the process noise is small: manoeuvres are carried by the turn-rate grid, and the IMM's
+    mixing already spreads the heading by more than ``q_heading`` adds (the filter is
+    insensitive to it between 0.001 and 0.01). Over 200 Monte Carlo runs (1-3 m noise,
+    tests/test_imm_consistency.py) the straight-leg NEES averages 2.4-3.1 (1.9-2.6 with the
+    former 0.97 / 0.01 / 0.015), the NEES in turns 4.2-4.9 and the NIS 2.05; the median
+    turn-rate estimate reaches half the true rate 8-12 s into a turn, as before. A larger
+    ``q_speed`` follows speed changes faster at the price of a more pessimistic covariance.
     """
 
     n_models: int = 7
     w_max: float = 0.1
     omega_grid: tuple[float, ...] | None = None
-    stay_probability: float = 0.97
+    stay_probability: float = 0.99
     markov: tuple[tuple[float, ...], ...] | None = None
-    q_heading: float = 0.01
-    q_speed: float = 0.015
+    q_heading: float = 0.005
+    q_speed: float = 0.001
     measurement_sigma: float = 2.0
     gate_threshold: float = 13.8
     init_fixes: int = 3
@@ -241,52 +241,6 @@ class IMMParams:
         mat = np.full((m, m), off)
         np.fill_diagonal(mat, self.stay_probability)
         return mat
-
-
-def least_squares_init(times: ArrayLike, positions: ArrayLike, sigma: float) -> tuple[FloatArray, FloatArray]:
-    """Initial state and covariance of a track from its first fixes (straight-line fit).
-
-    Fits ``p(t) = p_n + u (t - t_n)`` per axis by least squares to fixes ``(t_k, z_k)``,
-    ``k = 1..n``, with ``A = [1, t_k - t_n]``; the state refers to the last fix time ``t_n``.
-    ``Cov([p; u]) = sigma^2 (A^T A)^-1`` per axis (axes independent). Heading and speed are
-    ``theta = atan2(u_y, u_x)`` and ``v = |u|``; the covariance is mapped through
-    ``J = d(theta, v)/d(u) = [[-sin theta / s_eff, cos theta / s_eff], [cos theta, sin theta]]``
-    with ``s_eff = max(|u|, std(u) / sqrt(pi^2 / 3))``, i.e. the linearised heading variance
-    ``var(u) / |u|^2`` capped at ``pi^2 / 3`` (a heading uniform on the circle) when the speed
-    is not resolved by the fixes. The result is symmetric positive definite.
-
-    Args:
-        times: fix times (s), shape (n,), n >= 2, strictly increasing.
-        positions: fixes [x, y] (m), shape (n, 2).
-        sigma: fix standard deviation per axis (m).
-
-    Returns:
-        ``(x0, P0)`` of shapes (4,) and (4, 4) for the state ``[x, y, theta, v]``.
-    """
-    t = np.asarray(times, dtype=float)
-    z = np.asarray(positions, dtype=float)
-    if t.ndim != 1 or t.size < 2 or z.shape != (t.size, 2):
-        raise ValueError(f"need n >= 2 times (n,) and positions (n, 2), got {t.shape} and {z.shape}")
-    if np.any(np.diff(t) <= 0.0):
-        raise ValueError("fix times must be strictly increasing")
-    tau = t - t[-1]
-    a = np.column_stack([np.ones_like(tau), tau])
-    n_inv = np.linalg.inv(a.T @ a)
-    coef = n_inv @ a.T @ z  # rows: position at t_n, velocity
-    p, u = coef[0], coef[1]
-    c = sigma**2 * n_inv  # [[var_p, cov_pu], [cov_pu, var_u]] per axis
-    s = float(np.hypot(u[0], u[1]))
-    theta = math.atan2(u[1], u[0]) if s > 0.0 else 0.0
-    ct, st = math.cos(theta), math.sin(theta)
-    s_eff = max(s, math.sqrt(c[1, 1] / HEADING_VARIANCE_CAP))
-    jv = np.array([[-st / s_eff, ct / s_eff], [ct, st]])
-    p0 = np.zeros((4, 4))
-    p0[:2, :2] = c[0, 0] * np.eye(2)
-    p0[:2, 2:] = c[0, 1] * jv.T
-    p0[2:, :2] = c[0, 1] * jv
-    p0[2:, 2:] = c[1, 1] * (jv @ jv.T)
-    p0 = 0.5 * (p0 + p0.T)
-    return np.array([p[0], p[1], theta, s]), p0
 
 
 def fold_negative_speed(x: FloatArray, P: FloatArray) -> None:
@@ -814,7 +768,7 @@ class IMMTrackerBase(abc.ABC):
 
     Per contact id (perfect association): a *tentative* track collects fixes until it has
     ``params.init_fixes`` of them (a gap longer than ``max_unseen`` restarts the collection),
-    then a confirmed track starts from :func:`least_squares_init` with uniform mode
+    then a confirmed track starts from :func:`~marine_cas_env.tracking.initiation.least_squares_init` with uniform mode
     probabilities. Each :meth:`update` advances all confirmed tracks to ``time`` (predict-only
     for those without a fix), fuses the fixes, then deletes tracks whose last *accepted* fix is
     older than ``max_unseen`` (a gated fix does not count as seen) or whose estimated position

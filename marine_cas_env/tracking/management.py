@@ -8,7 +8,7 @@ bank) manage tracks identically:
 * :func:`check_update_inputs` and :func:`parse_fixes`: the validation of one update call (time
   strictly increasing and finite, own position and fixes finite ``[x, y]``, contact ids unique);
 * :func:`collect_tentative`: tentative tracks per contact id, confirmed after
-  ``init_fixes`` fixes by :func:`~marine_cas_env.tracking.imm.least_squares_init`, dropped when
+  ``init_fixes`` fixes by :func:`~marine_cas_env.tracking.initiation.least_squares_init`, dropped when
   older than ``max_unseen`` (s) or farther than ``sensor_range`` (m) from the own craft;
 * :func:`stale_rows`: confirmed tracks to delete, ``t - last_seen > max_unseen`` or
   ``|p_hat - p_own| > sensor_range``;
@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from marine_cas_env.core.contacts import RadarContact
 from marine_cas_env.tracking.base import TrackEstimate
+from marine_cas_env.tracking.initiation import least_squares_init
 
 FloatArray = NDArray[np.float64]
 
@@ -120,11 +121,9 @@ def collect_tentative(
     ``tentative`` is updated in place. A gap longer than ``max_unseen`` (s) restarts a
     contact's collection; a tentative track whose last fix is older than ``max_unseen`` or
     farther than ``sensor_range`` (m) from ``own`` is dropped. Confirmed tracks start from
-    :func:`~marine_cas_env.tracking.imm.least_squares_init` of the collected fixes with
+    :func:`~marine_cas_env.tracking.initiation.least_squares_init` of the collected fixes with
     ``sigma`` (m); they are returned in the order of ``fixes``.
     """
-    from marine_cas_env.tracking.imm import least_squares_init
-
     out: list[NewTrack] = []
     for cid, c in fixes.items():
         if cid in confirmed:
