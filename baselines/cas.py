@@ -146,6 +146,9 @@ class _Maneuver:
     local_hint: float = 0.0
     rejoin_gamma: float = 0.0
     virtual_obstacles: list[FloatArray] = field(default_factory=list)
+    #: What each of ``virtual_obstacles`` is: ``"sweep"`` (the paper's static virtual obstacle,
+    #: the swept conflict) or ``"colreg_barrier"`` (the port-side barrier, beyond the paper).
+    virtual_kinds: list[str] = field(default_factory=list)
     goal: FloatArray | None = None
     projection_memo: tuple[tuple[float, float, float], float] | None = None
 
@@ -281,6 +284,7 @@ class CASController:
             return
         obstacles = list(self._inflated.values())
         virtual: list[FloatArray] = []
+        kinds: list[str] = []
         rejoin = gamma + self.params.rejoin_margin
         # Rejoin beyond every polygon that blocks the formation path ahead, whatever plan is executing.
         vessel = self.mission.vessel
@@ -303,9 +307,11 @@ class CASController:
                 sweep = np.asarray(p.obstacle_positions)[sel]
                 if sweep.shape[0] >= 1:
                     virtual.append(swept_disk_polygon(_thin(sweep, 0.5 * p.eps), p.eps))
+                    kinds.append("sweep")
                     barrier = self._colreg_barrier(p, own_state, gamma, virtual[-1])
                     if barrier is not None:
                         virtual.append(barrier)
+                        kinds.append("colreg_barrier")
             if p.gamma_f is not None:
                 rejoin = max(rejoin, p.gamma_f + self.params.rejoin_margin)
         plan = plan_local_path(
@@ -345,6 +351,7 @@ class CASController:
             local_path=SampledPath(points[keep]),
             rejoin_gamma=plan.rejoin_gamma,
             virtual_obstacles=virtual,
+            virtual_kinds=kinds,
             goal=np.asarray(plan.goal),
         )
 

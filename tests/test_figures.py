@@ -32,3 +32,15 @@ def test_fig5_fig6_prediction_and_fig7(tmp_path) -> None:
         assert main(["figure", name, "--out", str(tmp_path)]) == 0
         for f in files:
             assert (tmp_path / f).stat().st_size > 30_000, f
+
+
+def test_fig6_prediction_legend_names_each_element_once() -> None:
+    from marine_cas_env.figures.cas_figures import prediction_figure
+
+    fig = prediction_figure(0)
+    _, labels = fig.axes[0].get_legend_handles_labels()
+    assert len(labels) == len(set(labels)), labels
+    assert sum("static virtual obstacle" in lab for lab in labels) == 1, labels
+    # paper_fig6's re-plan is a give-way crossing: the COLREG barrier is drawn, marked as ours
+    barrier = [lab for lab in labels if "COLREG" in lab]
+    assert barrier == ["COLREG port-side barrier (beyond the paper)"], labels

@@ -53,12 +53,23 @@ def _run(
 
 def figure6_prediction(out: Path, seed: int = 0) -> list[Path]:
     """Fig. 6 with the CAS's prediction, static virtual obstacle and re-planned path."""
+    from marine_cas_env.rendering.plots import plot_trajectories
+    from marine_cas_env.rendering.video import atomic_path
+
+    fig = prediction_figure(seed)
+    first = out / "fig6_prediction.png"
+    with atomic_path(first) as tmp:
+        fig.savefig(tmp)
+    env_full, _, _, _ = _run("paper_fig6", "cas", seed)
+    second = plot_trajectories(env_full, out / "fig6_cas_run.png", title="paper_fig6 with the CAS")
+    return [first, second]
+
+
+def prediction_figure(seed: int = 0) -> Any:
+    """The matplotlib Figure of Fig. 6 (prediction), frozen at the CAS's first re-plan."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.patches import Polygon as PolygonPatch
-
-    from marine_cas_env.rendering.plots import plot_trajectories
-    from marine_cas_env.rendering.video import atomic_path
 
     def replanning(policy: Any) -> bool:
         ctrl = policy.controller("asc_0")
@@ -100,18 +111,27 @@ def figure6_prediction(out: Path, seed: int = 0) -> list[Path]:
                 alpha=0.5,
                 label=f"conflict [t_i, t_f]: Delta_t_ob = {p.delta_t_ob:.1f} s (>= 15 s: re-plan)",
             )
-    for poly in maneuver.virtual_obstacles:
+    # Each kind of virtual obstacle is named once in the legend; the COLREG barrier is this
+    # project's addition (baselines/cas.py), not in the paper, and says so.
+    styles = {
+        "sweep": ("#d62728", "//", "static virtual obstacle (swept conflict)"),
+        "colreg_barrier": ("#9467bd", "\\\\", "COLREG port-side barrier (beyond the paper)"),
+    }
+    named: set[str] = set()
+    for poly, kind in zip(maneuver.virtual_obstacles, maneuver.virtual_kinds, strict=True):
+        colour, hatch, label = styles[kind]
         ax.add_patch(
             PolygonPatch(
                 poly,
                 closed=True,
-                facecolor="#d62728",
+                facecolor=colour,
                 alpha=0.18,
-                edgecolor="#d62728",
-                hatch="//",
-                label="static virtual obstacle",
+                edgecolor=colour,
+                hatch=hatch,
+                label=None if kind in named else label,
             )
         )
+        named.add(kind)
     local = maneuver.local_path.points
     ax.plot(local[:, 0], local[:, 1], color="#ff7f0e", lw=2.5, label="re-planned path (harmonic field)")
     ax.set_aspect("equal", adjustable="datalim")
@@ -121,12 +141,7 @@ def figure6_prediction(out: Path, seed: int = 0) -> list[Path]:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower left")
     fig.tight_layout()
-    first = out / "fig6_prediction.png"
-    with atomic_path(first) as tmp:
-        fig.savefig(tmp)
-    env_full, _, _, _ = _run("paper_fig6", "cas", seed)
-    second = plot_trajectories(env_full, out / "fig6_cas_run.png", title="paper_fig6 with the CAS")
-    return [first, second]
+    return fig
 
 
 def figure7(out: Path, seed: int = 0) -> list[Path]:
