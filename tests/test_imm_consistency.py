@@ -19,6 +19,7 @@ All runs of one case are one :class:`BatchedIMM`, so the whole file runs in seco
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -74,11 +75,14 @@ def _truth(n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np
     return pos, head, omega, state[:, 3].copy()
 
 
-def _manoeuvre_monte_carlo(sigma: float, n: int = 200, seed: int = 11) -> dict[str, object]:
+def _manoeuvre_monte_carlo(
+    sigma: float, n: int = 200, seed: int = 11, params: IMMParams | None = None
+) -> dict[str, object]:
+    """The manoeuvring-target case at noise ``sigma`` (m) with ``params`` (default: defaults)."""
     rng = np.random.default_rng(seed)
     pos, head, omega, speed = _truth(n, rng)
     fixes = pos + rng.normal(0.0, sigma, pos.shape)
-    params = IMMParams(measurement_sigma=sigma)
+    params = dataclasses.replace(params if params is not None else IMMParams(), measurement_sigma=sigma)
     k0 = params.init_fixes
     inits = [least_squares_init(np.arange(k0, dtype=float), fixes[r, :k0], sigma) for r in range(n)]
     imm = BatchedIMM(params)
@@ -135,7 +139,7 @@ def test_few_tracks_are_lost(manoeuvre: tuple[float, dict[str, object]]) -> None
 def test_straight_leg_nees(manoeuvre: tuple[float, dict[str, object]]) -> None:
     """Straight legs: the 200-run mean NEES stays at or below its 95 % band [3.62, 4.40]; it is
     still below the band (pessimistic; docs/tracking.md): measured 2.39, 2.77 and 3.07 on
-    average at 1, 2 and 3 m, against 1.89, 2.64 and 2.24 with the former defaults."""
+    average at 1, 2 and 3 m, against 1.95, 2.12 and 2.28 with the former defaults."""
     sigma, r = manoeuvre
     straight = r["straight"]
     lo, hi = chi2.ppf([0.025, 0.975], 4 * 200) / 200

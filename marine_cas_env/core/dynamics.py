@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from marine_cas_env.core.geometry import wrap_angle
-from marine_cas_env.core.otter_hull import OtterConstants, crossflow_drag, crossflow_sway_slope
+from marine_cas_env.core.otter_hull import OtterConstants, crossflow_drag, crossflow_sway_and_slope
 from marine_cas_env.core.vessel import VesselParams
 
 FloatArray = NDArray[np.float64]
@@ -534,9 +534,8 @@ class OtterDynamics:
         if c.n_strips == 0:
             return v
         for _ in range(iterations):
-            y_cf, _ = crossflow_drag(c, v, r)
-            g = c.y_v * v + y_cf - c.m11 * u * r
-            v = v - g / (c.y_v + crossflow_sway_slope(c, v, r))
+            y_cf, slope = crossflow_sway_and_slope(c, v, r)
+            v = v - (c.y_v * v + y_cf - c.m11 * u * r) / (c.y_v + slope)
         return v
 
     # -- interface --------------------------------------------------------------------------------

@@ -150,7 +150,7 @@ def crossflow_drag(constants: OtterConstants, v: FloatArray, r: FloatArray) -> t
         c_i  = rho T C_d dx / 2
 
     (Fossen 2021, section 6.7; docs/dynamics.md "Crossflow drag"). The form is the same in
-    Fossen's frame and in ours (it is odd in (v, r)).
+    Fossen's frame and in ours (it is odd in (v, r)). Elementwise sums only (no BLAS call).
 
     Args:
         constants: the hull constants (strip geometry, draft, drag coefficient).
@@ -163,12 +163,15 @@ def crossflow_drag(constants: OtterConstants, v: FloatArray, r: FloatArray) -> t
         return zero, zero
     w = v[:, None] + r[:, None] * x
     q = np.abs(w) * w
-    return -(q @ c), -(q @ (c * x))
+    return -(q * c).sum(axis=1), -(q * (c * x)).sum(axis=1)
 
 
-def crossflow_sway_slope(constants: OtterConstants, v: FloatArray, r: FloatArray) -> FloatArray:
-    """d Y_cf / d v = -sum_i 2 c_i |v + x_i r| (N s/m), each (n,); <= 0."""
+def crossflow_sway_and_slope(constants: OtterConstants, v: FloatArray, r: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Y_cf (N) and its slope d Y_cf / d v = -sum_i 2 c_i |v + x_i r| (N s/m, <= 0), each (n,)."""
     x, c = constants.strips
     if x.size == 0:
-        return np.zeros(np.shape(v))
-    return -2.0 * (np.abs(v[:, None] + r[:, None] * x) @ c)
+        zero = np.zeros(np.shape(v))
+        return zero, zero
+    w = v[:, None] + r[:, None] * x
+    aw = np.abs(w) * c
+    return -(aw * w).sum(axis=1), -2.0 * aw.sum(axis=1)

@@ -155,7 +155,7 @@ class IMMParams:
     so the process noise is small: manoeuvres are carried by the turn-rate grid, and the IMM's
     mixing already spreads the heading by more than ``q_heading`` adds (the filter is
     insensitive to it between 0.001 and 0.01). Over 200 Monte Carlo runs (1-3 m noise,
-    tests/test_imm_consistency.py) the straight-leg NEES averages 2.4-3.1 (1.9-2.6 with the
+    tests/test_imm_consistency.py) the straight-leg NEES averages 2.4-3.1 (1.95-2.3 with the
     former 0.97 / 0.01 / 0.015), the NEES in turns 4.2-4.9 and the NIS 2.05; the median
     turn-rate estimate reaches half the true rate 8-12 s into a turn, as before. A larger
     ``q_speed`` follows speed changes faster at the price of a more pessimistic covariance.
