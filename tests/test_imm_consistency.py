@@ -1,4 +1,4 @@
-"""Monte Carlo consistency of the IMM with its default parameters (docs/tracking.md, "Consistency").
+"""Monte Carlo consistency of the IMM, defaults and ``IMMParams.consistent()`` (docs/tracking.md).
 
 Design:
 
@@ -10,7 +10,8 @@ Design:
   40 s, straight 40 s; speeds uniform in [1, 3] m/s; fixes at 1 Hz. Checked: the per-step
   200-run mean NEES on the straight legs (from 20 s into each), and in the turns (from 10 s
   in), the mean NIS (2 dof) against its chi-square band, and how fast the turn-rate estimate
-  follows a turn (the median over runs of omega_hat / omega_true reaching 1/2).
+  follows a turn (the median over runs of omega_hat / omega_true reaching 1/2). Each case
+  runs with the default parameters and with the ones tuned for consistency.
 
 A track that loses its target (five gated fixes in a row: the tracker would delete it after
 ``max_unseen`` and start again) is counted and left out of the averages; there must be few.
@@ -127,39 +128,48 @@ def _manoeuvre_monte_carlo(
 
 
 @pytest.fixture(scope="module", params=[1.0, 2.0, 3.0], ids=["1m", "2m", "3m"])
-def manoeuvre(request: pytest.FixtureRequest) -> tuple[float, dict[str, object]]:
-    return request.param, _manoeuvre_monte_carlo(request.param)
+def manoeuvre(request: pytest.FixtureRequest) -> tuple[float, dict[str, object], dict[str, object]]:
+    """(noise, results with the defaults, results with :meth:`IMMParams.consistent`)."""
+    sigma = request.param
+    return sigma, _manoeuvre_monte_carlo(sigma), _manoeuvre_monte_carlo(sigma, params=IMMParams.consistent())
 
 
-def test_few_tracks_are_lost(manoeuvre: tuple[float, dict[str, object]]) -> None:
-    _, r = manoeuvre
-    assert r["lost"] <= 0.02, r["lost"]
+def test_few_tracks_are_lost(manoeuvre: tuple[float, dict[str, object], dict[str, object]]) -> None:
+    _, default, tuned = manoeuvre
+    assert default["lost"] <= 0.02 and tuned["lost"] <= 0.02, (default["lost"], tuned["lost"])
 
 
-def test_straight_leg_nees(manoeuvre: tuple[float, dict[str, object]]) -> None:
-    """Straight legs: the 200-run mean NEES stays at or below its 95 % band [3.62, 4.40]; it is
-    still below the band (pessimistic; docs/tracking.md): measured 2.39, 2.77 and 3.07 on
-    average at 1, 2 and 3 m, against 1.95, 2.12 and 2.28 with the former defaults."""
-    sigma, r = manoeuvre
-    straight = r["straight"]
+def test_straight_leg_nees(manoeuvre: tuple[float, dict[str, object], dict[str, object]]) -> None:
+    """Straight legs: the 200-run mean NEES stays at or below its 95 % band [3.62, 4.40] and is
+    pessimistic below it (docs/tracking.md). Measured averages at 1, 2 and 3 m: 1.95, 2.12 and
+    2.28 with the defaults, 2.39, 2.77 and 3.07 with the tuned parameters."""
+    sigma, default, tuned = manoeuvre
     lo, hi = chi2.ppf([0.025, 0.975], 4 * 200) / 200
-    floor = {1.0: 2.2, 2.0: 2.5, 3.0: 2.8}[sigma]
-    assert floor <= straight.mean() <= hi, straight.mean()
-    assert np.mean(straight <= hi) >= 0.85, np.mean(straight <= hi)
     assert lo == pytest.approx(3.62, abs=0.01) and hi == pytest.approx(4.40, abs=0.01)
+    for r in (default, tuned):
+        assert r["straight"].mean() <= hi
+        assert np.mean(r["straight"] <= hi) >= 0.85, np.mean(r["straight"] <= hi)
+    assert default["straight"].mean() >= 1.7, default["straight"].mean()
+    floor = {1.0: 2.2, 2.0: 2.5, 3.0: 2.8}[sigma]
+    assert tuned["straight"].mean() >= floor, tuned["straight"].mean()
+    assert tuned["straight"].mean() >= default["straight"].mean() + 0.3
 
 
-def test_turn_nees_and_nis(manoeuvre: tuple[float, dict[str, object]]) -> None:
-    """In turns the NEES rises above 4 (the grid's turn rates bracket the true one), but stays
-    within a factor 1.6 of it on average; the NIS averages within 15 % of 2."""
-    _, r = manoeuvre
-    assert 3.0 <= r["turn"].mean() <= 6.4, r["turn"].mean()
-    assert 1.7 <= r["nis"] <= 2.3, r["nis"]
+def test_turn_nees_and_nis(manoeuvre: tuple[float, dict[str, object], dict[str, object]]) -> None:
+    """In turns the defaults stay pessimistic (NEES 2.6-2.8) and the tuned parameters slightly
+    optimistic (4.2-4.9: the grid's rates bracket the true one); the NIS averages within 15 %
+    of 2 with both."""
+    _, default, tuned = manoeuvre
+    assert 2.0 <= default["turn"].mean() <= 4.4, default["turn"].mean()
+    assert 3.0 <= tuned["turn"].mean() <= 6.4, tuned["turn"].mean()
+    for r in (default, tuned):
+        assert 1.7 <= r["nis"] <= 2.3, r["nis"]
 
 
-def test_turn_rate_follows_turns_both_ways(manoeuvre: tuple[float, dict[str, object]]) -> None:
+def test_turn_rate_follows_turns_both_ways(manoeuvre: tuple[float, dict[str, object], dict[str, object]]) -> None:
     """The median omega_hat reaches half the true rate within 8 s (1 m), 11 s (2 m), 13 s (3 m)
-    (measured: 8, 10 and 12 s)."""
-    sigma, r = manoeuvre
+    with both parameter sets (measured: 8, 10 and 12 s)."""
+    sigma, default, tuned = manoeuvre
     limit = {1.0: 8, 2.0: 11, 3.0: 13}[sigma]
-    assert max(r["delays"]) <= limit, r["delays"]
+    assert max(default["delays"]) <= limit, default["delays"]
+    assert max(tuned["delays"]) <= limit, tuned["delays"]

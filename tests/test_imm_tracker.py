@@ -233,8 +233,11 @@ def test_default_params_grid_and_markov_matrix() -> None:
     np.testing.assert_allclose(grid, np.linspace(-0.1, 0.1, 7))
     mk = p.transition_matrix()
     np.testing.assert_allclose(mk.sum(axis=1), 1.0)
-    np.testing.assert_allclose(np.diag(mk), 0.99)
-    np.testing.assert_allclose(mk[0, 1:], 0.01 / 6)
+    np.testing.assert_allclose(np.diag(mk), 0.97)
+    np.testing.assert_allclose(mk[0, 1:], 0.005)
+    tuned = IMMParams.consistent(measurement_sigma=3.0)
+    assert (tuned.stay_probability, tuned.q_heading, tuned.q_speed) == (0.99, 0.005, 0.001)
+    assert tuned.measurement_sigma == 3.0 and tuned.n_models == p.n_models
     with pytest.raises(dataclasses.FrozenInstanceError):
         p.n_models = 5  # type: ignore[misc]
 

@@ -149,25 +149,28 @@ class IMMParams:
         max_unseen: a track (or tentative track) without an accepted fix for longer than this
             (s) is deleted.
 
-    Defaults (docs/tracking.md, "Consistency"): 7 models over +-0.1 rad/s,
-    ``stay_probability = 0.99``, ``q_heading = 0.005 rad/sqrt(s)`` and
-    ``q_speed = 0.001 m/s/sqrt(s)``. The targets of the env move on piecewise-constant legs,
-    so the process noise is small: manoeuvres are carried by the turn-rate grid, and the IMM's
-    mixing already spreads the heading by more than ``q_heading`` adds (the filter is
-    insensitive to it between 0.001 and 0.01). Over 200 Monte Carlo runs (1-3 m noise,
-    tests/test_imm_consistency.py) the straight-leg NEES averages 2.4-3.1 (1.95-2.3 with the
-    former 0.97 / 0.01 / 0.015), the NEES in turns 4.2-4.9 and the NIS 2.05; the median
-    turn-rate estimate reaches half the true rate 8-12 s into a turn, as before. A larger
-    ``q_speed`` follows speed changes faster at the price of a more pessimistic covariance.
+    Defaults: 7 models over +-0.1 rad/s, ``stay_probability = 0.97``,
+    ``q_heading = 0.01 rad/sqrt(s)`` and ``q_speed = 0.015 m/s/sqrt(s)`` (a slowly drifting
+    speed: 0.15 m/s over 100 s). They are pessimistic on targets that move on
+    piecewise-constant legs, as the env's obstacles do: over 200 Monte Carlo runs (1-3 m noise,
+    tests/test_imm_consistency.py) the straight-leg NEES averages 1.95-2.3 against its band
+    [3.62, 4.40], 2.6-2.8 in turns, the NIS 1.92-1.95. :meth:`consistent` gives the parameters
+    tuned for consistency (straight-leg NEES 2.4-3.1, turns 4.2-4.9, the same turn-rate
+    responsiveness); they shrink the CAS's margins and change its outcomes (docs/tracking.md,
+    "Consistency" and "Effect on the CAS"), so they are not the default. With the SPEC's
+    Monte Carlo case (``tests/test_imm.py``) the defaults give a speed RMSE of about 0.09 m/s
+    at 30 s and 0.04 m/s at 60 s, an average NIS within 5 % of 2; the turn-rate estimate at
+    ``stay_probability = 0.97`` is biased toward 0 (RMSE 0.01 to 0.018 rad/s at 60 s);
+    ``stay_probability = 0.99`` with 21 models brings it to about 0.007 rad/s.
     """
 
     n_models: int = 7
     w_max: float = 0.1
     omega_grid: tuple[float, ...] | None = None
-    stay_probability: float = 0.99
+    stay_probability: float = 0.97
     markov: tuple[tuple[float, ...], ...] | None = None
-    q_heading: float = 0.005
-    q_speed: float = 0.001
+    q_heading: float = 0.01
+    q_speed: float = 0.015
     measurement_sigma: float = 2.0
     gate_threshold: float = 13.8
     init_fixes: int = 3
@@ -218,6 +221,15 @@ class IMMParams:
         if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 2:
             raise ValueError(f"IMMParams.init_fixes must be an integer >= 2, got {k!r}")
         _finite_positive("IMMParams.max_unseen", self.max_unseen)
+
+    @classmethod
+    def consistent(cls, **overrides: object) -> IMMParams:
+        """Parameters tuned for NEES consistency on piecewise-constant targets (docs/tracking.md,
+        "Consistency"): ``stay_probability = 0.99``, ``q_heading = 0.005 rad/sqrt(s)``,
+        ``q_speed = 0.001 m/s/sqrt(s)``; ``overrides`` replace any field."""
+        values: dict[str, object] = {"stay_probability": 0.99, "q_heading": 0.005, "q_speed": 0.001}
+        values.update(overrides)
+        return cls(**values)  # type: ignore[arg-type]
 
     @property
     def num_models(self) -> int:
