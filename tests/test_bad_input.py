@@ -129,7 +129,7 @@ def test_impossible_parameters() -> None:
         VesselParams(max_speed=-1.0)
     with pytest.raises(ValueError, match="cruise_speed"):
         VesselParams(cruise_speed=5.0, max_speed=3.0)
-    with pytest.raises(ValueError, match="edges cross"):
+    with pytest.raises(ValueError, match="not simple"):
         StaticObstacle(0, [(0, 0), (10, 10), (10, 0), (0, 10)])
     with pytest.raises(ValueError, match="speed"):
         ObstacleLeg(duration=10.0, speed=-1.0)

@@ -307,7 +307,7 @@ MISTAKES: list[tuple[str, Callable[[], dict[str, Any]], str, Any, str, tuple[str
         "static_obstacles[1].vertices",
         [[372.0, 80.0], [378.0, 86.0], [378.0, 80.0], [372.0, 86.0]],
         "static_obstacles[1].vertices",
-        ("edges cross",),
+        ("not simple",),
     ),
     (
         "fillet that does not fit",

@@ -170,28 +170,43 @@ def polygon_area(polygon: ArrayLike) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
-def segments_self_intersect(polygon: ArrayLike) -> bool:
-    """True when two non-adjacent edges of the polygon cross (the polygon is not simple)."""
+def polygon_simplicity_problem(polygon: ArrayLike) -> str | None:
+    """Why a closed polygon is not simple, or None when it is (docs/reliability.md, "Polygons").
+
+    A simple polygon's boundary meets itself only where consecutive edges share their vertex.
+    Rejected: two vertices in a row at the same point (a zero-length edge), edges that cross,
+    a pinch (the boundary touching itself at a vertex, e.g. a repeated vertex), and collinear
+    edges that overlap (a spike that doubles back). Consecutive collinear vertices are fine.
+
+    The test is GEOS's ``is_simple`` on the closed ring (shapely 2), a sweep in O(V log V):
+    a 10,000-vertex polygon takes well under a millisecond (see BENCHMARKS.md).
+    """
+    import shapely
+
     v = np.asarray(polygon, dtype=float)
-    n = len(v)
-    a = v
-    b = np.roll(v, -1, axis=0)
-    for i in range(n):
-        for j in range(i + 1, n):
-            if j == i or (j + 1) % n == i or (i + 1) % n == j:
-                continue
-            if _segments_cross(a[i], b[i], a[j], b[j]):
-                return True
-    return False
+    edge = np.roll(v, -1, axis=0) - v
+    zero = np.flatnonzero((edge[:, 0] == 0.0) & (edge[:, 1] == 0.0))
+    if zero.size:
+        k = int(zero[0])
+        return (
+            f"vertex {(k + 1) % len(v)} repeats vertex {k} at {v[k].tolist()} "
+            "(zero-length edge; consecutive vertices must differ)"
+        )
+    ring = shapely.LinearRing(v)
+    if shapely.is_simple(ring):
+        return None
+    reason = shapely.is_valid_reason(shapely.Polygon(v))
+    where = reason[reason.index("[") :] if "[" in reason else ""
+    where = " at [" + ", ".join(where.strip("[]").split()) + "]" if where else ""
+    return (
+        f"the boundary crosses or touches itself{where} (edges that cross, a pinch or repeated "
+        "vertex, or collinear edges that overlap); a polygon must be simple"
+    )
 
 
-def _segments_cross(p1: FloatArray, p2: FloatArray, q1: FloatArray, q2: FloatArray) -> bool:
-    def orient(a: FloatArray, b: FloatArray, c: FloatArray) -> float:
-        return float((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
-
-    d1, d2 = orient(q1, q2, p1), orient(q1, q2, p2)
-    d3, d4 = orient(p1, p2, q1), orient(p1, p2, q2)
-    return (d1 * d2 < 0.0) and (d3 * d4 < 0.0)
+def segments_self_intersect(polygon: ArrayLike) -> bool:
+    """True when the closed polygon is not simple (see :func:`polygon_simplicity_problem`)."""
+    return polygon_simplicity_problem(polygon) is not None
 
 
 def ray_segment_ranges(

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from marine_cas_env.core.geometry import polygon_area, segments_self_intersect, wrap_angle
+from marine_cas_env.core.geometry import polygon_area, polygon_simplicity_problem, wrap_angle
 
 FloatArray = NDArray[np.float64]
 
@@ -40,8 +40,9 @@ class StaticObstacle:
             )
         if not np.all(np.isfinite(v)):
             raise ValueError(f"static obstacle {obstacle_id}: vertices contain NaN or inf")
-        if segments_self_intersect(v):
-            raise ValueError(f"static obstacle {obstacle_id}: polygon edges cross (must be a simple polygon)")
+        problem = polygon_simplicity_problem(v)
+        if problem is not None:
+            raise ValueError(f"static obstacle {obstacle_id}: polygon is not simple: {problem}")
         area = polygon_area(v)
         if abs(area) < 1e-9:
             raise ValueError(f"static obstacle {obstacle_id}: polygon has zero area")
