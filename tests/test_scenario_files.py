@@ -153,7 +153,7 @@ MISTAKES: list[tuple[str, Callable[[], dict[str, Any]], str, Any, str, tuple[str
         "dynamic_obstacles[0].radius",
         _DELETE,
         "dynamic_obstacles[0].radius",
-        ("missing required field", "expected a finite number > 0 (m)"),
+        ("missing required field", "expected a finite number > 0 and <= 10000 (m)"),
     ),
     ("missing name", fig6_dict, "name", _DELETE, "name", ("missing required field", "expected a string")),
     (
@@ -170,7 +170,7 @@ MISTAKES: list[tuple[str, Callable[[], dict[str, Any]], str, Any, str, tuple[str
         "vessels[1].params.max_speed",
         "fast",
         "vessels[1].params.max_speed",
-        ("expected a finite number > 0 (m/s)", "found the string 'fast'"),
+        ("expected a finite number > 0 and <= 50 (m/s)", "found the string 'fast'"),
     ),
     (
         "boolean for a number",
@@ -178,7 +178,7 @@ MISTAKES: list[tuple[str, Callable[[], dict[str, Any]], str, Any, str, tuple[str
         "mission_speed",
         True,
         "mission_speed",
-        ("expected a finite number > 0 (m/s)", "found the boolean true"),
+        ("expected a finite number > 0 and <= 50 (m/s)", "found the boolean true"),
     ),
     (
         "out-of-range value",
@@ -186,7 +186,7 @@ MISTAKES: list[tuple[str, Callable[[], dict[str, Any]], str, Any, str, tuple[str
         "vessels[1].params.max_speed",
         -1.0,
         "vessels[1].params.max_speed",
-        ("value out of range", "> 0 (m/s)", "found -1.0"),
+        ("value out of range", "> 0 and <= 50 (m/s)", "found -1.0"),
     ),
     (
         "out-of-range probability",

@@ -40,7 +40,11 @@ Safety and limits
 YAML is parsed with a :class:`yaml.SafeLoader` subclass (plain data only: a ``!!python/object``
 tag or any other non-standard tag is an error, nothing is ever unpickled or imported; duplicate
 keys are an error) and JSON with :func:`json.loads` (``NaN`` / ``Infinity`` rejected). Files over
-:data:`MAX_FILE_BYTES` are refused before parsing, and every list has a maximum length.
+:data:`MAX_FILE_BYTES` are refused before parsing, and every list has a maximum length. Files
+nested deeper than :data:`~marine_cas_env.scenarios.limits.MAX_NESTING` levels, or YAML whose
+aliases expand past :data:`~marine_cas_env.scenarios.limits.MAX_NODES` values, are refused
+before they are built; every number has a documented range (coordinates, speeds, sizes,
+sub-steps, ...: :mod:`marine_cas_env.scenarios.limits`, docs/reliability.md).
 
 Errors
 ------
@@ -73,6 +77,7 @@ from marine_cas_env.core.comms import CommsParams
 from marine_cas_env.core.obstacles import ObstacleLeg
 from marine_cas_env.core.sensor import RadarParams
 from marine_cas_env.core.vessel import DYNAMICS_MODELS, VesselParams
+from marine_cas_env.scenarios import limits as lim
 from marine_cas_env.scenarios.spec import (
     DynamicObstacleSpec,
     PathSpec,
@@ -331,9 +336,12 @@ class Angle(Node):
     unit: str = "deg"
     minimum: float | None = None
     exclusive_min: bool = False
+    max_abs: float | None = None
 
     def expected(self) -> str:
         rng = _range_text(self.minimum, None, self.exclusive_min, False)
+        if self.max_abs is not None:
+            rng = (rng + " and " if rng else "") + f"|value| <= {self.max_abs:g}"
         return "a finite number" + (f" {rng}" if rng else "") + f" ({self.unit})"
 
     def load(self, value: Any, path: str, ctx: _Context) -> Any:
@@ -346,7 +354,11 @@ class Angle(Node):
             deg = float(value)
         else:
             return self.wrong(value, path, ctx)
-        if not math.isfinite(deg) or not _in_range(deg, self.minimum, None, self.exclusive_min, False):
+        if (
+            not math.isfinite(deg)
+            or not _in_range(deg, self.minimum, None, self.exclusive_min, False)
+            or (self.max_abs is not None and abs(deg) > self.max_abs)
+        ):
             return ctx.fail(
                 path, f"value out of range: expected {self.expected()}, found {describe_value(value)}"
             )
@@ -358,7 +370,15 @@ class Angle(Node):
     def json_schema(self) -> dict[str, Any]:
         return {
             "anyOf": [
-                {"type": "number", **_bounds_schema(self.minimum, None, self.exclusive_min, False)},
+                {
+                    "type": "number",
+                    **_bounds_schema(self.minimum, None, self.exclusive_min, False),
+                    **(
+                        {"minimum": -self.max_abs, "maximum": self.max_abs}
+                        if self.max_abs is not None and self.minimum is None
+                        else {"maximum": self.max_abs} if self.max_abs is not None else {}
+                    ),
+                },
                 {"type": "string", "pattern": _DECIMAL_PATTERN},
             ]
         }
@@ -370,15 +390,20 @@ class Integer(Node):
 
     minimum: int | None = None
     unit: str = ""
+    maximum: int | None = None
 
     def expected(self) -> str:
         text = "an integer" + (f" >= {self.minimum}" if self.minimum is not None else "")
+        if self.maximum is not None:
+            text += (" and" if self.minimum is not None else "") + f" <= {self.maximum}"
         return text + (f" ({self.unit})" if self.unit else "")
 
     def load(self, value: Any, path: str, ctx: _Context) -> Any:
         if not isinstance(value, int) or isinstance(value, bool):
             return self.wrong(value, path, ctx)
-        if self.minimum is not None and value < self.minimum:
+        if (self.minimum is not None and value < self.minimum) or (
+            self.maximum is not None and value > self.maximum
+        ):
             return ctx.fail(path, f"value out of range: expected {self.expected()}, found {value!r}")
         return int(value)
 
@@ -389,6 +414,8 @@ class Integer(Node):
         out: dict[str, Any] = {"type": "integer"}
         if self.minimum is not None:
             out["minimum"] = self.minimum
+        if self.maximum is not None:
+            out["maximum"] = self.maximum
         return out
 
 
@@ -457,7 +484,7 @@ class PointNode(Node):
     """A point ``[x, y]`` of two finite numbers (m), a tuple in the dataclass."""
 
     def expected(self) -> str:
-        return "a point [x, y] of two finite numbers (m)"
+        return f"a point [x, y] of two finite numbers with |x|, |y| <= {lim.MAX_COORDINATE:g} (m)"
 
     def load(self, value: Any, path: str, ctx: _Context) -> Any:
         if not isinstance(value, list) or len(value) != 2:
@@ -472,6 +499,12 @@ class PointNode(Node):
                     f"malformed point: expected a finite number (coordinate {'xy'[k]}, m), "
                     f"found {describe_value(c)}",
                 )
+            if abs(float(c)) > lim.MAX_COORDINATE:
+                return ctx.fail(
+                    f"{path}[{k}]",
+                    f"value out of range: coordinate {'xy'[k]} must satisfy |{'xy'[k]}| <= "
+                    f"{lim.MAX_COORDINATE:g} m (the coordinate limit), found {describe_value(c)}",
+                )
             out.append(float(c))
         return (out[0], out[1])
 
@@ -479,7 +512,8 @@ class PointNode(Node):
         return [float(value[0]), float(value[1])]
 
     def json_schema(self) -> dict[str, Any]:
-        return {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 2}
+        item = {"type": "number", "minimum": -lim.MAX_COORDINATE, "maximum": lim.MAX_COORDINATE}
+        return {"type": "array", "items": item, "minItems": 2, "maxItems": 2}
 
 
 @dataclass(frozen=True)
@@ -727,6 +761,17 @@ def _check_scenario(kwargs: dict[str, Any], path: str, ctx: _Context) -> bool:
             )
             ok = False
             break
+    path_spec: PathSpec | None = kwargs.get("path")
+    if path_spec is not None:
+        w = np.asarray(path_spec.waypoints, dtype=float)
+        length = float(np.hypot(*np.diff(w, axis=0).T).sum())
+        if length > lim.MAX_PATH_LENGTH:
+            ctx.fail(
+                _join(path, "path.waypoints"),
+                f"value out of range: the path's legs add up to {length:.6g} m; "
+                f"the limit is {lim.MAX_PATH_LENGTH:g} m (MAX_PATH_LENGTH)",
+            )
+            ok = False
     comms: CommsParams | None = kwargs.get("comms")
     if comms is not None and comms.adjacency is not None and len(comms.adjacency) != len(vessels):
         n = len(vessels)
@@ -740,26 +785,35 @@ def _check_scenario(kwargs: dict[str, Any], path: str, ctx: _Context) -> bool:
 
 _POS = {"minimum": 0.0, "exclusive_min": True}
 _NONNEG = {"minimum": 0.0}
+_SIZE = {**_POS, "maximum": lim.MAX_SIZE}
+_SPEED = {**_POS, "maximum": lim.MAX_SPEED}
+_TIME = {**_POS, "maximum": lim.MAX_TIME_CONSTANT}
+_OFFSET = {"minimum": -lim.MAX_SIZE, "maximum": lim.MAX_SIZE}
 
 VESSEL_PARAMS_SCHEMA = Obj(
     VesselParams,
     (
-        FieldSpec("length", "length", Number("m", **_POS), "hull length (drawing)"),
-        FieldSpec("beam", "beam", Number("m", **_POS), "hull beam (drawing)"),
-        FieldSpec("radius", "radius", Number("m", **_POS), "collision radius R_vh"),
+        FieldSpec("length", "length", Number("m", **_SIZE), "hull length (drawing)"),
+        FieldSpec("beam", "beam", Number("m", **_SIZE), "hull beam (drawing)"),
+        FieldSpec("radius", "radius", Number("m", **_SIZE), "collision radius R_vh"),
         FieldSpec(
-            "cruise_speed", "cruise_speed", Number("m/s", **_POS), "nominal surge speed (<= max_speed)"
+            "cruise_speed", "cruise_speed", Number("m/s", **_SPEED), "nominal surge speed (<= max_speed)"
         ),
-        FieldSpec("max_speed", "max_speed", Number("m/s", **_POS), "surge-speed limit u_max"),
+        FieldSpec("max_speed", "max_speed", Number("m/s", **_SPEED), "surge-speed limit u_max"),
         FieldSpec(
             "max_yaw_rate_deg_s",
             "max_yaw_rate",
-            Angle("deg/s", **_POS),
+            Angle("deg/s", **_POS, max_abs=lim.MAX_TURN_RATE_DEG_S),
             "yaw-rate limit r_max (degrees per second)",
         ),
-        FieldSpec("max_deceleration", "max_deceleration", Number("m/s^2", **_POS), "braking deceleration a"),
-        FieldSpec("surge_time_constant", "surge_time_constant", Number("s", **_POS), "surge lag T_u"),
-        FieldSpec("yaw_time_constant", "yaw_time_constant", Number("s", **_POS), "yaw-rate lag T_r"),
+        FieldSpec(
+            "max_deceleration",
+            "max_deceleration",
+            Number("m/s^2", **_POS, maximum=lim.MAX_DECELERATION),
+            "braking deceleration a",
+        ),
+        FieldSpec("surge_time_constant", "surge_time_constant", Number("s", **_TIME), "surge lag T_u"),
+        FieldSpec("yaw_time_constant", "yaw_time_constant", Number("s", **_TIME), "yaw-rate lag T_r"),
         FieldSpec("dynamics", "dynamics", String(DYNAMICS_MODELS), "dynamics model"),
     ),
     doc="physical and control limits of one craft; omitted fields take the Otter-class defaults",
@@ -770,13 +824,22 @@ VESSEL_SCHEMA = Obj(
     VesselSpec,
     (
         FieldSpec("params", "params", VESSEL_PARAMS_SCHEMA, "craft parameters (default: Otter-class USV)"),
-        FieldSpec("along_offset", "along_offset", Number("m"), "formation along-track offset m_i, + ahead"),
-        FieldSpec("lateral_offset", "lateral_offset", Number("m"), "formation lateral offset d_i, + to port"),
-        FieldSpec("start_gamma", "start_gamma", Number("m"), "path parameter of the start point"),
+        FieldSpec(
+            "along_offset", "along_offset", Number("m", **_OFFSET), "formation along-track offset m_i, + ahead"
+        ),
+        FieldSpec(
+            "lateral_offset", "lateral_offset", Number("m", **_OFFSET), "formation lateral offset d_i, + to port"
+        ),
+        FieldSpec(
+            "start_gamma",
+            "start_gamma",
+            Number("m", minimum=-lim.MAX_PATH_LENGTH, maximum=lim.MAX_PATH_LENGTH),
+            "path parameter of the start point",
+        ),
         FieldSpec(
             "start_speed",
             "start_speed",
-            Nullable(Number("m/s", **_NONNEG)),
+            Nullable(Number("m/s", **_NONNEG, maximum=lim.MAX_SPEED)),
             "initial surge speed; null = mission",
         ),
     ),
@@ -794,7 +857,10 @@ PATH_SCHEMA = Obj(
             required=True,
         ),
         FieldSpec(
-            "fillet_radius", "fillet_radius", Number("m", **_NONNEG), "fillet radius at interior waypoints"
+            "fillet_radius",
+            "fillet_radius",
+            Number("m", **_NONNEG, maximum=lim.MAX_PATH_LENGTH),
+            "fillet radius at interior waypoints",
         ),
     ),
     doc="the nominal path p0: straight legs joined by circular fillets",
@@ -825,8 +891,19 @@ LEG_SCHEMA = Obj(
             "leg duration (s) or 'inf'; the last leg may omit it",
             required=True,
         ),
-        FieldSpec("speed", "speed", Number("m/s", **_NONNEG), "speed over ground v", required=True),
-        FieldSpec("turn_rate_deg_s", "turn_rate", Angle("deg/s"), "turn rate omega, + counter-clockwise"),
+        FieldSpec(
+            "speed",
+            "speed",
+            Number("m/s", **_NONNEG, maximum=lim.MAX_SPEED),
+            "speed over ground v",
+            required=True,
+        ),
+        FieldSpec(
+            "turn_rate_deg_s",
+            "turn_rate",
+            Angle("deg/s", max_abs=lim.MAX_TURN_RATE_DEG_S),
+            "turn rate omega, + counter-clockwise",
+        ),
     ),
     doc="one motion leg of constant speed and turn rate",
 )
@@ -842,7 +919,7 @@ DYNAMIC_SCHEMA = Obj(
             "initial heading, counter-clockwise from east",
             required=True,
         ),
-        FieldSpec("radius", "radius", Number("m", **_POS), "collision radius R_ob", required=True),
+        FieldSpec("radius", "radius", Number("m", **_SIZE), "collision radius R_ob", required=True),
         FieldSpec(
             "legs",
             "legs",
@@ -858,9 +935,16 @@ DYNAMIC_SCHEMA = Obj(
 RADAR_SCHEMA = Obj(
     RadarParams,
     (
-        FieldSpec("max_range", "max_range", Number("m", **_POS), "detection range R_s"),
-        FieldSpec("period", "period", Number("s", **_POS), "scan period"),
-        FieldSpec("noise_sigma", "noise_sigma", Number("m", **_NONNEG), "position noise std per axis"),
+        FieldSpec(
+            "max_range", "max_range", Number("m", **_POS, maximum=lim.MAX_RADAR_RANGE), "detection range R_s"
+        ),
+        FieldSpec("period", "period", Number("s", **_TIME), "scan period"),
+        FieldSpec(
+            "noise_sigma",
+            "noise_sigma",
+            Number("m", **_NONNEG, maximum=lim.MAX_SIZE),
+            "position noise std per axis (0 = exact fixes)",
+        ),
         FieldSpec(
             "detection_probability",
             "detection_probability",
@@ -887,7 +971,12 @@ COMMS_SCHEMA = Obj(
             Number("", minimum=0.0, maximum=1.0, exclusive_max=True),
             "message loss probability, in [0, 1)",
         ),
-        FieldSpec("delay_steps", "delay_steps", Integer(0, "decision steps"), "delivery delay"),
+        FieldSpec(
+            "delay_steps",
+            "delay_steps",
+            Integer(0, "decision steps", maximum=lim.MAX_DELAY_STEPS),
+            "delivery delay",
+        ),
     ),
     doc="communication between team members",
 )
@@ -913,31 +1002,48 @@ SCENARIO_SCHEMA = Obj(
             ListOf(DYNAMIC_SCHEMA, 0, MAX_OBSTACLES, "dynamic obstacles"),
             "moving vessels",
         ),
-        FieldSpec("mission_speed", "mission_speed", Number("m/s", **_POS), "team speed along the path v_L"),
+        FieldSpec(
+            "mission_speed", "mission_speed", Number("m/s", **_SPEED), "team speed along the path v_L"
+        ),
         FieldSpec("radar", "radar", RADAR_SCHEMA, "radar settings"),
         FieldSpec("comms", "comms", COMMS_SCHEMA, "communication settings"),
-        FieldSpec("decision_period", "decision_period", Number("s", **_POS), "env step length dt"),
-        FieldSpec("substeps", "substeps", Integer(1), "integration sub-steps per env step"),
-        FieldSpec("max_steps", "max_steps", Integer(1, "env steps"), "truncation limit"),
         FieldSpec(
-            "goal_tolerance", "goal_tolerance", Number("m", **_POS), "finish when gamma >= L - tolerance"
+            "decision_period",
+            "decision_period",
+            Number("s", **_POS, maximum=lim.MAX_DECISION_PERIOD),
+            "env step length dt",
+        ),
+        FieldSpec(
+            "substeps",
+            "substeps",
+            Integer(1, maximum=lim.MAX_SUBSTEPS),
+            "integration sub-steps per env step",
+        ),
+        FieldSpec(
+            "max_steps",
+            "max_steps",
+            Integer(1, "env steps", maximum=lim.MAX_EPISODE_STEPS),
+            "truncation limit",
+        ),
+        FieldSpec(
+            "goal_tolerance", "goal_tolerance", Number("m", **_SIZE), "finish when gamma >= L - tolerance"
         ),
         FieldSpec(
             "start_position_jitter",
             "start_position_jitter",
-            Number("m", **_NONNEG),
+            Number("m", **_NONNEG, maximum=lim.MAX_SIZE),
             "std of the start-position perturbation",
         ),
         FieldSpec(
             "start_heading_jitter_deg",
             "start_heading_jitter",
-            Angle("deg", **_NONNEG),
+            Angle("deg", **_NONNEG, max_abs=180.0),
             "std of the start-heading perturbation",
         ),
         FieldSpec(
             "obstacle_position_jitter",
             "obstacle_position_jitter",
-            Number("m", **_NONNEG),
+            Number("m", **_NONNEG, maximum=lim.MAX_SIZE),
             "std of the dynamic-obstacle start perturbation",
         ),
     ),
@@ -1191,7 +1297,15 @@ def read_scenario_data(path: str | os.PathLike[str]) -> Any:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ScenarioFileError(source, [f"{source}: not UTF-8 text (byte {exc.start})"]) from None
-    data = _parse_yaml(text, source) if fmt == "yaml" else _parse_json(text, source)
+    try:
+        (lim.check_yaml_structure if fmt == "yaml" else lim.check_json_structure)(text, source)
+        data = _parse_yaml(text, source) if fmt == "yaml" else _parse_json(text, source)
+    except lim.LimitError as exc:
+        raise ScenarioFileError(source, [exc.problem]) from None
+    except RecursionError:  # pragma: no cover - the structure check refuses deep nesting first
+        raise ScenarioFileError(
+            source, [f"{source}: nested too deeply; the limit is {lim.MAX_NESTING} levels"]
+        ) from None
     if data is None:
         raise ScenarioFileError(
             source, [f"{source}: {_ROOT}: the file is empty; expected a mapping of scenario fields"]

@@ -11,10 +11,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from marine_cas_env.core.comms import CommsParams
 from marine_cas_env.core.obstacles import ObstacleLeg
 from marine_cas_env.core.sensor import RadarParams
 from marine_cas_env.core.vessel import VesselParams
+from marine_cas_env.scenarios import limits as lim
 
 Point = tuple[float, float]
 
@@ -135,13 +138,38 @@ class Scenario:
             value = getattr(self, name)
             if not (ok and math.isfinite(value)):
                 raise ValueError(f"scenario {self.name!r}: invalid {name} = {value!r}")
-        if not (isinstance(self.substeps, int) and self.substeps >= 1):
+        for name, top in (("substeps", lim.MAX_SUBSTEPS), ("max_steps", lim.MAX_EPISODE_STEPS)):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= top):
+                raise ValueError(
+                    f"scenario {self.name!r}: {name} must be an integer in [1, {top}] "
+                    f"(docs/reliability.md, limits), got {value!r}"
+                )
+        for name, top in (
+            ("mission_speed", lim.MAX_SPEED),
+            ("decision_period", lim.MAX_DECISION_PERIOD),
+        ):
+            if getattr(self, name) > top:
+                raise ValueError(
+                    f"scenario {self.name!r}: {name} must be <= {top:g} (docs/reliability.md, limits), "
+                    f"got {getattr(self, name)!r}"
+                )
+        groups = [("path.waypoints", self.path.waypoints)]
+        groups += [(f"static_obstacles[{k}].vertices", o.vertices) for k, o in enumerate(self.static_obstacles)]
+        groups.append(("dynamic_obstacles[].position", [o.position for o in self.dynamic_obstacles]))
+        for what, pts in groups:
+            a = np.asarray(pts, dtype=float)
+            if a.size and not (np.isfinite(a).all() and np.abs(a).max() <= lim.MAX_COORDINATE):
+                raise ValueError(
+                    f"scenario {self.name!r}: {what}: every coordinate must be finite with |x|, |y| <= "
+                    f"{lim.MAX_COORDINATE:g} m (docs/reliability.md, limits)"
+                )
+        w = np.asarray(self.path.waypoints, dtype=float)
+        length = float(np.hypot(*np.diff(w, axis=0).T).sum())
+        if length > lim.MAX_PATH_LENGTH:
             raise ValueError(
-                f"scenario {self.name!r}: substeps must be an integer >= 1, got {self.substeps!r}"
-            )
-        if not (isinstance(self.max_steps, int) and self.max_steps >= 1):
-            raise ValueError(
-                f"scenario {self.name!r}: max_steps must be an integer >= 1, got {self.max_steps!r}"
+                f"scenario {self.name!r}: path.waypoints: the legs add up to {length:.6g} m; the limit is "
+                f"{lim.MAX_PATH_LENGTH:g} m (docs/reliability.md, limits)"
             )
         for i, v in enumerate(self.vessels):
             if self.mission_speed > v.params.max_speed:
