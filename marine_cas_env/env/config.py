@@ -6,9 +6,21 @@ import math
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
+import numpy as np
+
 COLLISION_MODES = ("all", "agent", "none")
 MISSING_ACTION_MODES = ("hold", "raise")
 OUT_OF_BOUNDS_MODES = ("raise", "clip")
+
+
+def _is_real(value: Any) -> bool:
+    """A real number: int, float or a numpy scalar of those; not bool, str, complex or None."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def _is_int(value: Any) -> bool:
+    """An integer (Python or numpy), not a bool."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
 @dataclass(frozen=True)
@@ -34,7 +46,7 @@ class RewardWeights:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
+            if not (_is_real(value) and math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"reward weight {f.name!r} must be a finite number >= 0, got {value!r}")
 
     def as_dict(self) -> dict[str, float]:
@@ -95,36 +107,45 @@ class EnvConfig:
         def fail(name: str, expected: str) -> None:
             raise ValueError(f"invalid config {name}={getattr(self, name)!r}: expected {expected}")
 
-        if self.tracker not in TRACKERS:
-            fail("tracker", f"one of {sorted(TRACKERS)}")
+        def number(name: str, ok: Any, expected: str, optional: bool = False) -> None:
+            # A real number (bool, str, complex refused) for which ``ok(value)`` holds.
+            value = getattr(self, name)
+            if optional and value is None:
+                return
+            if not (_is_real(value) and math.isfinite(value) and ok(float(value))):
+                fail(name, ("None or " if optional else "") + expected)
+
+        def choice(name: str, choices: Any, optional: bool = False) -> None:
+            value = getattr(self, name)
+            if optional and value is None:
+                return
+            if not (isinstance(value, str) and value in choices):
+                fail(name, ("None or " if optional else "") + f"one of {sorted(choices)}")
+
+        choice("tracker", TRACKERS)
         for name in ("n_obstacle_slots", "n_teammate_slots", "n_sectors"):
             value = getattr(self, name)
-            if not (isinstance(value, int) and not isinstance(value, bool) and value >= 0):
+            if not (_is_int(value) and value >= 0):
                 fail(name, "an integer >= 0")
-        if not (math.isfinite(self.sector_range) and self.sector_range > 0):
-            fail("sector_range", "a number > 0 (m)")
-        if self.collision_ends not in COLLISION_MODES:
-            fail("collision_ends", f"one of {COLLISION_MODES}")
-        if self.missing_action not in MISSING_ACTION_MODES:
-            fail("missing_action", f"one of {MISSING_ACTION_MODES}")
-        if self.out_of_bounds not in OUT_OF_BOUNDS_MODES:
-            fail("out_of_bounds", f"one of {OUT_OF_BOUNDS_MODES}")
-        if not (math.isfinite(self.near_miss_distance) and self.near_miss_distance > 0):
-            fail("near_miss_distance", "a number > 0 (m)")
-        if self.max_steps is not None and not (isinstance(self.max_steps, int) and self.max_steps >= 1):
+        number("sector_range", lambda x: x > 0, "a number > 0 (m)")
+        choice("collision_ends", COLLISION_MODES)
+        choice("missing_action", MISSING_ACTION_MODES)
+        choice("out_of_bounds", OUT_OF_BOUNDS_MODES)
+        number("near_miss_distance", lambda x: x > 0, "a number > 0 (m)")
+        if self.max_steps is not None and not (_is_int(self.max_steps) and self.max_steps >= 1):
             fail("max_steps", "None or an integer >= 1")
-        if self.dynamics is not None and self.dynamics not in DYNAMICS_MODELS:
-            fail("dynamics", f"None or one of {DYNAMICS_MODELS}")
-        if self.radar_noise_sigma is not None and not (self.radar_noise_sigma >= 0):
-            fail("radar_noise_sigma", "None or a number >= 0 (m)")
-        if self.radar_range is not None and not (self.radar_range > 0):
-            fail("radar_range", "None or a number > 0 (m)")
-        if self.detection_probability is not None and not (0 < self.detection_probability <= 1):
-            fail("detection_probability", "None or a number in (0, 1]")
+        choice("dynamics", DYNAMICS_MODELS, optional=True)
+        number("radar_noise_sigma", lambda x: x >= 0, "a number >= 0 (m)", optional=True)
+        number("radar_range", lambda x: x > 0, "a number > 0 (m)", optional=True)
+        number("detection_probability", lambda x: 0 < x <= 1, "a number in (0, 1]", optional=True)
         if not isinstance(self.reward_weights, RewardWeights):
             fail("reward_weights", "a RewardWeights or a dict of weights")
-        w, h = self.render_size
-        if not (isinstance(w, int) and isinstance(h, int) and 64 <= w <= 4096 and 64 <= h <= 4096):
+        size = self.render_size
+        if not (
+            isinstance(size, tuple)
+            and len(size) == 2
+            and all(_is_int(v) and 64 <= v <= 4096 for v in size)
+        ):
             fail("render_size", "(width, height) integers in [64, 4096]")
 
     @classmethod
@@ -144,6 +165,11 @@ class EnvConfig:
             if bad:
                 raise TypeError(f"unknown reward weight(s) {bad}; valid terms are {sorted(valid_w)}")
             kwargs["reward_weights"] = replace(RewardWeights(), **weights)
-        if "render_size" in kwargs:
-            kwargs["render_size"] = tuple(kwargs["render_size"])
+        elif weights is not None and not isinstance(weights, RewardWeights):
+            raise ValueError(
+                f"invalid config reward_weights={weights!r}: expected a RewardWeights or a dict of weights"
+            )
+        size = kwargs.get("render_size")
+        if isinstance(size, (list, tuple)):
+            kwargs["render_size"] = tuple(size)
         return cls(**kwargs)

@@ -39,6 +39,27 @@ PROJECTION_WINDOW = 60.0
 """Half-width (m of gamma) of the window searched when projecting a craft on its path."""
 
 
+def _non_real_action_type(action: Any) -> str | None:
+    """What makes ``action`` not an array of real numbers (None when it is one).
+
+    numpy would silently turn ``True`` into 1.0, ``"0.5"`` into 0.5 and drop the imaginary part
+    of a complex, so these are refused before any conversion (docs/reliability.md).
+    """
+    if isinstance(action, (str, bytes)):
+        return f"a {type(action).__name__} ({action!r})"
+    if isinstance(action, (list, tuple)):
+        items = [v for row in action for v in (row if isinstance(row, (list, tuple)) else [row])]
+        for v in items:
+            if isinstance(v, (bool, np.bool_, str, bytes, complex, np.complexfloating)) or v is None:
+                return f"the {type(v).__name__} {v!r}"
+        return None
+    kind = np.asarray(action).dtype.kind
+    if kind not in "iuf":
+        names = {"b": "bool", "c": "complex", "U": "str", "S": "bytes", "O": "object"}
+        return f"an array of dtype {names.get(kind, kind)}"
+    return None
+
+
 class MarineCASParallelEnv(ParallelEnv):
     """Cooperative path following in formation with static and moving obstacles.
 
@@ -382,11 +403,16 @@ class MarineCASParallelEnv(ParallelEnv):
                 raise ValueError(
                     f"action for agent {agent!r}, which is no longer live; live agents are {self.agents}"
                 )
-            a = np.asarray(action, dtype=float) if not isinstance(action, str) else None
-            if a is None or a.shape not in ((2,), (1, 2)):
-                shape = None if a is None else a.shape
+            bad_type = _non_real_action_type(action)
+            if bad_type is not None:
                 raise ValueError(
-                    f"action for {agent!r} has shape {shape}; expected shape (2,) = [surge, yaw-rate] in [-1, 1]"
+                    f"action for {agent!r} holds {bad_type}; expected shape (2,) of real numbers "
+                    "(float or int; not bool, str or complex) = [surge, yaw-rate] in [-1, 1]"
+                )
+            a = np.asarray(action, dtype=float)
+            if a.shape not in ((2,), (1, 2)):
+                raise ValueError(
+                    f"action for {agent!r} has shape {a.shape}; expected shape (2,) = [surge, yaw-rate] in [-1, 1]"
                 )
             values = a.ravel().tolist()
             if not all(math.isfinite(v) for v in values):

@@ -14,6 +14,13 @@ if TYPE_CHECKING:
     from marine_cas_env.tracking.bank import IMMTrackerBank
 
 
+MIN_FILTER_SIGMA = 0.1
+"""Smallest fix noise a filter assumes (m): a radar with ``noise_sigma = 0`` (exact fixes) is
+tracked as if its noise were this, which keeps the Kalman gains and covariances well
+conditioned (docs/reliability.md, "radar_noise_sigma = 0"). The CAS baseline floors its own
+IMM the same way."""
+
+
 @dataclass(frozen=True)
 class TrackerContext:
     """What a tracker factory may use to build the tracker of one craft.
@@ -28,6 +35,11 @@ class TrackerContext:
     measurement_sigma: float
     truth: TruthSource
 
+    @property
+    def filter_sigma(self) -> float:
+        """The noise the filters assume: ``max(measurement_sigma, MIN_FILTER_SIGMA)`` (m)."""
+        return max(float(self.measurement_sigma), MIN_FILTER_SIGMA)
+
 
 TrackerFactory = Callable[[TrackerContext], Tracker]
 
@@ -35,19 +47,19 @@ TrackerFactory = Callable[[TrackerContext], Tracker]
 def _imm(ctx: TrackerContext) -> Tracker:
     from marine_cas_env.tracking.imm import IMMTracker
 
-    return IMMTracker(ctx.sensor_range, ctx.measurement_sigma)
+    return IMMTracker(ctx.sensor_range, ctx.filter_sigma)
 
 
 def _imm_filterpy(ctx: TrackerContext) -> Tracker:
     from marine_cas_env.tracking.imm_filterpy import FilterpyIMMTracker
 
-    return FilterpyIMMTracker(ctx.sensor_range, ctx.measurement_sigma)
+    return FilterpyIMMTracker(ctx.sensor_range, ctx.filter_sigma)
 
 
 TRACKERS: dict[str, TrackerFactory] = {
     "imm": _imm,
     "imm_filterpy": _imm_filterpy,
-    "kf": lambda ctx: CVKalmanTracker(ctx.sensor_range, ctx.measurement_sigma),
+    "kf": lambda ctx: CVKalmanTracker(ctx.sensor_range, ctx.filter_sigma),
     "truth": lambda ctx: TruthTracker(ctx.truth, ctx.sensor_range),
 }
 """Trackers by name: ``imm`` (batched IMM of EKFs, SPEC 4.1, the default), ``imm_filterpy``
@@ -71,7 +83,7 @@ def make_tracker(name: str, context: TrackerContext) -> Tracker:
 def _imm_bank(ctx: TrackerContext, n_craft: int) -> IMMTrackerBank:
     from marine_cas_env.tracking.bank import IMMTrackerBank
 
-    return IMMTrackerBank(n_craft, ctx.sensor_range, ctx.measurement_sigma)
+    return IMMTrackerBank(n_craft, ctx.sensor_range, ctx.filter_sigma)
 
 
 BANKS: dict[str, Callable[[TrackerContext, int], IMMTrackerBank]] = {"imm": _imm_bank}
