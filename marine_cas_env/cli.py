@@ -195,6 +195,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (CLIError, ValueError) as exc:
         print(f"marine-cas: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        print(f"marine-cas: error: {os_error_text(exc)}", file=sys.stderr)
+        return 1
+
+
+def os_error_text(exc: OSError) -> str:
+    """One line for an I/O error (read-only or full disk, missing permission): what and where.
+
+    Everything written before the error is durable (records are fsync'ed one by one and files
+    replaced atomically), so rerunning the same command resumes (docs/reliability.md).
+    """
+    where = f" ({exc.filename})" if exc.filename else ""
+    return f"I/O error: {exc.strerror or exc}{where}; fix it and rerun the same command to resume"
 
 
 if __name__ == "__main__":

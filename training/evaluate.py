@@ -56,6 +56,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any, Literal
 
+from training.run_lock import locked_out_dir
+
 Record = dict[str, Any]
 """One line of ``episodes.jsonl``."""
 
@@ -775,6 +777,7 @@ def _plot_worst(
         env.close()
 
 
+@locked_out_dir
 def evaluate(
     suite: str,
     policy: str,
@@ -927,6 +930,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        from marine_cas_env.cli import os_error_text
+
+        print(f"{parser.prog}: error: {os_error_text(exc)}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":
