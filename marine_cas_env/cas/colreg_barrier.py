@@ -85,7 +85,8 @@ def port_barrier(
         raise ValueError(f"path_tangent must be a finite non-zero vector, got {t.tolist()}")
     t = t / norm
     n = np.array([-t[1], t[0]])  # port (left) normal
-    anchor = pts[int(np.argmax((pts - c) @ n))]
+    rel = pts - c
+    anchor = pts[int(np.argmax(rel[:, 0] * n[0] + rel[:, 1] * n[1]))]  # no BLAS: thread-count independent
     near = anchor - params.overlap * n
     far = anchor + params.length * n
     w = params.half_width * t

@@ -94,6 +94,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from marine_cas_env.cas import dense
 from marine_cas_env.cas.panel_kernels import PanelTerms, panel_terms_reusing, refined_sources
 from marine_cas_env.cas.panel_kernels import panel_terms as _panel_terms
 from marine_cas_env.core.geometry import (
@@ -701,14 +702,14 @@ class HarmonicField:
         if terms is None:
             terms = PanelTerms(*_panel_terms(points, pan.start, pan.end))
         # kern = log_ratio (n . t_j) + beta (n . n_L,j), built in place (same operations).
-        kern = nrm @ pan.tangent.T
+        kern = dense.outer2(nrm, pan.tangent)
         kern *= terms.log_ratio
-        normal_part = nrm @ pan.left_normal.T
+        normal_part = dense.outer2(nrm, pan.left_normal)
         normal_part *= terms.beta
         kern += normal_part
         q = np.arange(len(points))
         kern[q, owner] = 0.0
-        vn = INV_2PI * (kern @ self.strengths) + 0.5 * self.strengths[owner]
+        vn = INV_2PI * dense.matvec(kern, self.strengths) + 0.5 * self.strengths[owner]
         d = points - self.goal
         vg = (INV_2PI * self.sink_strength / np.einsum("ij,ij->i", d, d))[:, None] * d + self.stream
         return vn + np.einsum("ij,ij->i", vg, nrm)
@@ -735,9 +736,9 @@ class HarmonicField:
         terms = panel_terms_reusing(c, pan.start, pan.end, previous, source, source)
         nl = pan.left_normal
         # A_ij = (1 / 2 pi) [log_ratio_ij (n_i . t_j) + beta_ij (n_i . n_L,j)], built in place.
-        matrix = pan.normal @ pan.tangent.T
+        matrix = dense.outer2(pan.normal, pan.tangent)
         matrix *= terms.log_ratio
-        normal_part = pan.normal @ nl.T
+        normal_part = dense.outer2(pan.normal, nl)
         normal_part *= terms.beta
         matrix += normal_part
         matrix *= INV_2PI
@@ -747,8 +748,9 @@ class HarmonicField:
         rhs = [np.ones(n), b_g]
         with_stream = bool(np.any(self.stream != 0.0))
         if with_stream:
-            rhs.append(pan.normal @ self.stream)
-        sol = np.linalg.solve(matrix, np.column_stack(rhs))
+            rhs.append(dense.dot2(pan.normal, self.stream))
+        # Thread-count independent solve (docs/reliability.md); LAPACK's gesv is not.
+        sol = dense.solve(matrix, np.column_stack(rhs))
         x1, xg = sol[:, 0], sol[:, 1]
         xu = sol[:, 2] if with_stream else np.zeros(n)
         s1 = float(pan.length @ x1)
@@ -809,7 +811,7 @@ class HarmonicField:
         v = (INV_2PI * self.sink_strength / r2)[:, None] * d + self.stream
         if self.panels.count:
             log_ratio, beta = _panel_terms(q, self.panels.start, self.panels.end)
-            v += log_ratio @ self._lt + beta @ self._ln
+            v += dense.mat_n2(log_ratio, self._lt) + dense.mat_n2(beta, self._ln)
         return v
 
     def potential(self, points: ArrayLike) -> FloatArray:
@@ -821,12 +823,12 @@ class HarmonicField:
             q = p[lo : lo + _CHUNK]
             d = q - self.goal
             r2 = np.maximum(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1], _TINY_R2)
-            phi = INV_2PI * self.sink_strength * 0.5 * np.log(r2) + q @ self.stream
+            phi = INV_2PI * self.sink_strength * 0.5 * np.log(r2) + dense.dot2(q, self.stream)
             if pan.count:
                 terms = _panel_potential_terms(
                     q, pan.start, pan.end, pan.tangent, pan.left_normal, pan.length
                 )
-                phi += INV_2PI * (terms @ self.strengths)
+                phi += INV_2PI * dense.matvec(terms, self.strengths)
             out[lo : lo + _CHUNK] = phi
         return out
 

@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from marine_cas_env.cas import dense
 from marine_cas_env.cas.panel_kernels import TINY_R2, panel_terms_rows
 
 if TYPE_CHECKING:
@@ -53,7 +54,7 @@ def field_velocity_one(field: HarmonicField, px: float, py: float) -> tuple[floa
     rows = field.panel_rows
     if rows is not None:
         log_ratio, beta = panel_terms_rows(px, py, *rows)
-        w = log_ratio @ field._lt + beta @ field._ln
+        w = dense.matmul(log_ratio, field._lt) + dense.matmul(beta, field._ln)
         vx = vx + float(w[0, 0])
         vy = vy + float(w[0, 1])
     return vx, vy
