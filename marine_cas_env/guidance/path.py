@@ -640,19 +640,23 @@ class SampledPath(Path):
       length, ``kappa_k = wrap(psi_k - psi_{k-1}) / ((l_{k-1} + l_k) / 2)``; at the end vertices the
       neighbouring interior value (0 for a single segment); ``kappa(s)`` interpolates the vertex
       values linearly in s. For a circle of radius R sampled with chord c this gives
-      ``2 asin(c / 2R) / c ~ 1/R (1 + c^2 / 24 R^2)``.
+      ``2 asin(c / 2R) / c ~ 1/R (1 + c^2 / 24 R^2)``. A path that knows its curvature exactly
+      (:func:`formation_path`) passes it as ``curvature`` instead.
 
     Args:
         points: (P, 2) vertices (m), P >= 2, finite, no two consecutive equal.
         s: (P,) parameters, strictly increasing from 0; default the cumulative chord length
             (then ``h = 1``).
+        curvature: optional (P,) curvature at the vertices (1/m), used instead of the estimate.
 
     Raises:
         ValueError: wrong shapes, fewer than 2 points, NaN / inf, repeated consecutive points,
             ``s`` not strictly increasing or not starting at 0.
     """
 
-    def __init__(self, points: ArrayLike, s: ArrayLike | None = None) -> None:
+    def __init__(
+        self, points: ArrayLike, s: ArrayLike | None = None, curvature: ArrayLike | None = None
+    ) -> None:
         xy = np.array(points, dtype=float)
         if xy.ndim != 2 or xy.shape[1] != 2:
             raise ValueError(f"points must have shape (P, 2), got {xy.shape}")
@@ -692,6 +696,10 @@ class SampledPath(Path):
             kv[1:-1] = dpsi / (0.5 * (seg_len[:-1] + seg_len[1:]))
             kv[0] = kv[1]
             kv[-1] = kv[-2]
+        if curvature is not None:
+            kv = np.array(curvature, dtype=float)
+            if kv.shape != (xy.shape[0],) or not np.all(np.isfinite(kv)):
+                raise ValueError(f"curvature must be ({xy.shape[0]},) finite values like the points")
 
         self._xy = xy
         self._xy.flags.writeable = False
@@ -838,6 +846,16 @@ def formation_path(
     ``h_i = |dp_i/dgamma| = sqrt((1 - d_i kappa)^2 + (m_i kappa)^2)`` (1 on straight legs). The
     returned path estimates it per segment as chord length / delta gamma.
 
+    Curvature (docs/reliability.md, "Formation-path curvature"): on a piece of the base with
+    constant ``kappa`` the offset curve turns at ``dpsi_i/dgamma = kappa`` while moving
+    ``h_i`` metres per unit gamma, so its curvature is exactly ``kappa_i = kappa / h_i``; this is
+    what :meth:`SampledPath.curvature` returns (not a finite-difference estimate). Where the base
+    curvature jumps (a fillet's tangent points), an along-track offset ``m_i != 0`` gives the
+    offset curve a corner: its direction turns by ``atan2(m_i kappa, 1 - d_i kappa)`` at that
+    point (the rotating offset ``m_i t0`` starts to swing). That corner is a heading step of the
+    path, not a curvature: ``|kappa_i| <= max |kappa| / (1 - d_i kappa)`` holds everywhere, the
+    curvature of the inner parallel curve, finite because of the fold check below.
+
     All craft share the parameter gamma; the formation holds when all gammas are equal.
 
     Args:
@@ -881,4 +899,6 @@ def formation_path(
     c, s = np.cos(psi), np.sin(psi)
     p0 = base.point(gamma)
     pts = np.stack([p0[:, 0] + m * c - d * s, p0[:, 1] + m * s + d * c], axis=-1)
-    return SampledPath(pts, gamma)
+    # kappa_i = (dpsi_i / dgamma) / |dp_i / dgamma| = kappa h0 / (h0 h) = kappa / h.
+    h = np.hypot(fold, m * kappa)
+    return SampledPath(pts, gamma, curvature=kappa / h)
