@@ -484,3 +484,49 @@ def test_resampling_rejects_bad_spacing(l_path: WaypointPath) -> None:
         l_path.resampled(-1.0)
     with pytest.raises(ValueError, match="spacing"):
         l_path.resampled(math.nan)
+
+
+@pytest.mark.parametrize(("m", "d"), [(-20.0, 0.0), (30.0, 5.0), (-10.0, -8.0), (0.0, 6.0)])
+def test_formation_path_curvature_is_the_offset_curves_and_bounded(l_path: WaypointPath, m, d) -> None:
+    # docs/reliability.md, "Formation-path curvature": kappa_i = kappa / h_i on the arc, 0 on
+    # the legs, and |kappa_i| <= max |kappa| / (1 - d kappa) everywhere, also at the fillet's
+    # tangent points where an along-track offset gives the offset curve a corner (a heading
+    # step, not a curvature spike).
+    fp = formation_path(l_path, m, d)
+    kappa = 1.0 / L_RADIUS  # a left turn
+    h = math.hypot(1.0 - d * kappa, m * kappa)
+    g_arc = np.linspace(81.0, 80.0 + L_RADIUS * math.pi / 2 - 1.0, 25)
+    np.testing.assert_allclose(fp.curvature(g_arc), kappa / h, rtol=1e-12)
+    g_leg = np.concatenate([np.linspace(0.0, 79.0, 20), np.linspace(82.0 + L_RADIUS * math.pi / 2, fp.length, 20)])
+    np.testing.assert_array_equal(fp.curvature(g_leg), 0.0)
+    everywhere = np.abs(fp.curvature(np.linspace(0.0, fp.length, 20001)))
+    assert everywhere.max() <= kappa / (1.0 - d * kappa) * (1 + 1e-12)
+    # The heading itself is that of the offset curve: the chord directions agree with
+    # psi0 + atan2(m kappa, 1 - d kappa) inside the arc.
+    psi = np.asarray(fp.heading(g_arc), dtype=float)
+    expected = np.asarray(l_path.heading(g_arc), dtype=float) + math.atan2(m * kappa, 1.0 - d * kappa)
+    np.testing.assert_allclose(np.angle(np.exp(1j * (psi - expected))), 0.0, atol=2e-2)
+
+
+def test_curvature_feature_stays_inside_the_documented_bound() -> None:
+    # random_scenario(100005): a wide line-abreast team with along-track offsets of up to 45 m;
+    # the feature used to reach 1.52 1/m (saturated at 1) at the fillets' tangent points.
+    from baselines import make_policy
+    from marine_cas_env import parallel_env
+    from marine_cas_env.scenarios.random_gen import random_scenario
+
+    env = parallel_env(random_scenario(100005), collision_ends="none", max_steps=700)
+    bound = max(
+        float(np.max(np.abs(k) / (1.0 - v.lateral_offset * k)))
+        for v in env.scenario.vessels
+        for k in [np.asarray(env.nominal_path.curvature(env.nominal_path.parameter_grid(0.5)))]
+    )
+    i_k, i_ahead = env.observation_layout.index("own.curvature"), env.observation_layout.index("own.curvature_ahead")
+    obs, infos = env.reset(seed=0)
+    policy = make_policy("path_following", env)
+    policy.reset(seed=0)
+    worst = 0.0
+    while env.agents:
+        worst = max(worst, *(max(abs(float(o[i_k])), abs(float(o[i_ahead]))) for o in obs.values()))
+        obs, _, _, _, infos = env.step(policy.act(obs, infos))
+    assert 0.0 < worst <= bound * (1 + 1e-6), (worst, bound)
