@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -150,3 +151,187 @@ def test_impossible_parameters() -> None:
                 vessels=(VesselSpec(), VesselSpec(lateral_offset=1.0)),
             )
         ).reset(seed=0)
+
+
+# ---- issue 14: bounded inputs (docs/reliability.md has the table of these cases) -------------
+
+
+@pytest.mark.parametrize(
+    ("vertices", "match"),
+    [
+        ([[80, 20], [100, 20], [90, 30], [100, 40], [80, 40], [90, 30]], r"touches itself at \[90(\.0)?, 30"),
+        ([[0, 0], [10, 0], [10, 0], [10, 10], [0, 10]], "vertex 2 repeats vertex 1"),
+        ([[0, 0], [10, 0], [5, 0], [5, 5]], "crosses or touches itself"),  # a spike back along itself
+        ([[0, 0], [10, 0], [10, 10], [10, 5], [0, 5]], "crosses or touches itself"),  # collinear overlap
+        ([[0, 0], [10, 10], [10, 0], [0, 10]], "crosses or touches itself"),  # a bow tie
+    ],
+)
+def test_non_simple_polygons_are_refused(vertices, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        StaticObstacle(0, vertices)
+
+
+def test_collinear_vertices_in_a_row_are_fine() -> None:
+    assert StaticObstacle(0, [[0, 0], [5, 0], [10, 0], [10, 10], [0, 10]]).vertices.shape == (5, 2)
+
+
+def _fig1_dict() -> dict:
+    import json
+
+    from marine_cas_env.scenarios import get_scenario
+    from marine_cas_env.scenarios.io import scenario_to_dict
+
+    return json.loads(json.dumps(scenario_to_dict(get_scenario("paper_fig1"))))
+
+
+def _write(tmp_path, data, name="s.json") -> str:
+    import json
+
+    path = tmp_path / name
+    path.write_text(data if isinstance(data, str) else json.dumps(data))
+    return str(path)
+
+
+@pytest.mark.timeout(120)
+def test_ten_thousand_vertex_polygon_validates(tmp_path) -> None:
+    from marine_cas_env.scenarios.io import MAX_POINTS, validate_file
+
+    data = _fig1_dict()
+    t = np.linspace(0.0, 2.0 * np.pi, MAX_POINTS, endpoint=False)
+    r = 30.0 * (1.0 + 0.3 * np.sin(7.0 * t))
+    data["static_obstacles"][0]["vertices"] = np.column_stack([600 + r * np.cos(t), 600 + r * np.sin(t)]).tolist()
+    assert validate_file(_write(tmp_path, data)) == []  # took minutes with the O(V^2) check
+    data["static_obstacles"][0]["vertices"][5000] = data["static_obstacles"][0]["vertices"][7]  # pinch
+    (problem,) = validate_file(_write(tmp_path, data))
+    assert "static_obstacles[0].vertices" in problem and "not simple" in problem
+
+
+@pytest.mark.parametrize(
+    ("mutate", "field", "fragment"),
+    [
+        (lambda d: d["path"]["waypoints"].__setitem__(1, [1e15, 0.0]), "path.waypoints[1][0]", "|x| <= 1e+06 m"),
+        (lambda d: d.__setitem__("substeps", 10**9), "substeps", "<= 1000"),
+        (lambda d: d.__setitem__("max_steps", 10**9), "max_steps", "<= 1000000"),
+        (lambda d: d["dynamic_obstacles"][0].__setitem__("position", [1e308, 0.0]), "dynamic_obstacles[0].position[0]", "|x| <= 1e+06 m"),
+        (lambda d: d["static_obstacles"][0]["vertices"].__setitem__(0, [0.0, -2e6]), "static_obstacles[0].vertices[0][1]", "|y| <= 1e+06 m"),
+        (lambda d: d["dynamic_obstacles"][0]["legs"][0].__setitem__("speed", 1e6), "dynamic_obstacles[0].legs[0].speed", "<= 50 (m/s)"),
+        (lambda d: d["dynamic_obstacles"][0]["legs"][0].__setitem__("turn_rate_deg_s", -1e4), "dynamic_obstacles[0].legs[0].turn_rate_deg_s", "|value| <= 360"),
+        (lambda d: d["vessels"][0]["params"].__setitem__("max_speed", 1e9), "vessels[0].params.max_speed", "<= 50 (m/s)"),
+        (lambda d: d["vessels"][0]["params"].__setitem__("radius", 1e9), "vessels[0].params.radius", "<= 10000 (m)"),
+        (lambda d: d.__setitem__("decision_period", 1e6), "decision_period", "<= 60 (s)"),
+        (lambda d: d["radar"].__setitem__("max_range", 1e12), "radar.max_range", "<= 100000 (m)"),
+        (lambda d: d["comms"].__setitem__("delay_steps", 10**8), "comms.delay_steps", "<= 1000"),
+        (lambda d: d["path"].__setitem__("waypoints", [[-9e5, 0.0], [9e5, 0.0], [-9e5, 1.0]]), "path.waypoints", "the limit is 1e+06 m"),
+        (lambda d: d.__setitem__("max_steps", True), "max_steps", "found the boolean true"),
+    ],
+)
+def test_magnitude_limits_name_file_field_and_limit(tmp_path, mutate, field, fragment) -> None:
+    from marine_cas_env.scenarios.io import ScenarioFileError, load_scenario, validate_file
+
+    data = _fig1_dict()
+    mutate(data)
+    path = _write(tmp_path, data)
+    problems = validate_file(path)
+    assert any(p.startswith(f"{path}: {field}: ") and fragment in p for p in problems), problems
+    with pytest.raises(ScenarioFileError):
+        load_scenario(path)
+
+
+@pytest.mark.parametrize(
+    ("name", "text", "fragment"),
+    [
+        ("deep.yaml", "name: " + "[" * 5000 + "]" * 5000 + "\n", "nested deeper than 32 levels"),
+        ("deep.json", '{"name": ' + "[" * 5000 + "]" * 5000 + "}", "nested deeper than 32 levels"),
+        ("deep_map.yaml", "".join("  " * k + f"k{k}:\n" for k in range(200)) + "  " * 200 + "x: 1\n", "nested deeper"),
+        (
+            "bomb.yaml",
+            "a: &a [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]\n"
+            + "".join(f"{chr(98 + i)}: &{chr(98 + i)} [" + ", ".join([f"*{chr(97 + i)}"] * 10) + "]\n" for i in range(9)),
+            "expands to more than 1000000 values",
+        ),
+    ],
+)
+def test_structure_limits_before_parsing(tmp_path, name, text, fragment) -> None:
+    import subprocess
+    import sys
+
+    from marine_cas_env.scenarios.io import validate_file
+
+    path = _write(tmp_path, text, name)
+    (problem,) = validate_file(path)
+    assert problem.startswith(f"{path}: line ") and fragment in problem and "the limit is" in problem
+    # The CLI gives one line, no RecursionError traceback, for validate and run alike.
+    for args in (["validate", path], ["run", "--scenario", path, "--out", str(tmp_path / "run")]):
+        proc = subprocess.run(
+            [sys.executable, "-m", "marine_cas_env.cli", *args], capture_output=True, text=True, timeout=120
+        )
+        assert proc.returncode != 0 and "Traceback" not in proc.stderr and "RecursionError" not in proc.stderr
+        assert fragment in proc.stdout + proc.stderr
+
+
+def test_programmatic_scenarios_obey_the_limits_too() -> None:
+    base = Scenario(name="ok", description="", path=PathSpec(((0.0, 0.0), (100.0, 0.0))), vessels=(VesselSpec(),))
+    import dataclasses
+
+    with pytest.raises(ValueError, match=r"substeps must be an integer in \[1, 1000\]"):
+        dataclasses.replace(base, substeps=10**9)
+    with pytest.raises(ValueError, match="substeps"):
+        dataclasses.replace(base, substeps=True)
+    with pytest.raises(ValueError, match=r"path.waypoints: every coordinate must be finite with \|x\|, \|y\| <= 1e\+06"):
+        dataclasses.replace(base, path=PathSpec(((0.0, 0.0), (1e15, 0.0))))
+
+
+@pytest.mark.parametrize("tracker", ["imm", "imm_filterpy", "kf", "truth"])
+def test_radar_noise_sigma_zero_works(tracker) -> None:
+    env = parallel_env("paper_fig1", radar_noise_sigma=0.0, tracker=tracker)
+    obs, _ = env.reset(seed=0)
+    for _ in range(20):
+        obs, *_ = env.step(zeros(env))
+    assert all(np.isfinite(o).all() for o in obs.values())
+    assert env.scenario.radar.noise_sigma == 0.0  # the radar is exact; the filters assume 0.1 m
+
+
+@pytest.mark.parametrize(
+    ("bad", "what"),
+    [
+        (np.array([True, False]), "dtype bool"),
+        ([True, 0.5], "the bool True"),
+        (np.array([0.5 + 1j, 0.0]), "dtype complex"),
+        ([0.5, 1j], "the complex 1j"),
+        (["0.5", "0.1"], "the str '0.5'"),
+        (np.array(["0.5", "0.1"]), "dtype str"),
+        ("0.5", "a str"),
+        ([None, 0.5], "the NoneType None"),
+    ],
+)
+def test_actions_of_the_wrong_type_are_refused(env, bad, what) -> None:
+    with pytest.raises(ValueError, match=rf"action for 'asc_0' holds .*{re.escape(what)}.*not bool, str or complex"):
+        env.step({**zeros(env), "asc_0": bad})
+
+
+def test_integer_and_numpy_actions_are_fine(env) -> None:
+    env.step({"asc_0": [1, 0], "asc_1": np.array([0, -1], dtype=np.int64), "asc_2": np.float32([0.5, 0.5])})
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"max_steps": True}, "invalid config max_steps=True"),
+        ({"n_sectors": True}, "invalid config n_sectors=True"),
+        ({"reward_weights": {"progress": True}}, "reward weight 'progress'"),
+        ({"reward_weights": 3}, "invalid config reward_weights=3"),
+        ({"sector_range": "100"}, "invalid config sector_range='100'"),
+        ({"sector_range": True}, "invalid config sector_range=True"),
+        ({"near_miss_distance": 1j}, "invalid config near_miss_distance=1j"),
+        ({"render_size": 5}, "invalid config render_size=5"),
+        ({"render_size": (640.0, 640)}, r"invalid config render_size=\(640.0, 640\)"),
+        ({"tracker": ["imm"]}, r"invalid config tracker=\['imm'\]"),
+        ({"dynamics": ["otter"]}, r"invalid config dynamics=\['otter'\]"),
+        ({"radar_noise_sigma": "1"}, "invalid config radar_noise_sigma='1'"),
+        ({"radar_noise_sigma": -1.0}, "invalid config radar_noise_sigma=-1.0"),
+        ({"detection_probability": False}, "invalid config detection_probability=False"),
+    ],
+)
+def test_config_type_errors_name_the_option(kwargs, match) -> None:
+    with pytest.raises(ValueError, match=match):
+        parallel_env("paper_fig1", **kwargs)
