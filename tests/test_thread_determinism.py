@@ -5,7 +5,8 @@ workers) and one with them unset, roll out ``cas`` and ``velocity_obstacle`` on 
 scenarios, a sample of Imazu problems and 20 random scenarios (short rollouts that include
 panel solves) and the long rollout that diverged before (``tests/thread_probe.py``), and must
 give bit-identical fingerprints. The panel kernels are also checked on
-their own at sizes past every OpenBLAS threading threshold, with 1 and 4 threads. The local
+their own at sizes past every OpenBLAS threading threshold, with 1 and 4 threads, both with
+thread control and with the numpy fallbacks. The local
 against Ray comparison with ``cas`` is in ``test_ray_cas_equals_local``.
 """
 
@@ -46,7 +47,9 @@ def _run_pair(args: list[str], settings: tuple[str | None, str | None]) -> list[
 
 
 def test_rollouts_identical_with_one_thread_and_default() -> None:
-    one, default = _run_pair([sys.executable, "-m", "tests.thread_probe", "--steps", "30"], ("1", None))
+    # "unset" is OpenBLAS's default, one thread per core; on a one-core machine ask for 4.
+    other = None if (os.cpu_count() or 1) >= 2 else "4"
+    one, default = _run_pair([sys.executable, "-m", "tests.thread_probe", "--steps", "30"], ("1", other))
     a, b = json.loads(one), json.loads(default)
     assert a["_panel_solves"] > 20  # the CAS re-planned: the panel solve ran in these rollouts
     differing = sorted(k for k in a if a[k] != b.get(k))
@@ -66,9 +69,18 @@ KERNELS = textwrap.dedent(
     b = rng.normal(size=(n, 3))
     p = rng.normal(size=(6000, n))
     q = rng.normal(size=(n, 2))
+    def kernels():
+        return (dense.solve(a, b), dense.matvec(p, b[:, 0]), dense.mat_n2(p, q), dense.matmul(p, q),
+                dense.outer2(q, q), dense.dot2(q, b[0, :2]))
+    threads = [lib.get_num_threads() for lib in dense._blas_controllers()]
+    controlled = kernels()
+    assert [lib.get_num_threads() for lib in dense._blas_controllers()] == threads  # restored
+    assert np.allclose(controlled[0], np.linalg.solve(a, b)) and np.allclose(controlled[2], p @ q)
+    dense._BLAS = []  # no thread control: the numpy fallbacks
+    fallback = kernels()
+    assert np.allclose(fallback[0], controlled[0], atol=1e-9) and np.allclose(fallback[1], controlled[1])
     h = hashlib.sha256()
-    for x in (dense.solve(a, b), dense.matvec(p, b[:, 0]), dense.mat_n2(p, q), dense.matmul(p, q),
-              dense.outer2(q, q)):
+    for x in (*controlled, *fallback, dense.eliminate(a, b)):
         h.update(np.ascontiguousarray(x).tobytes())
     print(h.hexdigest())
     """
