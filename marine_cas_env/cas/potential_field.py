@@ -749,7 +749,7 @@ class HarmonicField:
         with_stream = bool(np.any(self.stream != 0.0))
         if with_stream:
             rhs.append(dense.dot2(pan.normal, self.stream))
-        # Thread-count independent solve (docs/reliability.md); LAPACK's gesv is not.
+        # LAPACK on one thread: the same bits whatever the thread settings (docs/reliability.md).
         sol = dense.solve(matrix, np.column_stack(rhs))
         x1, xg = sol[:, 0], sol[:, 1]
         xu = sol[:, 2] if with_stream else np.zeros(n)
