@@ -170,6 +170,6 @@ class EnvConfig:
                 f"invalid config reward_weights={weights!r}: expected a RewardWeights or a dict of weights"
             )
         size = kwargs.get("render_size")
-        if isinstance(size, (list, tuple)):
-            kwargs["render_size"] = tuple(size)
+        if isinstance(size, (list, tuple, np.ndarray)):
+            kwargs["render_size"] = tuple(int(v) if isinstance(v, np.integer) else v for v in size)
         return cls(**kwargs)
