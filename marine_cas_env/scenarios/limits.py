@@ -63,6 +63,10 @@ MAX_NODES = 1_000_000
 holds at most about 500,000)."""
 
 
+_EVENT_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+"""libyaml's parser when PyYAML has it (about 10 times faster), else the pure-Python one."""
+
+
 class LimitError(ValueError):
     """A file over a structural limit; ``problem`` is one line naming the file and the limit."""
 
@@ -74,51 +78,64 @@ class LimitError(ValueError):
 def check_yaml_structure(text: str, source: str) -> None:
     """Refuse YAML nested deeper than :data:`MAX_NESTING` or larger than :data:`MAX_NODES` values.
 
-    Walks PyYAML's event stream (an iterative parser; the composer that builds nodes is
-    recursive, hence this pass first). Each node counts 1 plus its children; an alias counts the
-    full size of the node it names, so an alias bomb is measured by the size it would expand to.
+    Walks PyYAML's event stream (an iterative parser, libyaml's where available; the composer
+    that builds nodes is recursive, hence this pass first). Each node counts 1 plus its
+    children; an alias counts the full size of the node it names, so an alias bomb is measured
+    by the size it would expand to.
 
     Raises:
         LimitError: naming ``source``, the line and the limit. Syntax errors are left to the
             real parse (it reports them with their position).
     """
+    try:
+        _walk_yaml_events(text, source, _EVENT_LOADER)
+    except yaml.YAMLError:
+        if _EVENT_LOADER is yaml.SafeLoader:
+            return
+        # libyaml stops at its own nesting depth (1000) or at a syntax error before our count
+        # can name the line: walk again with the pure-Python parser, which has no such limit.
+        try:
+            _walk_yaml_events(text, source, yaml.SafeLoader)
+        except yaml.YAMLError:
+            return
+
+
+def _walk_yaml_events(text: str, source: str, loader: type) -> None:
     anchors: dict[str, int] = {}
     stack: list[list] = []  # [size so far, anchor] per open collection
     total = 0
-    try:
-        for event in yaml.parse(text, Loader=yaml.SafeLoader):
-            if isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
-                if len(stack) >= MAX_NESTING:
-                    raise LimitError(
-                        f"{source}: line {event.start_mark.line + 1}: lists and mappings nested deeper "
-                        f"than {MAX_NESTING} levels; the limit is {MAX_NESTING}"
-                    )
-                stack.append([1, event.anchor])
-                continue
-            if isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
-                size, anchor = stack.pop()
-            elif isinstance(event, yaml.ScalarEvent):
-                size, anchor = 1, event.anchor
-            elif isinstance(event, yaml.AliasEvent):
-                size, anchor = anchors.get(event.anchor, 1), None
-            else:
-                continue
-            if anchor is not None:
-                anchors[anchor] = size
-            if stack:
-                stack[-1][0] += size
-            else:
-                total += size
-            if total + sum(frame[0] for frame in stack) > MAX_NODES:
+    for event in yaml.parse(text, Loader=loader):
+        if isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+            if len(stack) >= MAX_NESTING:
                 raise LimitError(
-                    f"{source}: line {event.start_mark.line + 1}: the document expands to more than "
-                    f"{MAX_NODES} values (aliases counted in full); the limit is {MAX_NODES}"
+                    f"{source}: line {event.start_mark.line + 1}: lists and mappings nested deeper "
+                    f"than {MAX_NESTING} levels; the limit is {MAX_NESTING}"
                 )
-    except yaml.YAMLError:
-        return
+            stack.append([1, event.anchor])
+            continue
+        if isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+            size, anchor = stack.pop()
+        elif isinstance(event, yaml.ScalarEvent):
+            size, anchor = 1, event.anchor
+        elif isinstance(event, yaml.AliasEvent):
+            size, anchor = anchors.get(event.anchor, 1), None
+        else:
+            continue
+        if anchor is not None:
+            anchors[anchor] = size
+        if stack:
+            stack[-1][0] += size
+        else:
+            total += size
+        if total + sum(frame[0] for frame in stack) > MAX_NODES:
+            raise LimitError(
+                f"{source}: line {event.start_mark.line + 1}: the document expands to more than "
+                f"{MAX_NODES} values (aliases counted in full); the limit is {MAX_NODES}"
+            )
 
 
 _JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
+_JSON_BRACKET = re.compile(r"[\[\]{}]")
 
 
 def check_json_structure(text: str, source: str) -> None:
@@ -132,16 +149,14 @@ def check_json_structure(text: str, source: str) -> None:
     """
     bare = _JSON_STRING.sub('""', text)
     depth = 0
-    line = 1
-    for ch in bare:
-        if ch in "[{":
+    for match in _JSON_BRACKET.finditer(bare):
+        if match.group() in "[{":
             depth += 1
             if depth > MAX_NESTING:
+                line = bare.count("\n", 0, match.start()) + 1
                 raise LimitError(
                     f"{source}: line {line}: lists and mappings nested deeper than {MAX_NESTING} "
                     f"levels; the limit is {MAX_NESTING}"
                 )
-        elif ch in "]}":
+        else:
             depth -= 1
-        elif ch == "\n":
-            line += 1
