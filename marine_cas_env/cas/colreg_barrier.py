@@ -32,6 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from marine_cas_env.cas import dense
+
 FloatArray = NDArray[np.float64]
 
 
@@ -85,8 +87,7 @@ def port_barrier(
         raise ValueError(f"path_tangent must be a finite non-zero vector, got {t.tolist()}")
     t = t / norm
     n = np.array([-t[1], t[0]])  # port (left) normal
-    rel = pts - c
-    anchor = pts[int(np.argmax(rel[:, 0] * n[0] + rel[:, 1] * n[1]))]  # no BLAS: thread-count independent
+    anchor = pts[int(np.argmax(dense.matvec(pts - c, n)))]
     near = anchor - params.overlap * n
     far = anchor + params.length * n
     w = params.half_width * t

@@ -9,11 +9,11 @@ independence").
 
 The functions here give the same answer whatever the thread settings:
 
-* products of 2-vectors (:func:`outer2`, :func:`dot2`) are written out element-wise;
-* the large products and the solve (:func:`matvec`, :func:`matmul`, :func:`mat_n2`,
-  :func:`solve`) call BLAS / LAPACK with its thread count set to 1 for the call (through
-  ``threadpoolctl``; restored afterwards), which is also the fastest setting at these sizes.
-  Calls below :data:`BLAS_SINGLE_THREAD_SIZE` run on one thread anyway and skip the switch.
+* the products and the solve (:func:`matvec`, :func:`matmul`, :func:`mat_n2`, :func:`outer2`,
+  :func:`dot2`, :func:`solve`) call BLAS / LAPACK with its thread count set to 1 for the call
+  (through ``threadpoolctl``; restored afterwards), which is also the fastest setting at these
+  sizes and gives the same bits as a process started with ``OPENBLAS_NUM_THREADS=1``. Calls
+  below :data:`BLAS_SINGLE_THREAD_SIZE` run on one thread anyway and skip the switch.
   Where ``threadpoolctl`` finds no BLAS it can control, they fall back to numpy element-wise
   kernels (row sums, a Gaussian elimination with partial pivoting), which run on one thread in
   a fixed order.
@@ -22,8 +22,8 @@ Switching the thread count is process-wide: do not run these from several Python
 once while another thread relies on a multi-threaded BLAS.
 
 Functions:
-    outer2: ``a @ b.T`` for ``a`` (n, 2), ``b`` (m, 2): ``a_x b_x^T + a_y b_y^T``.
-    dot2: ``a @ v`` for ``a`` (n, 2), ``v`` (2,): ``a_x v_x + a_y v_y``.
+    outer2: ``a @ b.T`` for ``a`` (n, 2), ``b`` (m, 2).
+    dot2: ``a @ v`` for ``a`` (n, 2), ``v`` (2,).
     matvec: ``A @ x`` for ``A`` (P, N), ``x`` (N,).
     mat_n2: ``A @ B`` for ``A`` (P, N), ``B`` (N, 2).
     matmul: ``A @ B`` (2-D).
@@ -82,15 +82,13 @@ def one_blas_thread() -> Iterator[None]:
 
 
 def outer2(a: FloatArray, b: FloatArray) -> FloatArray:
-    """``a @ b.T`` (n, m) for ``a`` (n, 2) and ``b`` (m, 2), as ``a_x b_x^T + a_y b_y^T``."""
-    out = a[:, 0:1] * b[None, :, 0]
-    out += a[:, 1:2] * b[None, :, 1]
-    return out
+    """``a @ b.T`` (n, m) for ``a`` (n, 2) and ``b`` (m, 2), through :func:`matmul`."""
+    return matmul(a, b.T)
 
 
 def dot2(a: FloatArray, v: FloatArray) -> FloatArray:
-    """``a @ v`` (n,) for ``a`` (n, 2) and ``v`` (2,), as ``a_x v_x + a_y v_y``."""
-    return a[:, 0] * v[0] + a[:, 1] * v[1]
+    """``a @ v`` (n,) for ``a`` (n, 2) and ``v`` (2,), through :func:`matvec`."""
+    return matvec(a, v)
 
 
 def matvec(a: FloatArray, x: FloatArray) -> FloatArray:

@@ -55,6 +55,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from marine_cas_env.cas import dense
 from marine_cas_env.guidance.path import Path
 from marine_cas_env.tracking.base import TrackEstimate
 
@@ -293,7 +294,7 @@ def _simplify(xy: FloatArray, tol: float) -> NDArray[np.intp]:
         ab = xy[j] - a
         ap = xy[i + 1 : j] - a
         den = float(ab @ ab)
-        t = np.clip((ap[:, 0] * ab[0] + ap[:, 1] * ab[1]) / den, 0.0, 1.0) if den > 0.0 else np.zeros(len(ap))
+        t = np.clip(dense.matvec(ap, ab) / den, 0.0, 1.0) if den > 0.0 else np.zeros(len(ap))
         dev = np.hypot(ap[:, 0] - t * ab[0], ap[:, 1] - t * ab[1])
         k = int(dev.argmax())
         if dev[k] > tol:
