@@ -89,6 +89,14 @@ class Policy:
             actions[agent] = ctrl.act(obs, infos[agent])
         return actions
 
+    def diagnostics(self, agent: str) -> dict[str, Any] | None:
+        """What ``agent``'s controller last knew, for a collision record (None if it has no
+        ``diagnostics()`` method or has not acted yet). The evaluation harness attaches it to
+        each contact of the episode record (``training/evaluate.py``)."""
+        ctrl = self._controllers.get(agent)
+        method = getattr(ctrl, "diagnostics", None)
+        return method() if callable(method) else None
+
     def overlays(self) -> dict[str, object]:
         """Drawings of every controller that has an ``overlay()`` method."""
         return {a: c.overlay() for a, c in self._controllers.items() if hasattr(c, "overlay")}

@@ -187,6 +187,7 @@ class CASController:
         self._last_replan = -math.inf
         self.maneuver: _Maneuver | None = None
         self.last_predictions: list[ConflictPrediction] = []
+        self._last_team_predictions: list[ConflictPrediction] = []
         self.last_transition: Transition | None = None
         self.decision_times: list[float] = []
 
@@ -202,6 +203,7 @@ class CASController:
         self._last_replan = -math.inf
         self.maneuver = None
         self.last_predictions = []
+        self._last_team_predictions = []
         self.last_transition = None
         self.decision_times = []
 
@@ -399,6 +401,7 @@ class CASController:
             self.params.prediction,
         )
         self._update_team_yield(t, gamma, predictions, mate_tracks, position, own)
+        self._last_team_predictions = [p for p in predictions if p.track_id >= TEAMMATE_TRACK_OFFSET]
         predictions = [p for p in predictions if p.track_id < TEAMMATE_TRACK_OFFSET]
         polygons = self._known_polygons(info)
         raw = self._raw_polygons = info["static_obstacles"]
@@ -552,6 +555,52 @@ class CASController:
             "yielding_to_teammate": None
             if self._yield_to is None
             else self._yield_to - TEAMMATE_TRACK_OFFSET,
+        }
+
+    def diagnostics(self) -> dict[str, Any]:
+        """What the controller knew at its last decision, for a collision record.
+
+        Keys: ``state`` (supervisor state), ``maneuver`` (``"speed"``, ``"replan"``,
+        ``"emergency"`` or None), ``last_transition`` (its plain-data form, or None),
+        ``yielding_to_teammate`` (index or None), and ``conflicts``: the predictions with a
+        collision against the plan then executed, each ``{"track_id", "kind"`` (``"vessel"``,
+        ``"static"`` or ``"teammate"``), ``"id"`` (radar contact id, polygon id or teammate
+        index), ``"t_collision_s"``, ``"t_i_s"``, ``"t_f_s"``, ``"delta_t_ob_s"``,
+        ``"min_distance_m"``, ``"eps_m"}`` (absolute times, s).
+        """
+        m = self.maneuver
+        conflicts = []
+        for p in self.last_predictions + self._last_team_predictions:
+            if not p.collision:
+                continue
+            if p.track_id >= TEAMMATE_TRACK_OFFSET:
+                kind, ident = "teammate", p.track_id - TEAMMATE_TRACK_OFFSET
+            elif p.track_id < 0:
+                kind, ident = "static", -p.track_id - 1
+            else:
+                kind, ident = "vessel", p.track_id
+            conflicts.append(
+                {
+                    "track_id": int(p.track_id),
+                    "kind": kind,
+                    "id": int(ident),
+                    "t_collision_s": p.t_collision,
+                    "t_i_s": p.t_i,
+                    "t_f_s": p.t_f,
+                    "delta_t_ob_s": p.delta_t_ob,
+                    "min_distance_m": float(p.min_distance),
+                    "eps_m": float(p.eps),
+                }
+            )
+        tr = self.last_transition
+        return {
+            "state": self.supervisor.state.value,
+            "maneuver": None if m is None else m.kind,
+            "last_transition": None if tr is None else tr.as_dict(),
+            "yielding_to_teammate": None
+            if self._yield_to is None
+            else self._yield_to - TEAMMATE_TRACK_OFFSET,
+            "conflicts": conflicts,
         }
 
     def summary(self) -> dict[str, Any]:

@@ -4,6 +4,14 @@ Keys of :meth:`EpisodeMetrics.summary` (all JSON-serialisable):
 
 * ``collisions`` (int): collision events (a craft going from no contact to contact counts once).
 * ``collided_agents`` (list[str]): craft that collided at least once.
+* ``contacts`` (list[dict]): one entry per collision event (a craft going into contact with
+  something): ``time_s`` (end of the step in which contact began), ``agent``, ``kind``
+  (``"vessel"``: a non-team dynamic obstacle, ``"static"``: a polygon, ``"teammate"``: another
+  craft), ``id`` (obstacle index = its radar contact id, polygon index = its key in
+  ``info["static_obstacles"]``, or the teammate's agent name) and ``clearance_m`` (<= 0). A
+  craft touching two kinds in one step gives one entry per kind. The evaluation harness adds
+  the policy's own ``diagnostics`` to each entry (``training/evaluate.py``).
+* ``collisions_by_kind`` (dict[str, int]): the ``contacts`` counted by kind (every kind present).
 * ``mission_completed`` (bool): every remaining craft reached the end of its path.
 * ``min_separation_m`` (float): smallest surface-to-surface clearance between any craft and
   any obstacle, polygon or other craft over the episode (m; <= 0 means contact).
@@ -42,6 +50,9 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 
+CONTACT_KINDS: tuple[str, ...] = ("vessel", "static", "teammate")
+"""What a craft can hit: a non-team dynamic obstacle, a static polygon, another craft."""
+
 
 def _finite_or_none(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
@@ -74,7 +85,9 @@ class EpisodeMetrics:
     slot_error_count: int = 0
     slot_error_max: float = 0.0
     encounter_params: EncounterParams = field(default_factory=EncounterParams)
+    contacts: list[dict[str, Any]] = field(default_factory=list)
     _in_contact: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    _in_contact_kind: NDArray[np.bool_] = field(default_factory=lambda: np.zeros((0, 3), dtype=bool))
     _world: World | None = None
     _paths: tuple[Path, ...] = ()
     _encounters: EncounterLog | None = None
@@ -96,6 +109,8 @@ class EpisodeMetrics:
         self.gamma_start = np.asarray(gammas, dtype=float).copy()
         self.gamma_last = self.gamma_start.copy()
         self._in_contact = np.zeros(n, dtype=bool)
+        self._in_contact_kind = np.zeros((n, len(CONTACT_KINDS)), dtype=bool)
+        self.contacts = []
         self._world = world
         self._paths = tuple(paths)
         if self._paths and len(self._paths) != n:
@@ -120,13 +135,26 @@ class EpisodeMetrics:
         gammas: FloatArray,
         cross_track: FloatArray,
         active: NDArray[np.bool_],
+        kinds: tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]] | None = None,
+        hit_ids: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]] | None = None,
+        time: float | None = None,
     ) -> None:
-        """Fold one step in (arrays are (N,); inactive craft are ignored)."""
+        """Fold one step in (arrays are (N,); inactive craft are ignored).
+
+        ``kinds`` (the step's contact flags with vessels, polygons and teammates, in the order of
+        :data:`CONTACT_KINDS`), ``hit_ids`` (the nearest object of each kind, -1 if none) and
+        ``time`` (s, end of the step) name what each new contact was with (``contacts``);
+        without ``kinds`` the contacts list stays empty and only the counts are kept.
+        """
         self.steps += 1
         new = collided & ~self._in_contact & active
         self.collisions += int(new.sum())
         self.collided.update(a for a, c in zip(self.agents, collided & active, strict=True) if c)
         self._in_contact = collided.copy()
+        if kinds is not None:
+            self._record_contacts(
+                new, kinds, hit_ids, time, (clearance_obstacle, clearance_static, clearance_vessel)
+            )
         self.min_obstacle = min(self.min_obstacle, float(np.min(clearance_obstacle, initial=math.inf)))
         self.min_static = min(self.min_static, float(np.min(clearance_static, initial=math.inf)))
         self.min_teammate = min(self.min_teammate, float(np.min(clearance_vessel, initial=math.inf)))
@@ -155,6 +183,38 @@ class EpisodeMetrics:
                 cross_track,
                 active,
             )
+
+    def _record_contacts(
+        self,
+        new: NDArray[np.bool_],
+        kinds: tuple[NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]],
+        hit_ids: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]] | None,
+        time: float | None,
+        clearances: tuple[FloatArray, FloatArray, FloatArray],
+    ) -> None:
+        """Append one ``contacts`` entry per craft starting a contact, per kind it touches."""
+        flags = np.stack([np.asarray(k, dtype=bool) for k in kinds], axis=1)  # (N, 3)
+        started = flags & ~self._in_contact_kind
+        self._in_contact_kind = flags.copy()
+        if time is None:
+            time = self.steps * self.dt
+        for i in np.flatnonzero(new):
+            for k, kind in enumerate(CONTACT_KINDS):
+                if not started[i, k]:
+                    continue
+                raw = -1 if hit_ids is None else int(hit_ids[k][i])
+                ident: int | str | None = None if raw < 0 else raw
+                if kind == "teammate" and ident is not None:
+                    ident = self.agents[raw]
+                self.contacts.append(
+                    {
+                        "time_s": float(time),
+                        "agent": self.agents[i],
+                        "kind": kind,
+                        "id": ident,
+                        "clearance_m": float(clearances[k][i]),
+                    }
+                )
 
     def _record_slot_error(self, gamma_bar: float, active: NDArray[np.bool_]) -> None:
         """Fold in ``|p_i - P_i(gamma_bar)|`` of the active craft (m)."""
@@ -192,6 +252,10 @@ class EpisodeMetrics:
         return {
             "collisions": int(self.collisions),
             "collided_agents": sorted(self.collided),
+            "contacts": [dict(c) for c in self.contacts],
+            "collisions_by_kind": {
+                kind: sum(1 for c in self.contacts if c["kind"] == kind) for kind in CONTACT_KINDS
+            },
             "mission_completed": bool(self.mission_completed),
             "min_separation_m": _finite_or_none(min_all),
             "min_separation_obstacle_m": _finite_or_none(self.min_obstacle),

@@ -58,6 +58,9 @@ def _f2(x: float) -> str:
 
 ROWS: tuple[MetricRow, ...] = (
     MetricRow("collision rate (95 % CI)", "collision_rate", _pct, "low", "collision_rate_ci95"),
+    MetricRow("collisions with vessels", "collisions_vessel", _int, "low"),
+    MetricRow("collisions with static polygons", "collisions_static", _int, "low"),
+    MetricRow("collisions with teammates", "collisions_teammate", _int, "low"),
     MetricRow("mission completion (95 % CI)", "completion_rate", _pct, "high", "completion_rate_ci95"),
     MetricRow("mean time to complete (s)", "mean_completion_time_s", _f1),
     MetricRow("median time to complete (s)", "median_completion_time_s", _f1),

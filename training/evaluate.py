@@ -218,6 +218,18 @@ def policy_maneuver_stats(policy: Any) -> dict[str, Any]:
     return {"time_in_state_s": time_in, "n_replans": replans, "n_speed_corrections": corrections}
 
 
+def policy_diagnostics(policy: Any, agent: str) -> dict[str, Any] | None:
+    """The policy's ``diagnostics(agent)`` dict (what the craft's controller last knew: for
+    ``cas`` its supervisor state and the conflicts it predicted), or None for a policy without
+    the hook. Called by :func:`run_suite_episode` right after the step in which a contact began,
+    so it describes the decision that led into the contact."""
+    method = getattr(policy, "diagnostics", None)
+    if not callable(method):
+        return None
+    out = method(agent)
+    return None if out is None else dict(out)
+
+
 def run_suite_episode(
     suite: str, policy: str, episode_id: str, prefixes: Mapping[str, str] | None = None
 ) -> Record:
@@ -233,7 +245,8 @@ def run_suite_episode(
     suite), ``scenario`` (name), ``env_seed``, ``version`` (package), ``n_agents``,
     ``n_dynamic_obstacles``, ``n_static_obstacles``, ``subgroup`` (:func:`suite_subgroup`), every key of
     :meth:`marine_cas_env.metrics.EpisodeMetrics.summary` (encounters with DCPA/TCPA and COLREG
-    compliance included), the maneuver counters of :func:`policy_maneuver_stats`, and the timing fields
+    compliance included; each ``contacts`` entry with the policy's ``diagnostics``, see
+    :func:`policy_diagnostics`), the maneuver counters of :func:`policy_maneuver_stats`, and the timing fields
     (:data:`TIMING_FIELDS`): ``wall_time_s`` (whole episode, env construction included),
     ``decision_time_ms_mean`` / ``decision_time_ms_max`` (time of one ``policy.act`` call for
     the whole team, per env step).
@@ -252,12 +265,18 @@ def run_suite_episode(
         agent_policy = resolve_policy(policy, env)
         agent_policy.reset(env_seed)
         decision_times: list[float] = []
+        diagnostics: list[Any] = []
         while env.agents:
             t_act = time.perf_counter()
             actions = agent_policy.act(observations, infos)
             decision_times.append(time.perf_counter() - t_act)
             observations, _, _, _, infos = env.step(actions)
+            contacts = env.metrics.contacts
+            while len(diagnostics) < len(contacts):
+                diagnostics.append(policy_diagnostics(agent_policy, contacts[len(diagnostics)]["agent"]))
         metrics = env.metrics.summary()
+        for contact, diag in zip(metrics["contacts"], diagnostics, strict=True):
+            contact["diagnostics"] = diag
         maneuvers = policy_maneuver_stats(agent_policy)
     finally:
         env.close()
@@ -471,6 +490,9 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
 
     Keys: ``episodes``; ``collision_episodes``, ``collision_rate`` (fraction of episodes with at
     least one collision) and ``collision_rate_ci95`` (Wilson); ``collisions_total``;
+    ``collisions_<kind>`` and ``collision_episodes_<kind>`` for each kind of
+    :data:`~marine_cas_env.metrics.CONTACT_KINDS` (contacts, and episodes with one, by what was
+    hit: ``vessel``, ``static``, ``teammate``);
     ``completion_rate`` and ``completion_rate_ci95``; ``mean_completion_time_s`` /
     ``median_completion_time_s`` (over completed episodes); ``mean_time_s``;
     ``mean_min_separation_m``, ``min_separation_p5_m``, ``min_separation_median_m``,
@@ -497,6 +519,7 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "collision_rate": collided / n if n else None,
         "collision_rate_ci95": wilson_interval(collided, n),
         "collisions_total": sum(int(r.get("collisions", 0)) for r in records),
+        **_collision_kinds(records),
         "completion_rate": len(completed) / n if n else None,
         "completion_rate_ci95": wilson_interval(len(completed), n),
         "mean_completion_time_s": _mean(_values(completed, "completion_time_s")),
@@ -517,6 +540,18 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "mean_decision_time_ms": _mean(_values(records, "decision_time_ms_mean")),
         "total_wall_time_s": sum(_values(records, "wall_time_s")),
     }
+
+
+def _collision_kinds(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Collisions by what was hit (see :func:`aggregate`): contacts and episodes per kind."""
+    from marine_cas_env.metrics import CONTACT_KINDS
+
+    out: dict[str, Any] = {}
+    for kind in CONTACT_KINDS:
+        hits = [sum(1 for c in (r.get("contacts") or []) if c.get("kind") == kind) for r in records]
+        out[f"collisions_{kind}"] = sum(hits)
+        out[f"collision_episodes_{kind}"] = sum(1 for h in hits if h > 0)
+    return out
 
 
 def _encounter_aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:

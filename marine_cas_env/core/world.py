@@ -50,6 +50,12 @@ class StepReport:
         clearance_static: (N,) minimum clearance to any static polygon over the step (m; inf if none).
         clearance_vessel: (N,) minimum clearance to any other active craft over the step (m; inf if none).
         distance_travelled: (N,) path length sailed during the step (m).
+        nearest_obstacle: (N,) index of the dynamic obstacle nearest to each craft over the
+            step (the one that gives ``clearance_obstacle``; -1 if none).
+        nearest_static: (N,) index of the static polygon nearest to each craft over the step
+            (-1 if none within reach this step).
+        nearest_vessel: (N,) index of the other craft nearest to each craft over the step (-1
+            if none). With the ``collided_*`` flags these name what a craft hit.
     """
 
     collided_obstacle: BoolArray
@@ -59,6 +65,9 @@ class StepReport:
     clearance_static: FloatArray
     clearance_vessel: FloatArray
     distance_travelled: FloatArray
+    nearest_obstacle: NDArray[np.int64] | None = None
+    nearest_static: NDArray[np.int64] | None = None
+    nearest_vessel: NDArray[np.int64] | None = None
 
     @property
     def collided(self) -> BoolArray:
@@ -254,6 +263,8 @@ class World:
         steps = np.diff(samples, axis=0)
         travelled = np.sqrt(steps[..., 0] ** 2 + steps[..., 1] ** 2).sum(axis=0)
         inf = np.full(n, np.inf)
+        none = np.full(n, -1, dtype=np.int64)
+        near_obs = near_sta = near_ves = none
         # Dynamic obstacles: min over time of the centre distance, then subtract the radii.
         clearance_obs = inf
         if self.fleet.count:
@@ -261,7 +272,9 @@ class World:
             dx = samples[:, :, None, 0] - obs[:, None, :, 0]  # (K, N, D)
             dy = samples[:, :, None, 1] - obs[:, None, :, 1]
             dmin = np.sqrt((dx * dx + dy * dy).min(axis=0))  # (N, D)
-            clearance_obs = (dmin - self.fleet.radii[None, :]).min(axis=1) - self.radii
+            surface = dmin - self.fleet.radii[None, :]
+            near_obs = surface.argmin(axis=1).astype(np.int64)
+            clearance_obs = surface.min(axis=1) - self.radii
         # Other craft.
         clearance_ves = inf
         if n > 1:
@@ -270,7 +283,9 @@ class World:
             gap = np.sqrt((dx * dx + dy * dy).min(axis=0)) - self.radii[:, None] - self.radii[None, :]
             pair_ok = active[:, None] & active[None, :]
             np.fill_diagonal(pair_ok, False)
-            clearance_ves = np.where(pair_ok, gap, np.inf).min(axis=1)
+            gap = np.where(pair_ok, gap, np.inf)
+            clearance_ves = gap.min(axis=1)
+            near_ves = np.where(np.isfinite(clearance_ves), gap.argmin(axis=1), -1).astype(np.int64)
         # Static polygons: only edges of polygons that can be reached this step.
         clearance_sta = inf
         if self._edge_a.shape[0]:
@@ -283,8 +298,10 @@ class World:
                 d = point_segment_distance(
                     samples[:, :, None, :], self._edge_a[None, None], self._edge_b[None, None]
                 )
-                d = np.where(edge_mask[None], d, np.inf)
-                clearance_sta = d.min(axis=(0, 2)) - self.radii
+                d = np.where(edge_mask[None], d, np.inf).min(axis=0)  # (N, E)
+                clearance_sta = d.min(axis=1) - self.radii
+                owner = self._edge_owner[d.argmin(axis=1)]
+                near_sta = np.where(np.isfinite(clearance_sta), owner, -1).astype(np.int64)
         if not active.all():
             clearance_obs = np.where(active, clearance_obs, np.inf)
             clearance_sta = np.where(active, clearance_sta, np.inf)
@@ -298,6 +315,9 @@ class World:
             clearance_static=clearance_sta,
             clearance_vessel=clearance_ves,
             distance_travelled=travelled,
+            nearest_obstacle=near_obs,
+            nearest_static=near_sta,
+            nearest_vessel=near_ves,
         )
 
     # ------------------------------------------------------------------ sensing and comms

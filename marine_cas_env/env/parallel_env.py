@@ -35,6 +35,12 @@ from marine_cas_env.tracking.registry import TrackerContext, make_tracker, make_
 
 FloatArray = NDArray[np.float64]
 
+
+def _ids(nearest: NDArray[np.int64] | None, n: int) -> NDArray[np.int64]:
+    """A step report's nearest-object indices, or -1 for every craft when it has none."""
+    return np.full(n, -1, dtype=np.int64) if nearest is None else nearest
+
+
 PROJECTION_WINDOW = 60.0
 """Half-width (m of gamma) of the window searched when projecting a craft on its path."""
 
@@ -320,6 +326,13 @@ class MarineCASParallelEnv(ParallelEnv):
             self._gamma,
             cross_track,
             self._alive,
+            kinds=(report.collided_obstacle, report.collided_static, report.collided_vessel),
+            hit_ids=(
+                _ids(report.nearest_obstacle, world.n),
+                _ids(report.nearest_static, world.n),
+                _ids(report.nearest_vessel, world.n),
+            ),
+            time=world.time,
         )
         terms = weighted_terms(
             reward_terms(
