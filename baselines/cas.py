@@ -45,14 +45,22 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.base import Action, Policy, mission_follower
+from baselines.cas_emergency import EmergencyEscape
 from marine_cas_env.cas.colreg_barrier import BarrierParams, port_barrier
+from marine_cas_env.cas.plan_check import static_clearance, tangential_rejoin
 from marine_cas_env.cas.potential_field import (
     FieldParams,
     inflate_polygon,
     plan_local_path,
     swept_disk_polygon,
 )
-from marine_cas_env.cas.prediction import ConflictPrediction, OwnPlan, PredictionParams, predict_conflicts
+from marine_cas_env.cas.prediction import (
+    ConflictPrediction,
+    OwnPlan,
+    PredictionParams,
+    choose_action,
+    predict_conflicts,
+)
 from marine_cas_env.cas.right_of_way import Encounter, classify_encounter, team_priority
 from marine_cas_env.cas.speed_correction import SpeedCorrection, SpeedCorrectionParams
 from marine_cas_env.cas.static_conflict import predict_static_conflicts, static_track_id
@@ -115,6 +123,35 @@ class CASParams:
             (:mod:`marine_cas_env.cas.colreg_barrier`) so that the craft passes to starboard
             (port to port, astern of the stand-on vessel).
         barrier: size of that barrier.
+
+    Additions beyond the paper (``docs/cas_additions.md``; each a switch, all off in
+    ``cas_paper``):
+
+    Attributes:
+        plan_validation: the plan being executed is predicted at the rate the craft really
+            commands (a teammate yield or a close-quarters stop included) and, once a local path
+            is complete, along the mission path again; a plan that stops being clear for any
+            track, handled or not, triggers a new decision (at most every ``replan_interval``).
+        multi_vessel: a new local path is checked against every track and the known polygons
+            before it is used; vessels it would meet get their own virtual obstacle and the path
+            is planned again (up to ``replan_iterations`` times).
+        static_safety: a local path whose clearance to a known polygon (not inflated) is below
+            ``R_vh + static_clearance`` is rejected (a leaking streamline).
+        overtake: a conflict that does not clear within the window (a slower vessel ahead on the
+            same course) is resolved by re-planning, never by waiting behind it.
+        tangential_rejoin: the local path rejoins the mission path ahead of the conflict with a
+            lead-in of at most ``rejoin_max_angle`` to the path
+            (:func:`~marine_cas_env.cas.plan_check.tangential_rejoin`).
+        emergency: when contact is predicted within ``emergency_horizon`` on the plan being
+            executed (after any new decision of this step), the velocity-space escape of
+            :mod:`baselines.cas_emergency` is commanded instead, for at least ``emergency_hold``.
+        replan_iterations: see ``multi_vessel``.
+        static_clearance: see ``static_safety`` (m).
+        rejoin_max_angle: see ``tangential_rejoin`` (rad).
+        rejoin_join_distance: the streamline is cut where it comes this close to the path (m).
+        rejoin_lead: shortest lead-in along the path after the join (m).
+        emergency_horizon: see ``emergency`` (s).
+        emergency_hold: see ``emergency`` (s).
     """
 
     prediction: PredictionParams = field(default_factory=PredictionParams)
@@ -134,6 +171,72 @@ class CASParams:
     local_path_done: float = 3.0
     colreg_bias: bool = True
     barrier: BarrierParams = field(default_factory=BarrierParams)
+    plan_validation: bool = True
+    multi_vessel: bool = True
+    static_safety: bool = True
+    overtake: bool = True
+    tangential_rejoin: bool = True
+    emergency: bool = True
+    replan_iterations: int = 2
+    static_clearance: float = 0.5
+    rejoin_max_angle: float = math.radians(30.0)
+    rejoin_join_distance: float = 4.0
+    rejoin_lead: float = 8.0
+    emergency_horizon: float = 12.0
+    emergency_hold: float = 3.0
+
+    def __post_init__(self) -> None:
+        positive = {
+            "threshold": self.threshold,
+            "rejoin_max_angle": self.rejoin_max_angle,
+            "rejoin_join_distance": self.rejoin_join_distance,
+            "rejoin_lead": self.rejoin_lead,
+            "emergency_horizon": self.emergency_horizon,
+        }
+        for name, value in positive.items():
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"CASParams.{name} must be a finite number > 0, got {value!r}")
+        for name in ("static_clearance", "emergency_hold", "replan_interval"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"CASParams.{name} must be a finite number >= 0, got {value!r}")
+        if self.rejoin_max_angle >= 0.5 * math.pi:
+            raise ValueError(f"CASParams.rejoin_max_angle must be below pi/2, got {self.rejoin_max_angle!r}")
+        if int(self.replan_iterations) != self.replan_iterations or self.replan_iterations < 0:
+            raise ValueError(
+                f"CASParams.replan_iterations must be an integer >= 0, got {self.replan_iterations!r}"
+            )
+
+
+PAPER_SWITCHES_OFF: dict[str, bool] = {
+    "colreg_bias": False,
+    "plan_validation": False,
+    "multi_vessel": False,
+    "static_safety": False,
+    "overtake": False,
+    "tangential_rejoin": False,
+    "emergency": False,
+}
+"""The additions beyond the paper, all off: ``cas_paper`` is ``CASParams(**PAPER_SWITCHES_OFF)``."""
+
+
+@dataclass(frozen=True)
+class _Inputs:
+    """What one decision reads from the env's info dict (:meth:`CASController._unpack`).
+
+    Attributes:
+        time: simulation time (s).
+        own: own state ``[x, y, theta, u, v, r]``.
+        contacts: this step's radar contacts (for the tracker).
+        broadcasts: teammates' messages by agent name.
+        statics: known polygons, id -> (V, 2) vertices.
+    """
+
+    time: float
+    own: FloatArray
+    contacts: Any
+    broadcasts: Mapping[str, Any]
+    statics: Mapping[int, FloatArray]
 
 
 @dataclass
@@ -148,6 +251,7 @@ class _Maneuver:
     virtual_obstacles: list[FloatArray] = field(default_factory=list)
     goal: FloatArray | None = None
     projection_memo: tuple[tuple[float, float, float], float] | None = None
+    local_done: bool = False
 
 
 def _thin(points: FloatArray, spacing: float) -> FloatArray:
@@ -185,11 +289,19 @@ class CASController:
         self.team_yield: SpeedCorrection | None = None
         self._yield_to: int | None = None
         self._last_replan = -math.inf
+        self._last_decision = -math.inf
         self.maneuver: _Maneuver | None = None
         self.last_predictions: list[ConflictPrediction] = []
         self._last_team_predictions: list[ConflictPrediction] = []
         self.last_transition: Transition | None = None
         self.decision_times: list[float] = []
+        self._tracks_now: list[TrackEstimate] = []
+        self._rate_now = 0.0
+        self._escape = EmergencyEscape(mission) if self.params.emergency else None
+        self._emergency_until = -math.inf
+        self.in_emergency = False
+        self.n_emergency = 0
+        self.emergency_time = 0.0
 
     def reset(self, seed: int | None) -> None:
         """Forget tracks, maneuvers and the supervisor's history."""
@@ -201,23 +313,43 @@ class CASController:
         self.team_yield = None
         self._yield_to = None
         self._last_replan = -math.inf
+        self._last_decision = -math.inf
         self.maneuver = None
         self.last_predictions = []
         self._last_team_predictions = []
         self.last_transition = None
         self.decision_times = []
+        self._tracks_now = []
+        self._rate_now = 0.0
+        self._emergency_until = -math.inf
+        self.in_emergency = False
+        self.n_emergency = 0
+        self.emergency_time = 0.0
+        if self._escape is not None:
+            self._escape.reset()
 
     # ------------------------------------------------------------------ helpers
-    def _known_polygons(self, info: Mapping[str, Any]) -> dict[int, FloatArray]:
+    @staticmethod
+    def _unpack(info: Mapping[str, Any]) -> _Inputs:
+        """The only place a decision reads the env's info dict (see :class:`_Inputs`)."""
+        return _Inputs(
+            time=float(info["time"]),
+            own=np.asarray(info["own_state"], dtype=float),
+            contacts=info["radar_contacts"],
+            broadcasts=info["broadcasts"],
+            statics=info["static_obstacles"],
+        )
+
+    def _known_polygons(self, statics: Mapping[int, FloatArray]) -> dict[int, FloatArray]:
         margin = self.mission.vessel.radius + self.params.static_margin
-        for oid, vertices in info["static_obstacles"].items():
+        for oid, vertices in statics.items():
             if oid not in self._inflated:
                 self._inflated[oid] = _inflate_cached(vertices, margin)
         return self._inflated
 
-    def _teammate_tracks(self, info: Mapping[str, Any], own_state: FloatArray) -> list[TrackEstimate]:
+    def _teammate_tracks(self, broadcasts: Mapping[str, Any], own_state: FloatArray) -> list[TrackEstimate]:
         out = []
-        for agent, msg in info["broadcasts"].items():
+        for agent, msg in broadcasts.items():
             if not team_priority(own_state[:2], float(own_state[2]), np.array(msg.position), msg.heading):
                 continue
             index = int(agent.rsplit("_", 1)[-1])
@@ -248,14 +380,38 @@ class CASController:
         m.projection_memo = (key, s)
         return s
 
-    def _plan(self, gamma: float, rate: float, position: FloatArray) -> OwnPlan:
+    def _plan(self, gamma: float, rate: float, position: FloatArray, cap: float = math.inf) -> OwnPlan:
+        """The plan being executed; its rate at most ``cap`` (the rate the craft really commands)."""
         m = self.maneuver
-        if m is not None and m.kind == "replan" and m.local_path is not None:
+        if m is not None and m.kind == "replan" and m.local_path is not None and not m.local_done:
             s = self._local_s(m, position)
-            return OwnPlan(m.local_path, s, max(rate, 0.0))
+            return OwnPlan(m.local_path, s, min(max(rate, 0.0), cap))
         if m is not None and m.kind == "speed" and m.speed is not None:
-            return OwnPlan(self.mission.path, gamma, max(m.speed.v_d, 0.0))
-        return OwnPlan(self.mission.path, gamma, max(rate, 0.0))
+            return OwnPlan(self.mission.path, gamma, min(max(m.speed.v_d, 0.0), cap))
+        return OwnPlan(self.mission.path, gamma, min(max(rate, 0.0), cap))
+
+    def _rate_cap(self, t: float, gamma: float, too_close: bool) -> float:
+        """The highest path rate the craft commands now (plan validation): 0 in a close-quarters
+        stop (with ``emergency`` on, close quarters is an emergency instead), the teammate
+        yield's rate while it gives way to a teammate, else unbounded."""
+        if not self.params.plan_validation:
+            return math.inf
+        if too_close and not self.params.emergency:
+            return 0.0
+        if self.team_yield is not None:
+            return max(self.team_yield.rate(t, gamma), 0.0)
+        return math.inf
+
+    def _check_local_done(self, position: FloatArray) -> None:
+        """Mark a re-planned path as done once the craft reaches its end (plan validation):
+        from then on the plan, the commands and the prediction follow the mission path."""
+        m = self.maneuver
+        if m is None or m.kind != "replan" or m.local_path is None or m.local_done:
+            return
+        s = self._local_s(m, position)
+        m.local_hint = s
+        if m.local_path.length - s <= self.params.local_path_done:
+            m.local_done = True
 
     def _maneuver_complete(self, t: float, position: FloatArray) -> bool:
         m = self.maneuver
@@ -263,6 +419,8 @@ class CASController:
             return True
         if m.kind == "speed" and m.speed is not None:
             return m.speed.finished(t)
+        if m.local_done:
+            return True
         if m.local_path is not None:
             s = self._local_s(m, position)
             m.local_hint = s
@@ -296,59 +454,124 @@ class CASController:
             vessel.max_deceleration,
             self.params.prediction,
         )
-        for p in blocking + self.last_predictions:
+        covered: set[int] = set()
+        rejoin = self._add_virtual(
+            blocking + self.last_predictions, own_state, gamma, virtual, covered, rejoin
+        )
+        iterations = self.params.replan_iterations if self.params.multi_vessel else 0
+        accepted: tuple[FloatArray, float, FloatArray] | None = None
+        reason = ""
+        for _ in range(iterations + 1):
+            plan = plan_local_path(
+                own_state[:2],
+                float(own_state[2]),
+                self._path_points,
+                self._path_gammas,
+                min(rejoin, self.mission.path.length),
+                obstacles + virtual,
+                self.params.potential_field,
+            )
+            if plan.fallback or not plan.reached or len(plan.points) < 2:
+                reason = plan.reason
+                break
+            points, rejoin_gamma = self._local_points(
+                plan.points, plan.rejoin_gamma, rejoin, obstacles + virtual
+            )
+            if self.params.static_safety:
+                clear = static_clearance(points, self._raw_polygons.values())
+                if clear < vessel.radius + self.params.static_clearance:
+                    reason = f"local path leaks into a known polygon (clearance {clear:.2f} m)"
+                    accepted = None
+                    break
+            accepted = (points, rejoin_gamma, np.asarray(plan.goal))
+            if not self.params.multi_vessel:
+                break
+            # Validate the new path against every track: vessels it meets get a virtual obstacle too.
+            candidate = OwnPlan(SampledPath(points), 0.0, max(self._rate_now, 0.0))
+            preds, _ = self._predict(candidate, t, max(float(own_state[3]), 0.0), self._tracks_now, [])
+            missed = [p for p in preds if p.collision and p.track_id >= 0 and p.track_id not in covered]
+            if not missed:
+                break
+            rejoin = self._add_virtual(missed, own_state, gamma, virtual, covered, rejoin)
+        if accepted is None:
+            self._fallback(t, gamma, pred, reason or "no path")
+            return
+        points, rejoin_gamma, goal = accepted
+        self._last_replan = t
+        self.maneuver = _Maneuver(
+            "replan",
+            local_path=SampledPath(points),
+            rejoin_gamma=rejoin_gamma,
+            virtual_obstacles=virtual,
+            goal=goal,
+        )
+
+    def _add_virtual(
+        self,
+        predictions: list[ConflictPrediction],
+        own_state: FloatArray,
+        gamma: float,
+        virtual: list[FloatArray],
+        covered: set[int],
+        rejoin: float,
+    ) -> float:
+        """Append the static virtual obstacle (and COLREG barrier) of each moving obstacle in
+        conflict to ``virtual``, its id to ``covered``; return the rejoin parameter pushed beyond
+        every conflict's ``gamma_f``."""
+        for p in predictions:
             if not p.collision:
                 continue
-            if p.track_id >= 0 and p.t_i is not None and p.t_f is not None:
+            if p.track_id >= 0 and p.t_i is not None and p.t_f is not None and p.track_id not in covered:
                 margin = self.params.sweep_margin
                 sel = (p.times >= p.t_i - margin) & (p.times <= p.t_f + margin)
                 sweep = np.asarray(p.obstacle_positions)[sel]
                 if sweep.shape[0] >= 1:
+                    covered.add(p.track_id)
                     virtual.append(swept_disk_polygon(_thin(sweep, 0.5 * p.eps), p.eps))
                     barrier = self._colreg_barrier(p, own_state, gamma, virtual[-1])
                     if barrier is not None:
                         virtual.append(barrier)
             if p.gamma_f is not None:
                 rejoin = max(rejoin, p.gamma_f + self.params.rejoin_margin)
-        plan = plan_local_path(
-            own_state[:2],
-            float(own_state[2]),
-            self._path_points,
-            self._path_gammas,
-            min(rejoin, self.mission.path.length),
-            obstacles + virtual,
-            self.params.potential_field,
-        )
-        if plan.fallback or not plan.reached or len(plan.points) < 2:
-            fallback = pred
-            if fallback is not None and fallback.track_id >= 0:
-                tr = self.supervisor.switch(
-                    t, "speed", f"re-plan failed ({plan.reason}): speed correction", fallback
-                )
-                self.last_transition = tr
-                self.maneuver = _Maneuver(
-                    "speed",
-                    speed=SpeedCorrection.from_prediction(
-                        fallback, t, gamma, rate_max, self.params.speed_correction
-                    ),
-                )
-            else:
-                # Static obstacle and no path: stop and wait (SPEC 4.4 fallback).
-                self.maneuver = _Maneuver("speed", speed=SpeedCorrection.stop(t, gamma, t + 10.0, rate_max))
-            return
-        points = np.asarray(plan.points)
-        rejoin_point = self.mission.path.point(plan.rejoin_gamma)
+        return rejoin
+
+    def _local_points(
+        self, streamline: FloatArray, rejoin_gamma: float, conflict_end: float, obstacles: list[FloatArray]
+    ) -> tuple[FloatArray, float]:
+        """The local path's vertices from a streamline ending at ``P(rejoin_gamma)``, and its rejoin
+        parameter: with ``tangential_rejoin``, cut where it first comes back to the path beyond the
+        conflict and joined with a lead-in of at most ``rejoin_max_angle``."""
+        points = np.asarray(streamline)
+        rejoin_point = self.mission.path.point(rejoin_gamma)
         if np.linalg.norm(points[-1] - rejoin_point) > 1e-6:
             points = np.vstack([points, rejoin_point])
+        if self.params.tangential_rejoin:
+            points, rejoin_gamma = tangential_rejoin(
+                points,
+                self.mission.path,
+                gamma_min=conflict_end - self.params.rejoin_margin,
+                gamma_max=rejoin_gamma,
+                join_distance=self.params.rejoin_join_distance,
+                max_angle=self.params.rejoin_max_angle,
+                lead_min=self.params.rejoin_lead,
+                obstacles=obstacles,
+            )
         keep = np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-6])
-        self._last_replan = t
-        self.maneuver = _Maneuver(
-            "replan",
-            local_path=SampledPath(points[keep]),
-            rejoin_gamma=plan.rejoin_gamma,
-            virtual_obstacles=virtual,
-            goal=np.asarray(plan.goal),
-        )
+        return points[keep], rejoin_gamma
+
+    def _fallback(self, t: float, gamma: float, pred: ConflictPrediction | None, reason: str) -> None:
+        """No usable local path: a speed correction for a moving obstacle, else stop and wait (SPEC 4.4)."""
+        rate_max = self.mission.vessel.max_speed
+        if pred is not None and pred.track_id >= 0:
+            tr = self.supervisor.switch(t, "speed", f"re-plan failed ({reason}): speed correction", pred)
+            self.last_transition = tr
+            self.maneuver = _Maneuver(
+                "speed",
+                speed=SpeedCorrection.from_prediction(pred, t, gamma, rate_max, self.params.speed_correction),
+            )
+        else:
+            # Static obstacle and no path: stop and wait.
+            self.maneuver = _Maneuver("speed", speed=SpeedCorrection.stop(t, gamma, t + 10.0, rate_max))
 
     def _colreg_barrier(
         self, p: ConflictPrediction, own_state: FloatArray, gamma: float, sweep_polygon: FloatArray
@@ -375,22 +598,17 @@ class CASController:
         return port_barrier(sweep_polygon, path.point(s_c), path.tangent(s_c), self.params.barrier)
 
     # ------------------------------------------------------------------ decision
-    def act(self, observation: NDArray[np.float32], info: Mapping[str, Any]) -> Action:
-        """One decision: track, predict, decide, act, supervise."""
-        started = time.perf_counter()
-        t = float(info["time"])
-        own = np.asarray(info["own_state"], dtype=float)
-        position = own[:2]
+    def _predict(
+        self,
+        plan: OwnPlan,
+        t: float,
+        speed: float,
+        tracks: list[TrackEstimate],
+        mate_tracks: list[TrackEstimate],
+        statics: bool = True,
+    ) -> tuple[list[ConflictPrediction], list[ConflictPrediction]]:
+        """Predictions of ``plan`` over the window: (vessels and known polygons, teammates)."""
         vessel = self.mission.vessel
-        self.tracker.update(t, info["radar_contacts"], position)
-        tracks = self.tracker.tracks()
-        mates = [b.gamma for b in info["broadcasts"].values()]
-        mission_cmd = self.follower.command(own, mates)
-        gamma = mission_cmd.projection.s
-        rate = self.mission.mission_speed + mission_cmd.coordination_speed
-        plan = self._plan(gamma, rate, position)
-        speed = max(float(own[3]), 0.0)
-        mate_tracks = self._teammate_tracks(info, own)
         predictions = predict_conflicts(
             tracks + mate_tracks,
             plan,
@@ -400,13 +618,12 @@ class CASController:
             vessel.max_deceleration,
             self.params.prediction,
         )
-        self._update_team_yield(t, gamma, predictions, mate_tracks, position, own)
-        self._last_team_predictions = [p for p in predictions if p.track_id >= TEAMMATE_TRACK_OFFSET]
+        team = [p for p in predictions if p.track_id >= TEAMMATE_TRACK_OFFSET]
         predictions = [p for p in predictions if p.track_id < TEAMMATE_TRACK_OFFSET]
-        polygons = self._known_polygons(info)
-        raw = self._raw_polygons = info["static_obstacles"]
+        if not statics:
+            return predictions, team
         predictions += predict_static_conflicts(
-            raw,
+            self._raw_polygons,
             plan,
             t,
             speed,
@@ -415,6 +632,42 @@ class CASController:
             self.params.prediction,
             self.params.threshold,
         )
+        return predictions, team
+
+    def act(self, observation: NDArray[np.float32], info: Mapping[str, Any]) -> Action:
+        """One decision: track, predict, decide, act, supervise."""
+        started = time.perf_counter()
+        inputs = self._unpack(info)
+        t, own = inputs.time, inputs.own
+        position = own[:2]
+        vessel = self.mission.vessel
+        self.tracker.update(t, inputs.contacts, position)
+        tracks = self.tracker.tracks()
+        self._tracks_now = tracks
+        mates = [b.gamma for b in inputs.broadcasts.values()]
+        mission_cmd = self.follower.command(own, mates)
+        gamma = mission_cmd.projection.s
+        rate = self.mission.mission_speed + mission_cmd.coordination_speed
+        self._rate_now = rate
+        too_close = self._teammate_too_close(inputs.broadcasts, own)
+        if self.params.plan_validation:
+            self._check_local_done(position)
+        polygons = self._known_polygons(inputs.statics)
+        self._raw_polygons = inputs.statics
+        cap = self._rate_cap(t, gamma, too_close)
+        plan = self._plan(gamma, rate, position, cap)
+        speed = max(float(own[3]), 0.0)
+        mate_tracks = self._teammate_tracks(inputs.broadcasts, own)
+        if math.isinf(cap):
+            predictions, team = self._predict(plan, t, speed, tracks, mate_tracks)
+        else:
+            # The teammate yield is decided on the plan without the yield's own slow-down.
+            predictions, _ = self._predict(plan, t, speed, tracks, [])
+            _, team = self._predict(
+                self._plan(gamma, rate, position), t, speed, [], mate_tracks, statics=False
+            )
+        self._update_team_yield(t, gamma, team, mate_tracks, position, own)
+        self._last_team_predictions = team
         predictions = self._encounter_aware(predictions, tracks, own)
         self.last_predictions = predictions
         velocity = np.array([own[3] * math.cos(own[2]), own[3] * math.sin(own[2])])
@@ -425,16 +678,36 @@ class CASController:
             harmless[sid] = sid not in by_id
         transition = self.supervisor.update(t, by_id, harmless, self._maneuver_complete(t, position))
         if transition is None:
-            transition = self._replan_if_imminent(t, by_id)
+            if self.params.plan_validation:
+                transition = self._revalidate(t, by_id)
+            else:
+                transition = self._replan_if_imminent(t, by_id)
         if transition is not None:
             self.last_transition = transition
             self._build(transition, t, gamma, own)
+            self._last_decision = t
+            if self.params.emergency and self.maneuver is not None:
+                # The emergency test below needs the predictions against the new plan.
+                plan = self._plan(gamma, rate, position, self._rate_cap(t, gamma, too_close))
+                predictions, team = self._predict(plan, t, speed, tracks, mate_tracks)
+                self.last_predictions = self._encounter_aware(predictions, tracks, own)
+                self._last_team_predictions = team
+        if self.params.emergency and self._emergency_needed(t, too_close):
+            assert self._escape is not None
+            surge, yaw_rate = self._escape.command(own, t, tracks, inputs.broadcasts, inputs.statics)
+            self.decision_times.append(time.perf_counter() - started)
+            return encode_action(vessel, surge, yaw_rate)
         state = self.supervisor.state
         m = self.maneuver
         if state is SupervisorState.AVOID_SPEED and m is not None and m.speed is not None:
             h = float(self.mission.path.speed_factor(gamma))
             cmd = self.follower.command(own, mates, speed_override=h * m.speed.rate(t, gamma))
-        elif state is SupervisorState.AVOID_REPLAN and m is not None and m.local_path is not None:
+        elif (
+            state is SupervisorState.AVOID_REPLAN
+            and m is not None
+            and m.local_path is not None
+            and not m.local_done
+        ):
             cmd = self.follower.command(own, mates, local_path=m.local_path, local_hint=m.local_hint)
             m.local_hint = cmd.projection.s
         else:
@@ -442,13 +715,67 @@ class CASController:
                 self.maneuver = None
             cmd = mission_cmd
         surge = cmd.surge
-        if self._teammate_too_close(info, own):
+        if too_close:
             surge = 0.0
         if self.team_yield is not None:
             h = float(self.mission.path.speed_factor(gamma))
             surge = min(surge, h * self.team_yield.rate(t, gamma))
         self.decision_times.append(time.perf_counter() - started)
         return encode_action(vessel, surge, cmd.yaw_rate)
+
+    def _revalidate(self, t: float, conflicts: Mapping[int, ConflictPrediction]) -> Transition | None:
+        """A new decision when the plan being executed is no longer clear (plan validation).
+
+        The supervisor does not restart a maneuver for a track it already handles (no
+        chattering); but a plan built from one prediction can meet that vessel after all (it
+        changed course or speed) or another one. Any collision predicted on the executed plan,
+        for any track or polygon, starts the maneuver its most urgent conflict calls for
+        (:func:`~marine_cas_env.cas.prediction.choose_action`), at most every
+        ``replan_interval`` seconds.
+        """
+        if self.maneuver is None or t - self._last_decision < self.params.replan_interval:
+            return None
+        active = [p for p in conflicts.values() if p.collision and p.t_collision is not None]
+        if not active:
+            return None
+        first = min(active, key=lambda p: (p.t_collision, p.track_id))
+        action = "speed" if choose_action(first, self.params.threshold) == "speed" else "replan"
+        return self.supervisor.switch(t, action, "plan no longer clear", first)
+
+    def _emergency_needed(self, t: float, too_close: bool = False) -> bool:
+        """Contact predicted within ``emergency_horizon`` on the executed plan (last resort).
+
+        Counts the vessels and polygons of :attr:`last_predictions` and the teammates this craft
+        yields to (within half the horizon: the teammate yield and the close-quarters stop
+        handle them first). Once on, the escape holds for ``emergency_hold`` seconds after the
+        last such prediction; when it ends the plan is re-decided at the next step. Close quarters
+        with a teammate (``too_close``) is an emergency too: the escape's reciprocal velocity
+        obstacles move both craft apart, where the close-quarters stop can leave two craft
+        facing each other stopped for good.
+        """
+        horizon = self.params.emergency_horizon
+        soon = (
+            too_close
+            or any(
+                p.collision and p.t_collision is not None and p.t_collision - t <= horizon
+                for p in self.last_predictions
+            )
+            or any(
+                p.collision and p.t_collision is not None and p.t_collision - t <= 0.5 * horizon
+                for p in self._last_team_predictions
+            )
+        )
+        if soon:
+            if not self.in_emergency:
+                self.n_emergency += 1
+            self.in_emergency = True
+            self._emergency_until = t + self.params.emergency_hold
+        elif self.in_emergency and t >= self._emergency_until:
+            self.in_emergency = False
+            self._last_decision = -math.inf
+        if self.in_emergency:
+            self.emergency_time += float(self.mission.decision_period)
+        return self.in_emergency
 
     def _replan_if_imminent(self, t: float, conflicts: Mapping[int, ConflictPrediction]) -> Transition | None:
         """Re-plan again when the path being followed still meets a moving obstacle soon.
@@ -471,12 +798,12 @@ class CASController:
         first = min(urgent, key=lambda p: p.t_collision)
         return self.supervisor.switch(t, "replan", "imminent collision on the re-planned path", first)
 
-    def _teammate_too_close(self, info: Mapping[str, Any], own: FloatArray) -> bool:
+    def _teammate_too_close(self, broadcasts: Mapping[str, Any], own: FloatArray) -> bool:
         """Close quarters: a teammate ahead of the beam, closer than the margin and closing."""
         limit = 2.0 * self.mission.vessel.radius + self.params.close_quarters
         c, s = math.cos(own[2]), math.sin(own[2])
         v_own = np.array([own[3] * c, own[3] * s])
-        for msg in info["broadcasts"].values():
+        for msg in broadcasts.values():
             rel = np.array(msg.position) - own[:2]
             dist = math.hypot(rel[0], rel[1])
             if dist > limit or rel[0] * c + rel[1] * s <= 0.0:
@@ -551,6 +878,8 @@ class CASController:
             "last_transition": None if tr is None else tr.as_dict(),
             "n_replans": self.supervisor.n_replans,
             "n_speed_corrections": self.supervisor.n_speed_corrections,
+            "emergency": self.in_emergency,
+            "n_emergency": self.n_emergency,
             "conflicts": [p.track_id for p in self.last_predictions if p.collision],
             "yielding_to_teammate": None
             if self._yield_to is None
@@ -595,7 +924,7 @@ class CASController:
         tr = self.last_transition
         return {
             "state": self.supervisor.state.value,
-            "maneuver": None if m is None else m.kind,
+            "maneuver": "emergency" if self.in_emergency else (None if m is None else m.kind),
             "last_transition": None if tr is None else tr.as_dict(),
             "yielding_to_teammate": None
             if self._yield_to is None
@@ -607,6 +936,8 @@ class CASController:
         """Episode counters: time per state, maneuver counts, decision cost."""
         out = self.supervisor.summary()
         out.pop("transitions", None)
+        out["n_emergency"] = self.n_emergency
+        out["emergency_time_s"] = self.emergency_time
         times = np.array(self.decision_times) * 1e3
         out["decision_ms_median"] = float(np.median(times)) if times.size else 0.0
         out["decision_ms_p95"] = float(np.percentile(times, 95)) if times.size else 0.0
@@ -713,6 +1044,7 @@ def make_cas(env: object, params: CASParams | None = None) -> CASPolicy:
 
 
 def make_cas_paper(env: object) -> CASPolicy:
-    """The ``cas_paper`` team policy: the paper's CAS as published, without the COLREG side bias
-    (the re-plan passes the virtual obstacle on whichever side the harmonic field takes)."""
-    return CASPolicy(CASParams(colreg_bias=False), env=env, name="cas_paper")
+    """The ``cas_paper`` team policy: the paper's CAS as published, with every addition of
+    :data:`PAPER_SWITCHES_OFF` off (no COLREG side bias: the re-plan passes the virtual obstacle
+    on whichever side the harmonic field takes)."""
+    return CASPolicy(CASParams(**PAPER_SWITCHES_OFF), env=env, name="cas_paper")

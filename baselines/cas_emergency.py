@@ -1,0 +1,60 @@
+"""Last-resort escape of the ``cas`` policy (beyond the paper, ``docs/cas_additions.md``).
+
+When the CAS predicts contact within a short horizon on the plan it executes and no clear
+plan exists (the re-plan and the speed correction were tried, or there is no time for them),
+the craft takes the best velocity-space escape over its own tracks for that step: the
+velocity-obstacle choice of :class:`~baselines.velocity_obstacle.VelocityObstacleController`
+(candidate velocities the craft can reach within its turn time, each flown as a turn at the
+maximum yaw rate then a straight run; the one outside every vessel's, teammate's and inflated
+polygon's velocity obstacle that is nearest to the mission velocity, with a small starboard
+preference; the least-bad one by time to collision when none is free). The tracks are the CAS's
+own IMM tracks, so the escape uses only what the craft itself knows.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from baselines.velocity_obstacle import VelocityObstacleController, VOParams
+from marine_cas_env.env.mission import MissionInfo
+from marine_cas_env.tracking.base import TrackEstimate
+
+
+class EmergencyEscape:
+    """The escape maneuver of one craft.
+
+    Args:
+        mission: the craft's mission (vessel limits, path for the desired velocity).
+        params: velocity-obstacle settings of the escape.
+    """
+
+    def __init__(self, mission: MissionInfo, params: VOParams | None = None) -> None:
+        self._vo = VelocityObstacleController(mission, params or VOParams())
+
+    def reset(self) -> None:
+        """Forget the escape's commitments and filters."""
+        self._vo.reset(None)
+
+    def command(
+        self,
+        own_state: Any,
+        time: float,
+        tracks: Sequence[TrackEstimate],
+        broadcasts: Mapping[str, Any],
+        static_obstacles: Mapping[int, Any],
+    ) -> tuple[float, float]:
+        """(surge reference m/s, yaw-rate reference rad/s) of the escape at ``time`` (s).
+
+        ``own_state`` is the craft's state ``[x, y, theta, u, v, r]``, ``tracks`` its own
+        tracks, ``broadcasts`` its teammates' messages and ``static_obstacles`` the polygons it
+        knows (id -> (V, 2) vertices).
+        """
+        view = {
+            "own_state": own_state,
+            "time": time,
+            "tracks": list(tracks),
+            "broadcasts": broadcasts,
+            "static_obstacles": static_obstacles,
+        }
+        return self._vo.decide(view)

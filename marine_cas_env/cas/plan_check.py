@@ -1,0 +1,123 @@
+"""Geometric checks of a re-planned local path (beyond the paper, ``docs/cas_additions.md``).
+
+* :func:`static_clearance`: how close a local path comes to the known (raw, not inflated)
+  polygons. A streamline of the harmonic field stays outside the *inflated* polygons only up to
+  the panel discretisation and the integration step; a path that comes closer than the craft
+  radius to a real polygon is a leak and must be rejected (``docs/cas_additions.md``, "Static
+  safety").
+* :func:`rejoin_heading_error`: the angle between a local path's last segment and the mission
+  path's tangent at the join (``docs/cas_additions.md``, "Rejoin").
+* :func:`tangential_rejoin`: shortens a streamline where it first comes back close to the
+  mission path beyond the conflict, and joins the path with a straight lead-in whose angle to the
+  path tangent is at most ``max_angle``, so the craft never turns back after the join.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from marine_cas_env.core.geometry import polygon_distance
+from marine_cas_env.guidance.path import Path
+
+FloatArray = NDArray[np.float64]
+
+__all__ = ["densify", "static_clearance", "rejoin_heading_error", "tangential_rejoin"]
+
+
+def densify(points: ArrayLike, spacing: float) -> FloatArray:
+    """The polyline ``points`` (P, 2) with extra points so no segment is longer than ``spacing`` (m)."""
+    p = np.asarray(points, dtype=float)
+    if len(p) < 2:
+        return p
+    out = [p[:1]]
+    for a, b in zip(p[:-1], p[1:], strict=True):
+        n = max(1, math.ceil(math.hypot(*(b - a)) / spacing))
+        f = np.arange(1, n + 1)[:, None] / n
+        out.append(a + f * (b - a))
+    return np.vstack(out)
+
+
+def static_clearance(points: ArrayLike, polygons: Iterable[ArrayLike], spacing: float = 0.5) -> float:
+    """Least signed distance (m) from the polyline ``points`` to the polygons (inf if none).
+
+    The polyline is sampled every ``spacing`` metres; the signed distance of a sample is
+    negative inside a polygon (:func:`~marine_cas_env.core.geometry.polygon_distance`). A craft
+    of radius ``R_vh`` following the path exactly touches a polygon when this is ``<= R_vh``.
+    """
+    dense = densify(points, spacing)
+    best = math.inf
+    for poly in polygons:
+        v = np.asarray(poly, dtype=float)
+        if len(v) < 3 or len(dense) == 0:
+            continue
+        best = min(best, float(polygon_distance(dense, v).min()))
+    return best
+
+
+def rejoin_heading_error(points: ArrayLike, path: Path, gamma: float) -> float:
+    """Angle (rad, in [0, pi]) between the last segment of ``points`` and the path tangent at ``gamma``."""
+    p = np.asarray(points, dtype=float)
+    d = p[-1] - p[-2]
+    tangent = np.asarray(path.tangent(gamma), dtype=float).reshape(2)
+    c = float(d @ tangent) / max(math.hypot(*d), 1e-12)
+    return math.acos(min(max(c, -1.0), 1.0))
+
+
+def tangential_rejoin(
+    points: ArrayLike,
+    path: Path,
+    gamma_min: float,
+    gamma_max: float,
+    join_distance: float,
+    max_angle: float,
+    lead_min: float,
+    obstacles: Iterable[ArrayLike] = (),
+) -> tuple[FloatArray, float]:
+    """A local path that joins the mission path tangentially, ahead of the conflict.
+
+    The streamline ``points`` (P, 2) ends at the rejoin goal ``P(gamma_max)``; a streamline that
+    enters the goal sink from the side or from ahead makes the craft turn back once it is on
+    the path. Here the streamline is cut at its first point ``S_k`` (after leaving the path's
+    neighbourhood) that lies within ``join_distance`` (m) of the path at a parameter
+    ``gamma_k >= gamma_min`` (beyond the conflict), and a straight lead-in from ``S_k`` to
+    ``P(gamma_j)`` is appended, with ``gamma_j = gamma_k + max(lead_min, d_k / tan(max_angle))``
+    (``d_k = |S_k - P(gamma_k)|``): its angle to the path tangent is at most ``max_angle``
+    (exactly ``atan(d_k / (gamma_j - gamma_k))`` on a straight leg), and the path tangent
+    segment ``P(gamma_j) -> P(gamma_j + lead_min)`` ends it, so its last segment runs along the
+    path. Without such a point, or when ``gamma_j`` would pass ``gamma_max + lead_min``, the
+    streamline is kept whole and the same tangent segment is appended at its goal. A lead-in
+    that would enter one of ``obstacles`` (the inflated polygons the streamline avoided) is not
+    taken; the next streamline point is tried.
+
+    Returns:
+        ``(points, rejoin_gamma)``: the new polyline and the path parameter where it ends.
+    """
+    p = np.asarray(points, dtype=float)
+    g_end = min(gamma_max + lead_min, path.length)
+    tail = np.asarray(path.point(np.array([min(gamma_max, path.length), g_end])), dtype=float)
+    whole = (np.vstack([p, tail[1:]]) if g_end > gamma_max else p, g_end)
+    if len(p) < 3:
+        return whole
+    proj = [path.project(q, s_hint=gamma_min, window=max(gamma_max - gamma_min, 1.0) + 60.0) for q in p]
+    dist = np.array([pr.distance for pr in proj])
+    gam = np.array([pr.s for pr in proj])
+    away = np.flatnonzero(dist > join_distance)
+    if away.size == 0:
+        return whole
+    tan = math.tan(max_angle)
+    polys = [np.asarray(o, dtype=float) for o in obstacles]
+    for k in range(int(away[0]) + 1, len(p)):
+        if dist[k] > join_distance or gam[k] < gamma_min:
+            continue
+        g_j = gam[k] + max(lead_min, dist[k] / tan)
+        if g_j + lead_min > min(gamma_max + lead_min, path.length):
+            break
+        lead = np.asarray(path.point(np.array([g_j, g_j + lead_min])), dtype=float)
+        if polys and static_clearance(np.vstack([p[k : k + 1], lead]), polys) <= 0.0:
+            continue
+        return np.vstack([p[: k + 1], lead]), g_j + lead_min
+    return whole
