@@ -383,12 +383,19 @@ class CASController:
     def _plan(self, gamma: float, rate: float, position: FloatArray, cap: float = math.inf) -> OwnPlan:
         """The plan being executed; its rate at most ``cap`` (the rate the craft really commands)."""
         m = self.maneuver
+        path, g0 = self.mission.path, gamma
         if m is not None and m.kind == "replan" and m.local_path is not None and not m.local_done:
-            s = self._local_s(m, position)
-            return OwnPlan(m.local_path, s, min(max(rate, 0.0), cap))
-        if m is not None and m.kind == "speed" and m.speed is not None:
-            return OwnPlan(self.mission.path, gamma, min(max(m.speed.v_d, 0.0), cap))
-        return OwnPlan(self.mission.path, gamma, min(max(rate, 0.0), cap))
+            path, g0 = m.local_path, self._local_s(m, position)
+        elif m is not None and m.kind == "speed" and m.speed is not None:
+            rate = m.speed.v_d
+        rate = min(max(rate, 0.0), cap)
+        if not self.params.plan_validation:
+            return OwnPlan(path, g0, rate)
+        # Start the prediction where the craft is, converging to the path at the follower's rate.
+        foot = np.asarray(path.point(g0), dtype=float).reshape(2)
+        offset = (float(position[0] - foot[0]), float(position[1] - foot[1]))
+        decay = self.params.follower.los.lookahead / rate if rate > 1e-3 else math.inf
+        return OwnPlan(path, g0, rate, offset=offset, offset_decay=decay)
 
     def _rate_cap(self, t: float, gamma: float, too_close: bool) -> float:
         """The highest path rate the craft commands now (plan validation): 0 in a close-quarters
@@ -682,17 +689,16 @@ class CASController:
                 transition = self._revalidate(t, by_id)
             else:
                 transition = self._replan_if_imminent(t, by_id)
+        now_vs, now_team = self.last_predictions, self._last_team_predictions
         if transition is not None:
             self.last_transition = transition
             self._build(transition, t, gamma, own)
             self._last_decision = t
-            if self.params.emergency and self.maneuver is not None:
+            if self.params.emergency:
                 # The emergency test below needs the predictions against the new plan.
                 plan = self._plan(gamma, rate, position, self._rate_cap(t, gamma, too_close))
-                predictions, team = self._predict(plan, t, speed, tracks, mate_tracks)
-                self.last_predictions = self._encounter_aware(predictions, tracks, own)
-                self._last_team_predictions = team
-        if self.params.emergency and self._emergency_needed(t, too_close):
+                now_vs, now_team = self._predict(plan, t, speed, tracks, mate_tracks)
+        if self.params.emergency and self._emergency_needed(t, now_vs, now_team, too_close):
             assert self._escape is not None
             surge, yaw_rate = self._escape.command(own, t, tracks, inputs.broadcasts, inputs.statics)
             self.decision_times.append(time.perf_counter() - started)
@@ -728,25 +734,38 @@ class CASController:
 
         The supervisor does not restart a maneuver for a track it already handles (no
         chattering); but a plan built from one prediction can meet that vessel after all (it
-        changed course or speed) or another one. Any collision predicted on the executed plan,
-        for any track or polygon, starts the maneuver its most urgent conflict calls for
+        changed course or speed) or another one. A collision predicted on the executed plan with
+        a known polygon, or with a vessel within ``imminent`` seconds (further ahead the
+        prediction of a maneuvering plan is too uncertain to chase: re-planning on it flips the
+        passing side), starts the maneuver its most urgent conflict calls for
         (:func:`~marine_cas_env.cas.prediction.choose_action`), at most every
         ``replan_interval`` seconds.
         """
         if self.maneuver is None or t - self._last_decision < self.params.replan_interval:
             return None
-        active = [p for p in conflicts.values() if p.collision and p.t_collision is not None]
+        soon = self.params.imminent
+        active = [
+            p
+            for p in conflicts.values()
+            if p.collision and p.t_collision is not None and (p.track_id < 0 or p.t_collision - t <= soon)
+        ]
         if not active:
             return None
         first = min(active, key=lambda p: (p.t_collision, p.track_id))
         action = "speed" if choose_action(first, self.params.threshold) == "speed" else "replan"
         return self.supervisor.switch(t, action, "plan no longer clear", first)
 
-    def _emergency_needed(self, t: float, too_close: bool = False) -> bool:
+    def _emergency_needed(
+        self,
+        t: float,
+        predictions: list[ConflictPrediction],
+        team: list[ConflictPrediction],
+        too_close: bool = False,
+    ) -> bool:
         """Contact predicted within ``emergency_horizon`` on the executed plan (last resort).
 
-        Counts the vessels and polygons of :attr:`last_predictions` and the teammates this craft
-        yields to (within half the horizon: the teammate yield and the close-quarters stop
+        Counts the vessels and polygons of ``predictions`` (against the plan executed from now
+        on, i.e. after this step's decision) and the teammates of ``team`` this craft yields to (within half the horizon: the teammate yield and the close-quarters stop
         handle them first). Once on, the escape holds for ``emergency_hold`` seconds after the
         last such prediction; when it ends the plan is re-decided at the next step. Close quarters
         with a teammate (``too_close``) is an emergency too: the escape's reciprocal velocity
@@ -821,9 +840,11 @@ class CASController:
         Slowing down cannot clear a vessel that comes along the own track, from ahead (head-on)
         or from astern (the target overtakes): whatever the speed, the two meet. Such conflicts
         are treated as long (``Delta_t_ob`` raised to the threshold) so the supervisor deforms
-        the path instead; crossing conflicts keep the paper's rule.
+        the path instead; crossing conflicts keep the paper's rule. With ``overtake`` on, so is
+        a short conflict that lasts to the end of the window (it does not clear within it).
         """
         by_id = {t.track_id: t for t in tracks}
+        step = self.params.prediction.time_step
         out = []
         for p in predictions:
             tr = by_id.get(p.track_id)
@@ -835,6 +856,10 @@ class CASController:
             ):
                 enc = classify_encounter(own[:2], float(own[2]), tr.position, tr.course)
                 if enc in (Encounter.HEAD_ON, Encounter.OVERTAKEN):
+                    p = replace(p, delta_t_ob=self.params.threshold)
+                elif self.params.overtake and p.t_f is not None and p.t_f >= p.t0 + p.delta - step:
+                    # The conflict does not clear within the window (a slower vessel ahead on
+                    # the same course): waiting behind it has no end, overtake by re-planning.
                     p = replace(p, delta_t_ob=self.params.threshold)
             out.append(p)
         return out

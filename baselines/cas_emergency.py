@@ -26,11 +26,13 @@ class EmergencyEscape:
 
     Args:
         mission: the craft's mission (vessel limits, path for the desired velocity).
-        params: velocity-obstacle settings of the escape.
+        params: velocity-obstacle settings of the escape (default: plain, not reciprocal,
+            velocity obstacles for teammates: a teammate that is not itself in an emergency
+            keeps its course, so the escaping craft takes the whole avoidance).
     """
 
     def __init__(self, mission: MissionInfo, params: VOParams | None = None) -> None:
-        self._vo = VelocityObstacleController(mission, params or VOParams())
+        self._vo = VelocityObstacleController(mission, params or VOParams(reciprocal=False))
 
     def reset(self) -> None:
         """Forget the escape's commitments and filters."""

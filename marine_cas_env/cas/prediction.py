@@ -163,6 +163,12 @@ class OwnPlan:
     ``gamma_dot`` (parameter units per second: m/s on arc-length paths; the surge speed is
     ``h(gamma) gamma_dot``).
 
+    ``offset`` (m, (2,)) and ``offset_decay`` (s) describe a craft that is not on the path:
+    ``P_v(tau) = path.point(gamma(tau)) + offset exp(-tau / offset_decay)``, the offset being
+    the craft's position minus ``path.point(gamma0)`` and the decay the path follower's
+    convergence time (about ``Delta / u`` for line-of-sight guidance of lookahead ``Delta``). The
+    default (no offset) is the paper's prediction along the path itself.
+
     Raises:
         ValueError: non-finite ``gamma0`` or ``gamma_rate``, or ``gamma_rate < 0``.
     """
@@ -170,11 +176,26 @@ class OwnPlan:
     path: Path
     gamma0: float
     gamma_rate: float
+    offset: tuple[float, float] = (0.0, 0.0)
+    offset_decay: float = math.inf
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.gamma0):
             raise ValueError(f"OwnPlan.gamma0 must be finite, got {self.gamma0!r}")
         _check("OwnPlan.gamma_rate", self.gamma_rate)
+        if not all(math.isfinite(v) for v in self.offset):
+            raise ValueError(f"OwnPlan.offset must be finite, got {self.offset!r}")
+        if not (self.offset_decay > 0.0):
+            raise ValueError(f"OwnPlan.offset_decay must be > 0 (inf allowed), got {self.offset_decay!r}")
+
+    def offset_at(self, tau: FloatArray) -> NDArray[np.complex128] | None:
+        """``offset exp(-tau / offset_decay)`` as complex numbers (K,), or None without an offset."""
+        if self.offset[0] == 0.0 and self.offset[1] == 0.0:
+            return None
+        z = complex(self.offset[0], self.offset[1])
+        if math.isinf(self.offset_decay):
+            return np.full(np.shape(tau), z, dtype=np.complex128)
+        return z * np.exp(-np.asarray(tau, dtype=float) / self.offset_decay)
 
     def gamma_at(self, times_from_now: ArrayLike) -> FloatArray | float:
         """``gamma(tau) = clip(gamma0 + gamma_rate tau, 0, L)``; a float for a scalar ``tau``."""
@@ -183,8 +204,12 @@ class OwnPlan:
         return float(g) if g.ndim == 0 else g
 
     def positions(self, times_from_now: ArrayLike) -> FloatArray:
-        """``P_v(tau) = path.point(gamma(tau))``, shape (K, 2) for ``tau`` of shape (K,)."""
-        return self.path.point(self.gamma_at(times_from_now))
+        """``P_v(tau)`` (path point plus the decaying offset), shape (K, 2) for ``tau`` of shape (K,)."""
+        out = self.path.point(self.gamma_at(times_from_now))
+        off = self.offset_at(np.asarray(times_from_now, dtype=float))
+        if off is None:
+            return out
+        return out + np.stack([off.real, off.imag], axis=-1)
 
 
 @dataclass(frozen=True)
@@ -367,7 +392,11 @@ def _window_samples(
     length = plan.path.length
     if plan.gamma0 < 0.0 or plan.gamma0 + plan.gamma_rate * delta > length:
         np.minimum(np.maximum(gamma, 0.0, out=gamma), length, out=gamma)
-    return tau, gamma, _table_complex(plan.path, gamma)
+    own = _table_complex(plan.path, gamma)
+    off = plan.offset_at(tau)
+    if off is not None:
+        own = own + off
+    return tau, gamma, own
 
 
 def _segment_distance(points: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:

@@ -83,6 +83,9 @@ def predict_static_conflicts(
     # = plan.gamma_at(taus): clip(gamma0 + rate tau, 0, L) (gamma0 >= 0, so no -0.0 to keep)
     gammas = np.minimum(np.maximum(plan.gamma0 + plan.gamma_rate * taus, 0.0), plan.path.length)
     own = plan.path.point(gammas)  # = plan.positions(taus)
+    off = plan.offset_at(taus)
+    if off is not None:
+        own = own + np.stack([off.real, off.imag], axis=-1)
     eps = own_radius + params.safety_margin
     out: list[ConflictPrediction] = []
     for oid, vertices in polygons.items():
