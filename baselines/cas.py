@@ -132,9 +132,10 @@ class CASParams:
             commands (a teammate yield or a close-quarters stop included) and, once a local path
             is complete, along the mission path again; a plan that stops being clear for any
             track, handled or not, triggers a new decision (at most every ``replan_interval``).
-        multi_vessel: a new local path is checked against every track and the known polygons
-            before it is used; vessels it would meet get their own virtual obstacle and the path
-            is planned again (up to ``replan_iterations`` times).
+        multi_vessel: a new local path is checked against every track (vessels, and the
+            teammates this craft yields to) and the known polygons before it is used; those it
+            would meet get their own virtual obstacle and the path is planned again (up to
+            ``replan_iterations`` times).
         static_safety: a local path whose clearance to a known polygon (not inflated) is below
             ``R_vh + static_clearance`` is rejected (a leaking streamline).
         overtake: a conflict that does not clear within the window (a slower vessel ahead on the
@@ -146,6 +147,9 @@ class CASParams:
             executed (after any new decision of this step), the velocity-space escape of
             :mod:`baselines.cas_emergency` is commanded instead, for at least ``emergency_hold``.
         replan_iterations: see ``multi_vessel``.
+        team_clearance: extra clearance (m) to the teammates in that check: a local path that
+            passes a teammate's predicted track closer than ``eps`` plus this is planned again
+            around it (the teammate may slow down or turn while the path is followed).
         static_clearance: see ``static_safety`` (m).
         rejoin_max_angle: see ``tangential_rejoin`` (rad).
         rejoin_join_distance: the streamline is cut where it comes this close to the path (m).
@@ -178,9 +182,10 @@ class CASParams:
     tangential_rejoin: bool = True
     emergency: bool = True
     replan_iterations: int = 2
+    team_clearance: float = 4.0
     static_clearance: float = 0.5
     rejoin_max_angle: float = math.radians(30.0)
-    rejoin_join_distance: float = 4.0
+    rejoin_join_distance: float = 8.0
     rejoin_lead: float = 8.0
     emergency_horizon: float = 12.0
     emergency_hold: float = 3.0
@@ -196,7 +201,7 @@ class CASParams:
         for name, value in positive.items():
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"CASParams.{name} must be a finite number > 0, got {value!r}")
-        for name in ("static_clearance", "emergency_hold", "replan_interval"):
+        for name in ("static_clearance", "emergency_hold", "replan_interval", "team_clearance"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"CASParams.{name} must be a finite number >= 0, got {value!r}")
@@ -252,6 +257,7 @@ class _Maneuver:
     goal: FloatArray | None = None
     projection_memo: tuple[tuple[float, float, float], float] | None = None
     local_done: bool = False
+    covered: frozenset[int] = frozenset()
 
 
 def _thin(points: FloatArray, spacing: float) -> FloatArray:
@@ -296,8 +302,13 @@ class CASController:
         self.last_transition: Transition | None = None
         self.decision_times: list[float] = []
         self._tracks_now: list[TrackEstimate] = []
+        self._mates_now: list[TrackEstimate] = []
         self._rate_now = 0.0
-        self._escape = EmergencyEscape(mission) if self.params.emergency else None
+        self._escape = (
+            EmergencyEscape(mission, horizon=2.0 * self.params.emergency_horizon)
+            if self.params.emergency
+            else None
+        )
         self._emergency_until = -math.inf
         self.in_emergency = False
         self.n_emergency = 0
@@ -320,6 +331,7 @@ class CASController:
         self.last_transition = None
         self.decision_times = []
         self._tracks_now = []
+        self._mates_now = []
         self._rate_now = 0.0
         self._emergency_until = -math.inf
         self.in_emergency = False
@@ -495,8 +507,11 @@ class CASController:
                 break
             # Validate the new path against every track: vessels it meets get a virtual obstacle too.
             candidate = OwnPlan(SampledPath(points), 0.0, max(self._rate_now, 0.0))
-            preds, _ = self._predict(candidate, t, max(float(own_state[3]), 0.0), self._tracks_now, [])
-            missed = [p for p in preds if p.collision and p.track_id >= 0 and p.track_id not in covered]
+            mates = [replace(m, radius=m.radius + self.params.team_clearance) for m in self._mates_now]
+            preds, team = self._predict(candidate, t, max(float(own_state[3]), 0.0), self._tracks_now, mates)
+            missed = [
+                p for p in preds + team if p.collision and p.track_id >= 0 and p.track_id not in covered
+            ]
             if not missed:
                 break
             rejoin = self._add_virtual(missed, own_state, gamma, virtual, covered, rejoin)
@@ -511,6 +526,7 @@ class CASController:
             rejoin_gamma=rejoin_gamma,
             virtual_obstacles=virtual,
             goal=goal,
+            covered=frozenset(covered),
         )
 
     def _add_virtual(
@@ -665,6 +681,7 @@ class CASController:
         plan = self._plan(gamma, rate, position, cap)
         speed = max(float(own[3]), 0.0)
         mate_tracks = self._teammate_tracks(inputs.broadcasts, own)
+        self._mates_now = mate_tracks
         if math.isinf(cap):
             predictions, team = self._predict(plan, t, speed, tracks, mate_tracks)
         else:

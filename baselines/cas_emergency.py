@@ -28,11 +28,17 @@ class EmergencyEscape:
         mission: the craft's mission (vessel limits, path for the desired velocity).
         params: velocity-obstacle settings of the escape (default: plain, not reciprocal,
             velocity obstacles for teammates: a teammate that is not itself in an emergency
-            keeps its course, so the escaping craft takes the whole avoidance).
+            keeps its course, so the escaping craft takes the whole avoidance; vessels over
+            ``horizon``).
+        horizon: velocity-obstacle horizon for vessels (s) when ``params`` is not given: the
+            escape is about the imminent threat; a long horizon closes every velocity in
+            traffic and leaves only the least-bad choice.
     """
 
-    def __init__(self, mission: MissionInfo, params: VOParams | None = None) -> None:
-        self._vo = VelocityObstacleController(mission, params or VOParams(reciprocal=False))
+    def __init__(self, mission: MissionInfo, params: VOParams | None = None, horizon: float = 24.0) -> None:
+        if params is None:
+            params = VOParams(reciprocal=False, dynamic_horizon=horizon)
+        self._vo = VelocityObstacleController(mission, params)
 
     def reset(self) -> None:
         """Forget the escape's commitments and filters."""

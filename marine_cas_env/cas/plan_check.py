@@ -88,8 +88,9 @@ def tangential_rejoin(
     (``d_k = |S_k - P(gamma_k)|``): its angle to the path tangent is at most ``max_angle``
     (exactly ``atan(d_k / (gamma_j - gamma_k))`` on a straight leg), and the path tangent
     segment ``P(gamma_j) -> P(gamma_j + lead_min)`` ends it, so its last segment runs along the
-    path. Without such a point, or when ``gamma_j`` would pass ``gamma_max + lead_min``, the
-    streamline is kept whole and the same tangent segment is appended at its goal. A lead-in
+    path (the join may lie beyond the streamline's goal). Without such a point, or when the
+    join would pass the end of the path, the streamline is kept whole and the same tangent
+    segment is appended at its goal. A lead-in
     that would enter one of ``obstacles`` (the inflated polygons the streamline avoided) is not
     taken; the next streamline point is tried.
 
@@ -114,7 +115,7 @@ def tangential_rejoin(
         if dist[k] > join_distance or gam[k] < gamma_min:
             continue
         g_j = gam[k] + max(lead_min, dist[k] / tan)
-        if g_j + lead_min > min(gamma_max + lead_min, path.length):
+        if g_j + lead_min > path.length:
             break
         lead = np.asarray(path.point(np.array([g_j, g_j + lead_min])), dtype=float)
         if polys and static_clearance(np.vstack([p[k : k + 1], lead]), polys) <= 0.0:
