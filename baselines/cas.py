@@ -147,6 +147,9 @@ class CASParams:
             executed (after any new decision of this step), the velocity-space escape of
             :mod:`baselines.cas_emergency` is commanded instead, for at least ``emergency_hold``.
         replan_iterations: see ``multi_vessel``.
+        close_quarters_closing: the close-quarters stop needs the range to close faster than this
+            (m/s); at 0 (the value of ``cas_paper``) two craft stopped nose to nose, their
+            broadcast speeds not quite zero, keep each other stopped for good.
         team_clearance: extra clearance (m) to the teammates in that check: a local path that
             passes a teammate's predicted track closer than ``eps`` plus this is planned again
             around it (the teammate may slow down or turn while the path is followed).
@@ -183,6 +186,7 @@ class CASParams:
     emergency: bool = True
     replan_iterations: int = 2
     team_clearance: float = 4.0
+    close_quarters_closing: float = 0.05
     static_clearance: float = 0.5
     rejoin_max_angle: float = math.radians(30.0)
     rejoin_join_distance: float = 8.0
@@ -201,7 +205,13 @@ class CASParams:
         for name, value in positive.items():
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"CASParams.{name} must be a finite number > 0, got {value!r}")
-        for name in ("static_clearance", "emergency_hold", "replan_interval", "team_clearance"):
+        for name in (
+            "static_clearance",
+            "emergency_hold",
+            "replan_interval",
+            "team_clearance",
+            "close_quarters_closing",
+        ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise ValueError(f"CASParams.{name} must be a finite number >= 0, got {value!r}")
@@ -213,7 +223,7 @@ class CASParams:
             )
 
 
-PAPER_SWITCHES_OFF: dict[str, bool] = {
+PAPER_SWITCHES_OFF: dict[str, Any] = {
     "colreg_bias": False,
     "plan_validation": False,
     "multi_vessel": False,
@@ -221,6 +231,7 @@ PAPER_SWITCHES_OFF: dict[str, bool] = {
     "overtake": False,
     "tangential_rejoin": False,
     "emergency": False,
+    "close_quarters_closing": 0.0,
 }
 """The additions beyond the paper, all off: ``cas_paper`` is ``CASParams(**PAPER_SWITCHES_OFF)``."""
 
@@ -411,11 +422,10 @@ class CASController:
 
     def _rate_cap(self, t: float, gamma: float, too_close: bool) -> float:
         """The highest path rate the craft commands now (plan validation): 0 in a close-quarters
-        stop (with ``emergency`` on, close quarters is an emergency instead), the teammate
-        yield's rate while it gives way to a teammate, else unbounded."""
+        stop, the teammate yield's rate while it gives way to a teammate, else unbounded."""
         if not self.params.plan_validation:
             return math.inf
-        if too_close and not self.params.emergency:
+        if too_close:
             return 0.0
         if self.team_yield is not None:
             return max(self.team_yield.rate(t, gamma), 0.0)
@@ -782,24 +792,18 @@ class CASController:
         """Contact predicted within ``emergency_horizon`` on the executed plan (last resort).
 
         Counts the vessels and polygons of ``predictions`` (against the plan executed from now
-        on, i.e. after this step's decision) and the teammates of ``team`` this craft yields to (within half the horizon: the teammate yield and the close-quarters stop
-        handle them first). Once on, the escape holds for ``emergency_hold`` seconds after the
-        last such prediction; when it ends the plan is re-decided at the next step. Close quarters
-        with a teammate (``too_close``) is an emergency too: the escape's reciprocal velocity
-        obstacles move both craft apart, where the close-quarters stop can leave two craft
-        facing each other stopped for good.
+        on, i.e. after this step's decision) and the teammates of ``team`` this craft yields to
+        (within half the horizon: the teammate yield and the close-quarters stop handle them
+        first). Once on, the escape holds for ``emergency_hold`` seconds after the last such
+        prediction; when it ends the plan is re-decided at the next step. Close quarters with a
+        teammate (``too_close``) is left to the close-quarters stop: an escape there steers into
+        the other craft of a formation more often than it helps.
         """
         horizon = self.params.emergency_horizon
-        soon = (
-            too_close
-            or any(
-                p.collision and p.t_collision is not None and p.t_collision - t <= horizon
-                for p in self.last_predictions
-            )
-            or any(
-                p.collision and p.t_collision is not None and p.t_collision - t <= 0.5 * horizon
-                for p in self._last_team_predictions
-            )
+        soon = any(
+            p.collision and p.t_collision is not None and p.t_collision - t <= horizon for p in predictions
+        ) or any(
+            p.collision and p.t_collision is not None and p.t_collision - t <= 0.5 * horizon for p in team
         )
         if soon:
             if not self.in_emergency:
@@ -845,7 +849,7 @@ class CASController:
             if dist > limit or rel[0] * c + rel[1] * s <= 0.0:
                 continue
             v_rel = np.array([msg.speed * math.cos(msg.heading), msg.speed * math.sin(msg.heading)]) - v_own
-            if float(rel @ v_rel) < 0.0:
+            if float(rel @ v_rel) < -self.params.close_quarters_closing * dist:
                 return True
         return False
 

@@ -86,6 +86,7 @@ ROWS: tuple[MetricRow, ...] = (
     MetricRow("mean distance to formation slot (m)", "mean_formation_position_error_m", _f2),
     MetricRow("re-plans per episode", "mean_replans", _f1),
     MetricRow("speed corrections per episode", "mean_speed_corrections", _f1),
+    MetricRow("last-resort escapes per episode", "mean_emergencies", _f2),
     MetricRow("share of time avoiding", "time_fraction_avoiding", _pct),
     MetricRow("decision time per step (ms)", "mean_decision_time_ms", _f2, "low"),
 )

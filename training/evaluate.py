@@ -186,7 +186,7 @@ def suite_subgroup(suite: str, index: int, scenario: Any) -> str | None:
     return None
 
 
-MANEUVER_FIELDS: tuple[str, ...] = ("time_in_state_s", "n_replans", "n_speed_corrections")
+MANEUVER_FIELDS: tuple[str, ...] = ("time_in_state_s", "n_replans", "n_speed_corrections", "n_emergency")
 """Record fields from the policy's own counters (None for policies without a supervisor)."""
 
 
@@ -195,8 +195,8 @@ def policy_maneuver_stats(policy: Any) -> dict[str, Any]:
 
     A policy exposing ``summary() -> {agent: {"time_in_state": {state: s}, "n_replans": int,
     "n_speed_corrections": int, ...}}`` (the ``cas`` policy) gives ``time_in_state_s`` (seconds
-    summed over the craft, per supervisor state), ``n_replans`` and ``n_speed_corrections``
-    (summed over the craft); any other policy gives None for each (:data:`MANEUVER_FIELDS`).
+    summed over the craft, per supervisor state), ``n_replans``, ``n_speed_corrections`` and
+    ``n_emergency`` (last-resort escapes, ``docs/cas_additions.md``; summed over the craft); any other policy gives None for each (:data:`MANEUVER_FIELDS`).
     Clock readings in the policy's summary are left out, so records stay deterministic.
     """
     empty: dict[str, Any] = dict.fromkeys(MANEUVER_FIELDS)
@@ -207,7 +207,7 @@ def policy_maneuver_stats(policy: Any) -> dict[str, Any]:
     if not isinstance(per_agent, Mapping) or not per_agent:
         return empty
     time_in: dict[str, float] = {}
-    replans = corrections = 0
+    replans = corrections = emergencies = 0
     for stats in per_agent.values():
         if not isinstance(stats, Mapping) or "time_in_state" not in stats:
             return empty
@@ -215,7 +215,13 @@ def policy_maneuver_stats(policy: Any) -> dict[str, Any]:
             time_in[str(state)] = time_in.get(str(state), 0.0) + float(seconds)
         replans += int(stats.get("n_replans", 0))
         corrections += int(stats.get("n_speed_corrections", 0))
-    return {"time_in_state_s": time_in, "n_replans": replans, "n_speed_corrections": corrections}
+        emergencies += int(stats.get("n_emergency", 0))
+    return {
+        "time_in_state_s": time_in,
+        "n_replans": replans,
+        "n_speed_corrections": corrections,
+        "n_emergency": emergencies,
+    }
 
 
 def policy_diagnostics(policy: Any, agent: str) -> dict[str, Any] | None:
@@ -506,7 +512,7 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     contact, m); ``colreg_give_way_encounters``,
     ``colreg_compliance_rate`` with ``colreg_compliance_rate_ci95`` (Wilson), and
     ``colreg_compliance_<class>`` per give-way class. Maneuvers (policies with a supervisor):
-    ``mean_replans``, ``mean_speed_corrections`` per episode, ``time_fraction_<state>`` (share
+    ``mean_replans``, ``mean_speed_corrections``, ``mean_emergencies`` per episode, ``time_fraction_<state>`` (share
     of craft-seconds in each supervisor state) and ``time_fraction_avoiding`` (not in MISSION). Means over no value are None.
     """
     n = len(records)
@@ -598,6 +604,7 @@ def _maneuver_aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {
         "mean_replans": _mean(_values(with_stats, "n_replans")),
         "mean_speed_corrections": _mean(_values(with_stats, "n_speed_corrections")),
+        "mean_emergencies": _mean(_values(with_stats, "n_emergency")),
     }
     for state, seconds in totals.items():
         out[f"time_fraction_{state}"] = seconds / whole if with_stats and whole > 0 else None
