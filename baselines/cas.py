@@ -1094,3 +1094,22 @@ def make_cas_paper(env: object) -> CASPolicy:
     :data:`PAPER_SWITCHES_OFF` off (no COLREG side bias: the re-plan passes the virtual obstacle
     on whichever side the harmonic field takes)."""
     return CASPolicy(CASParams(**PAPER_SWITCHES_OFF), env=env, name="cas_paper")
+
+
+def cas_without(argument: str, env: object) -> CASPolicy:
+    """The ``cas_without:SWITCH[,SWITCH...]`` policy: ``cas`` with the named additions off (the
+    ablation of ``docs/cas_additions.md``; switches are the boolean keys of
+    :data:`PAPER_SWITCHES_OFF`). Registered as a policy prefix in ``training/evaluate.py``.
+
+    Raises:
+        ValueError: an empty list or an unknown switch (the message lists the valid ones).
+    """
+    allowed = sorted(k for k, v in PAPER_SWITCHES_OFF.items() if isinstance(v, bool))
+    names = [n.strip() for n in argument.split(",") if n.strip()]
+    bad = [n for n in names if n not in allowed]
+    if not names or bad:
+        raise ValueError(
+            f"cas_without: expected a comma-separated list of switches from {', '.join(allowed)}; got {argument!r}"
+        )
+    params = CASParams(**dict.fromkeys(names, False))
+    return CASPolicy(params, env=env, name=f"cas_without:{','.join(names)}")

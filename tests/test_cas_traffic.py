@@ -171,3 +171,22 @@ def test_bad_cas_params_are_rejected() -> None:
         CASParams(emergency_horizon=0.0)
     with pytest.raises(ValueError, match="replan_iterations"):
         CASParams(replan_iterations=-1)
+
+
+def test_cas_without_switches_resolves_and_rejects_unknown_names() -> None:
+    from baselines.cas import cas_without
+    from training.evaluate import check_policy_spec, resolve_policy
+
+    check_policy_spec("cas_without:emergency")
+    env = parallel_env("paper_fig6")
+    policy = resolve_policy("cas_without:emergency,overtake", env)
+    assert policy.params.emergency is False and policy.params.overtake is False
+    assert policy.params.plan_validation is True
+    with pytest.raises(ValueError, match="plan_validation"):
+        cas_without("warp_drive", env)
+    with pytest.raises(ValueError, match="switches"):
+        cas_without("", env)
+    # cas_paper has every addition off.
+    paper = make_policy("cas_paper", env)
+    paper_params = paper.params
+    assert all(getattr(paper_params, k) == v for k, v in PAPER_SWITCHES_OFF.items())

@@ -74,11 +74,16 @@ WORST_DIR = "worst"
 TIMING_FIELDS: tuple[str, ...] = ("wall_time_s", "decision_time_ms_mean", "decision_time_ms_max")
 """Fields of an episode record measured with a clock: they differ between runs and backends."""
 
-POLICY_PREFIXES: dict[str, str] = {"ppo": "training.ppo_policy:load_ppo_policy"}
+POLICY_PREFIXES: dict[str, str] = {
+    "ppo": "training.ppo_policy:load_ppo_policy",
+    "cas_without": "baselines.cas:cas_without",
+}
 """``PREFIX -> "module:function"``: resolvers of ``PREFIX:ARGUMENT`` policy specs.
 
 ``ppo:PATH``: a stable-baselines3 PPO checkpoint (:func:`training.ppo_policy.load_ppo_policy`;
 needs the ``train`` extra).
+``cas_without:SWITCH[,SWITCH...]``: ``cas`` with the named additions beyond the paper off
+(:func:`baselines.cas.cas_without`, ``docs/cas_additions.md``), for ablations.
 
 The function is called as ``function(argument, env) -> Policy``. Resolvers are import strings,
 not callables, so that worker processes (spawned or Ray) can resolve the same spec: the parent
