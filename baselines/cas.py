@@ -725,6 +725,8 @@ class CASController:
                 # The emergency test below needs the predictions against the new plan.
                 plan = self._plan(gamma, rate, position, self._rate_cap(t, gamma, too_close))
                 now_vs, now_team = self._predict(plan, t, speed, tracks, mate_tracks)
+        if self.params.emergency:
+            now_vs = now_vs + self._motion_conflicts(t, own, tracks)
         if self.params.emergency and self._emergency_needed(t, now_vs, now_team, too_close):
             assert self._escape is not None
             surge, yaw_rate = self._escape.command(own, t, tracks, inputs.broadcasts, inputs.statics)
@@ -781,6 +783,29 @@ class CASController:
         first = min(active, key=lambda p: (p.t_collision, p.track_id))
         action = "speed" if choose_action(first, self.params.threshold) == "speed" else "replan"
         return self.supervisor.switch(t, action, "plan no longer clear", first)
+
+    def _motion_conflicts(
+        self, t: float, own: FloatArray, tracks: list[TrackEstimate]
+    ) -> list[ConflictPrediction]:
+        """Conflicts of the craft's actual motion (straight on at its current speed and heading)
+        within half the emergency horizon, against the vessels within reach and the polygons.
+
+        The plan's prediction assumes the craft follows its plan; while it turns onto a new plan,
+        or when following lags it, the two differ, and only the actual motion tells that contact
+        is seconds away.
+        """
+        speed = max(float(own[3]), 0.0)
+        horizon = 0.5 * self.params.emergency_horizon
+        reach = speed * horizon + 1.0
+        c, s = math.cos(float(own[2])), math.sin(float(own[2]))
+        near = [tr for tr in tracks if math.hypot(*(np.asarray(tr.position) - own[:2])) < reach + 60.0]
+        if not near and not self._raw_polygons:
+            return []
+        line = SampledPath(np.array([own[:2], own[:2] + reach * np.array([c, s])]))
+        preds, _ = self._predict(OwnPlan(line, 0.0, speed), t, speed, near, [])
+        return [
+            p for p in preds if p.collision and p.t_collision is not None and p.t_collision - t <= horizon
+        ]
 
     def _emergency_needed(
         self,
