@@ -817,19 +817,18 @@ class CASController:
         """Contact predicted within ``emergency_horizon`` on the executed plan (last resort).
 
         Counts the vessels and polygons of ``predictions`` (against the plan executed from now
-        on, i.e. after this step's decision) and the teammates of ``team`` this craft yields to
-        (within half the horizon: the teammate yield and the close-quarters stop handle them
-        first). Once on, the escape holds for ``emergency_hold`` seconds after the last such
-        prediction; when it ends the plan is re-decided at the next step. Close quarters with a
-        teammate (``too_close``) is left to the close-quarters stop: an escape there steers into
-        the other craft of a formation more often than it helps.
+        on, i.e. after this step's decision, and the craft's actual motion). Once on, the escape
+        holds for ``emergency_hold`` seconds after the last such prediction; when it ends the
+        plan is re-decided at the next step. Teammates (``team``) are not a trigger: the teammate
+        yield and the close-quarters stop handle them, and an escape triggered by a teammate's
+        predicted track (often by both craft at once) steered into the other craft of the
+        formation more often than it helped. The escape itself keeps clear of teammates.
         """
         horizon = self.params.emergency_horizon
         soon = any(
             p.collision and p.t_collision is not None and p.t_collision - t <= horizon for p in predictions
-        ) or any(
-            p.collision and p.t_collision is not None and p.t_collision - t <= 0.5 * horizon for p in team
         )
+        del team
         if soon:
             if not self.in_emergency:
                 self.n_emergency += 1
