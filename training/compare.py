@@ -58,6 +58,9 @@ def _f2(x: float) -> str:
 
 ROWS: tuple[MetricRow, ...] = (
     MetricRow("collision rate (95 % CI)", "collision_rate", _pct, "low", "collision_rate_ci95"),
+    MetricRow("collisions with vessels", "collisions_vessel", _int, "low"),
+    MetricRow("collisions with static polygons", "collisions_static", _int, "low"),
+    MetricRow("collisions with teammates", "collisions_teammate", _int, "low"),
     MetricRow("mission completion (95 % CI)", "completion_rate", _pct, "high", "completion_rate_ci95"),
     MetricRow("mean speed / mission speed", "mean_speed_ratio", _f2),
     MetricRow("time to complete / nominal time", "mean_completion_time_ratio", _f2),
@@ -86,6 +89,7 @@ ROWS: tuple[MetricRow, ...] = (
     MetricRow("mean distance to formation slot (m)", "mean_formation_position_error_m", _f2),
     MetricRow("re-plans per episode", "mean_replans", _f1),
     MetricRow("speed corrections per episode", "mean_speed_corrections", _f1),
+    MetricRow("last-resort escapes per episode", "mean_emergencies", _f2),
     MetricRow("share of time avoiding", "time_fraction_avoiding", _pct),
     MetricRow("decision time per step (ms)", "mean_decision_time_ms", _f2, "low"),
 )

@@ -76,11 +76,16 @@ WORST_DIR = "worst"
 TIMING_FIELDS: tuple[str, ...] = ("wall_time_s", "decision_time_ms_mean", "decision_time_ms_max")
 """Fields of an episode record measured with a clock: they differ between runs and backends."""
 
-POLICY_PREFIXES: dict[str, str] = {"ppo": "training.ppo_policy:load_ppo_policy"}
+POLICY_PREFIXES: dict[str, str] = {
+    "ppo": "training.ppo_policy:load_ppo_policy",
+    "cas_without": "baselines.cas:cas_without",
+}
 """``PREFIX -> "module:function"``: resolvers of ``PREFIX:ARGUMENT`` policy specs.
 
 ``ppo:PATH``: a learned checkpoint (:func:`training.ppo_policy.load_ppo_policy`): the safe format,
 or a stable-baselines3 ``model.zip`` only with ``trust_checkpoint`` (``docs/checkpoints.md``).
+``cas_without:SWITCH[,SWITCH...]``: ``cas`` with the named additions beyond the paper off
+(:func:`baselines.cas.cas_without`, ``docs/cas_additions.md``), for ablations.
 
 The function is called as ``function(argument, env) -> Policy``. Resolvers are import strings,
 not callables, so that worker processes (spawned or Ray) can resolve the same spec: the parent
@@ -188,7 +193,7 @@ def suite_subgroup(suite: str, index: int, scenario: Any) -> str | None:
     return None
 
 
-MANEUVER_FIELDS: tuple[str, ...] = ("time_in_state_s", "n_replans", "n_speed_corrections")
+MANEUVER_FIELDS: tuple[str, ...] = ("time_in_state_s", "n_replans", "n_speed_corrections", "n_emergency")
 """Record fields from the policy's own counters (None for policies without a supervisor)."""
 
 
@@ -197,8 +202,8 @@ def policy_maneuver_stats(policy: Any) -> dict[str, Any]:
 
     A policy exposing ``summary() -> {agent: {"time_in_state": {state: s}, "n_replans": int,
     "n_speed_corrections": int, ...}}`` (the ``cas`` policy) gives ``time_in_state_s`` (seconds
-    summed over the craft, per supervisor state), ``n_replans`` and ``n_speed_corrections``
-    (summed over the craft); any other policy gives None for each (:data:`MANEUVER_FIELDS`).
+    summed over the craft, per supervisor state), ``n_replans``, ``n_speed_corrections`` and
+    ``n_emergency`` (last-resort escapes, ``docs/cas_additions.md``; summed over the craft); any other policy gives None for each (:data:`MANEUVER_FIELDS`).
     Clock readings in the policy's summary are left out, so records stay deterministic.
     """
     empty: dict[str, Any] = dict.fromkeys(MANEUVER_FIELDS)
@@ -209,7 +214,7 @@ def policy_maneuver_stats(policy: Any) -> dict[str, Any]:
     if not isinstance(per_agent, Mapping) or not per_agent:
         return empty
     time_in: dict[str, float] = {}
-    replans = corrections = 0
+    replans = corrections = emergencies = 0
     for stats in per_agent.values():
         if not isinstance(stats, Mapping) or "time_in_state" not in stats:
             return empty
@@ -217,7 +222,25 @@ def policy_maneuver_stats(policy: Any) -> dict[str, Any]:
             time_in[str(state)] = time_in.get(str(state), 0.0) + float(seconds)
         replans += int(stats.get("n_replans", 0))
         corrections += int(stats.get("n_speed_corrections", 0))
-    return {"time_in_state_s": time_in, "n_replans": replans, "n_speed_corrections": corrections}
+        emergencies += int(stats.get("n_emergency", 0))
+    return {
+        "time_in_state_s": time_in,
+        "n_replans": replans,
+        "n_speed_corrections": corrections,
+        "n_emergency": emergencies,
+    }
+
+
+def policy_diagnostics(policy: Any, agent: str) -> dict[str, Any] | None:
+    """The policy's ``diagnostics(agent)`` dict (what the craft's controller last knew: for
+    ``cas`` its supervisor state and the conflicts it predicted), or None for a policy without
+    the hook. Called by :func:`run_suite_episode` right after the step in which a contact began,
+    so it describes the decision that led into the contact."""
+    method = getattr(policy, "diagnostics", None)
+    if not callable(method):
+        return None
+    out = method(agent)
+    return None if out is None else dict(out)
 
 
 def run_suite_episode(
@@ -241,7 +264,8 @@ def run_suite_episode(
     suite), ``scenario`` (name), ``env_seed``, ``version`` (package), ``n_agents``,
     ``n_dynamic_obstacles``, ``n_static_obstacles``, ``subgroup`` (:func:`suite_subgroup`), every key of
     :meth:`marine_cas_env.metrics.EpisodeMetrics.summary` (encounters with DCPA/TCPA and COLREG
-    compliance included), the maneuver counters of :func:`policy_maneuver_stats`, and the timing fields
+    compliance included; each ``contacts`` entry with the policy's ``diagnostics``, see
+    :func:`policy_diagnostics`), the maneuver counters of :func:`policy_maneuver_stats`, and the timing fields
     (:data:`TIMING_FIELDS`): ``wall_time_s`` (whole episode, env construction included),
     ``decision_time_ms_mean`` / ``decision_time_ms_max`` (time of one ``policy.act`` call for
     the whole team, per env step).
@@ -262,12 +286,18 @@ def run_suite_episode(
             agent_policy = resolve_policy(policy, env)
         agent_policy.reset(env_seed)
         decision_times: list[float] = []
+        diagnostics: list[Any] = []
         while env.agents:
             t_act = time.perf_counter()
             actions = agent_policy.act(observations, infos)
             decision_times.append(time.perf_counter() - t_act)
             observations, _, _, _, infos = env.step(actions)
+            contacts = env.metrics.contacts
+            while len(diagnostics) < len(contacts):
+                diagnostics.append(policy_diagnostics(agent_policy, contacts[len(diagnostics)]["agent"]))
         metrics = env.metrics.summary()
+        for contact, diag in zip(metrics["contacts"], diagnostics, strict=True):
+            contact["diagnostics"] = diag
         maneuvers = policy_maneuver_stats(agent_policy)
     finally:
         env.close()
@@ -481,6 +511,9 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
 
     Keys: ``episodes``; ``collision_episodes``, ``collision_rate`` (fraction of episodes with at
     least one collision) and ``collision_rate_ci95`` (Wilson); ``collisions_total``;
+    ``collisions_<kind>`` and ``collision_episodes_<kind>`` for each kind of
+    :data:`~marine_cas_env.metrics.CONTACT_KINDS` (contacts, and episodes with one, by what was
+    hit: ``vessel``, ``static``, ``teammate``);
     ``completion_rate`` and ``completion_rate_ci95``; ``mean_completion_time_s`` /
     ``median_completion_time_s`` (over completed episodes); ``mean_time_s``;
     ``mean_min_separation_m``, ``min_separation_p5_m``, ``min_separation_median_m``,
@@ -497,7 +530,7 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     contact, m); ``colreg_give_way_encounters``,
     ``colreg_compliance_rate`` with ``colreg_compliance_rate_ci95`` (Wilson), and
     ``colreg_compliance_<class>`` per give-way class. Maneuvers (policies with a supervisor):
-    ``mean_replans``, ``mean_speed_corrections`` per episode, ``time_fraction_<state>`` (share
+    ``mean_replans``, ``mean_speed_corrections``, ``mean_emergencies`` per episode, ``time_fraction_<state>`` (share
     of craft-seconds in each supervisor state) and ``time_fraction_avoiding`` (not in MISSION). Means over no value are None.
     """
     n = len(records)
@@ -510,6 +543,7 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "collision_rate": collided / n if n else None,
         "collision_rate_ci95": wilson_interval(collided, n),
         "collisions_total": sum(int(r.get("collisions", 0)) for r in records),
+        **_collision_kinds(records),
         "completion_rate": len(completed) / n if n else None,
         "completion_rate_ci95": wilson_interval(len(completed), n),
         "mean_completion_time_s": _mean(_values(completed, "completion_time_s")),
@@ -533,6 +567,18 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "mean_decision_time_ms": _mean(_values(records, "decision_time_ms_mean")),
         "total_wall_time_s": sum(_values(records, "wall_time_s")),
     }
+
+
+def _collision_kinds(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Collisions by what was hit (see :func:`aggregate`): contacts and episodes per kind."""
+    from marine_cas_env.metrics import CONTACT_KINDS
+
+    out: dict[str, Any] = {}
+    for kind in CONTACT_KINDS:
+        hits = [sum(1 for c in (r.get("contacts") or []) if c.get("kind") == kind) for r in records]
+        out[f"collisions_{kind}"] = sum(hits)
+        out[f"collision_episodes_{kind}"] = sum(1 for h in hits if h > 0)
+    return out
 
 
 def _encounter_aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -579,6 +625,7 @@ def _maneuver_aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {
         "mean_replans": _mean(_values(with_stats, "n_replans")),
         "mean_speed_corrections": _mean(_values(with_stats, "n_speed_corrections")),
+        "mean_emergencies": _mean(_values(with_stats, "n_emergency")),
     }
     for state, seconds in totals.items():
         out[f"time_fraction_{state}"] = seconds / whole if with_stats and whole > 0 else None
