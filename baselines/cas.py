@@ -1,7 +1,7 @@
 """``cas``: the source paper's collision avoidance system as a decentralised scripted policy.
 
 One :class:`CASController` per craft, reading only that craft's observation and info. Each
-decision step (SPEC 4, "track -> predict -> decide -> act -> supervise"):
+decision step (docs/design.md §4, "track -> predict -> decide -> act -> supervise"):
 
 1. **Track.** The craft's own IMM fuses the raw radar contacts of ``info["radar_contacts"]``;
    teammates come from their broadcasts. Standalone, a controller builds an
@@ -16,7 +16,7 @@ decision step (SPEC 4, "track -> predict -> decide -> act -> supervise"):
    teammates that :func:`~marine_cas_env.cas.right_of_way.team_priority` says it yields to), and
    against the known static polygons (:mod:`~marine_cas_env.cas.static_conflict`).
 3. **Decide.** The :class:`~marine_cas_env.cas.supervisor.Supervisor` (the paper's Petri net)
-   picks MISSION, AVOID_SPEED (``Delta_t_ob < 15 s``) or AVOID_REPLAN (``>= 15 s``, SPEC 4.3).
+   picks MISSION, AVOID_SPEED (``Delta_t_ob < 15 s``) or AVOID_REPLAN (``>= 15 s``, docs/design.md §4.3).
 4. **Act.** Speed correction: the virtual vehicle on the path parameter
    (:class:`~marine_cas_env.cas.speed_correction.SpeedCorrection`). Re-planning: a static
    virtual obstacle (the obstacle's predicted sweep over ``[t_i, t_f]`` inflated by ``eps``),
@@ -119,7 +119,7 @@ class CASParams:
             ``[t_i - sweep_margin, t_f + sweep_margin]`` (s), within the window.
         max_replan_length: largest path length searched around obstacles (m).
         local_path_done: the re-planned path is complete within this distance of its end (m).
-        colreg_bias: beyond the paper (SPEC 4.6 option): when re-planning for a head-on or a
+        colreg_bias: beyond the paper (docs/design.md §4.6 option): when re-planning for a head-on or a
             crossing give-way vessel, close the port side of its virtual obstacle with a barrier
             (:mod:`marine_cas_env.cas.colreg_barrier`) so that the craft passes to starboard
             (port to port, astern of the stand-on vessel).
@@ -605,7 +605,7 @@ class CASController:
         return points[keep], rejoin_gamma
 
     def _fallback(self, t: float, gamma: float, pred: ConflictPrediction | None, reason: str) -> None:
-        """No usable local path: a speed correction for a moving obstacle, else stop and wait (SPEC 4.4)."""
+        """No usable local path: a speed correction for a moving obstacle, else stop and wait (docs/design.md §4.4)."""
         rate_max = self.mission.vessel.max_speed
         if pred is not None and pred.track_id >= 0:
             tr = self.supervisor.switch(t, "speed", f"re-plan failed ({reason}): speed correction", pred)
@@ -892,7 +892,7 @@ class CASController:
     def _encounter_aware(
         self, predictions: list[ConflictPrediction], tracks: list[TrackEstimate], own: FloatArray
     ) -> list[ConflictPrediction]:
-        """Send head-on and overtaking-from-astern conflicts to re-planning (SPEC 4.6's option).
+        """Send head-on and overtaking-from-astern conflicts to re-planning (docs/design.md §4.6's option).
 
         Slowing down cannot clear a vessel that comes along the own track, from ahead (head-on)
         or from astern (the target overtakes): whatever the speed, the two meet. Such conflicts
@@ -930,7 +930,7 @@ class CASController:
         position: FloatArray,
         own: FloatArray,
     ) -> None:
-        """Velocity control between team members (the paper's Fig. 7 bottleneck, SPEC 4.6).
+        """Velocity control between team members (the paper's Fig. 7 bottleneck, docs/design.md §4.6).
 
         A craft that must give way to a teammate (the one on its starboard side has priority)
         slows down along its path with a speed correction timed on the teammate's passage,

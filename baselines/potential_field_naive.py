@@ -2,7 +2,7 @@
 
 A reference avoider for the benchmark (issue 4, item 3): the classic artificial potential
 field of Khatib (1986), so the comparison shows what the paper's *harmonic* field (a potential
-without local minima, SPEC 4.4) buys. One controller per craft reads only its own info, every
+without local minima, docs/design.md §4.4) buys. One controller per craft reads only its own info, every
 decision step:
 
 1. **Attraction** towards a carrot on the craft's own formation path, ``L_c`` ahead of its

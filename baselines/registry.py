@@ -41,7 +41,7 @@ POLICIES: dict[str, Callable[[Any], Policy]] = {
     "velocity_obstacle": _velocity_obstacle,
 }
 """Policies by name: ``cas`` (the paper's collision avoidance system, with the COLREG side bias
-of SPEC 4.6 on its re-plans), ``cas_paper`` (the same without that bias: the paper as
+of docs/design.md §4.6 on its re-plans), ``cas_paper`` (the same without that bias: the paper as
 published), ``path_following``
 (no avoidance: the lower bound), and the reference avoiders ``velocity_obstacle`` and
 ``naive_apf``."""

@@ -1,4 +1,4 @@
-"""Benchmark: the harmonic potential field (panel method) and its streamlines (SPEC 4.4).
+"""Benchmark: the harmonic potential field (panel method) and its streamlines (docs/design.md §4.4).
 
 Scene: three round obstacles (regular 16-gons of radius 4 m, so 16 panels each, 48 in all)
 between a start and a goal 60 m apart. Rows:

@@ -1,9 +1,9 @@
-"""Encounters between craft and non-team vessels: DCPA / TCPA and COLREG compliance (SPEC 6).
+"""Encounters between craft and non-team vessels: DCPA / TCPA and COLREG compliance (docs/design.md §6).
 
 Ground truth, step by step, for every (craft i, dynamic obstacle j) pair; it measures what
 happened, whatever policy drove the craft, so every policy is scored the same way.
 
-**Relative motion** (SPEC 6): ``p_r = p_t - p_o``, ``v_r = v_t - v_o`` (m, m/s, project frame),
+**Relative motion** (docs/design.md §6): ``p_r = p_t - p_o``, ``v_r = v_t - v_o`` (m, m/s, project frame),
 ``TCPA = -(p_r . v_r) / |v_r|^2`` (s), ``DCPA = |p_r + v_r TCPA|`` (m, centre to centre).
 
 **Lifetime of an encounter.** It opens at the first step at which the range ``|p_r|`` is at
@@ -48,7 +48,7 @@ Maneuvers are not attributed to targets: in a scene with several obstacles, a cr
 to port at the closest approach for an island or another vessel counts as a port alteration.
 
 Stand-on and overtaken situations are not scored: the team gives way to every non-team vessel
-(SPEC 4.6), so the stand-on duty to keep course and speed does not apply to it. Encounters
+(docs/design.md §4.6), so the stand-on duty to keep course and speed does not apply to it. Encounters
 between teammates are not recorded here (their separation is in the episode metrics).
 """
 

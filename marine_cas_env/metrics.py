@@ -1,4 +1,4 @@
-"""Episode metrics (SPEC section 6), accumulated step by step by the env.
+"""Episode metrics (docs/design.md §6), accumulated step by step by the env.
 
 Keys of :meth:`EpisodeMetrics.summary` (all JSON-serialisable):
 

@@ -94,7 +94,7 @@ def test_kinematic_steady_turn_radius(u_ref: float, r_ref: float) -> None:
 
 def test_kinematic_lag_time_constants() -> None:
     params = [
-        VesselParams(),  # T_u = 1.1 s, T_r = 1.0 s (SPEC)
+        VesselParams(),  # T_u = 1.1 s, T_r = 1.0 s (docs/design.md §2)
         VesselParams(surge_time_constant=2.0, yaw_time_constant=0.5),
     ]
     model = KinematicLagDynamics(params)

@@ -23,7 +23,7 @@ def test_cpa_formula_matches_sampled_minimum() -> None:
     d = np.linalg.norm(p_r[None, :] + ts[:, None] * v_r[None, :], axis=1)
     assert tcpa == pytest.approx(ts[np.argmin(d)], abs=1e-3)
     assert dcpa == pytest.approx(d.min(), abs=1e-6)
-    # SPEC 6 closed forms.
+    # docs/design.md §6 closed forms.
     assert tcpa == pytest.approx(-(p_r @ v_r) / (v_r @ v_r))
     assert dcpa == pytest.approx(np.linalg.norm(p_r + v_r * tcpa))
 

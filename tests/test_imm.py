@@ -186,9 +186,9 @@ def test_tracker_backends_agree() -> None:
 
 # ----------------------------------------------------------------------------- Monte Carlo
 
-#: Truth of the SPEC's Monte Carlo case.
+#: Truth of the Monte Carlo case of docs/design.md §4.1.
 OMEGA_TRUE, V_TRUE, SIGMA = 0.0312, 1.5723, 3.0
-#: Tuned parameters of the consistency test: 21 models (SPEC), a high stay probability
+#: Tuned parameters of the consistency test: 21 models (docs/design.md §4.1), a high stay probability
 #: (reduces the bias of omega_hat toward the grid centre), a slowly drifting speed.
 TUNED = IMMParams(n_models=21, stay_probability=0.99, q_heading=0.01, q_speed=0.005, measurement_sigma=SIGMA)
 
@@ -235,7 +235,7 @@ def _nis_bands(nis: np.ndarray) -> tuple[float, tuple[float, float], float]:
 
 
 def test_constant_turn_monte_carlo_is_consistent() -> None:
-    """SPEC case, 50 runs, tuned parameters (21 models, stay 0.99, q_theta 0.01, q_v 0.005).
+    """The docs/design.md §4.1 case, 50 runs, tuned parameters (21 models, stay 0.99, q_theta 0.01, q_v 0.005).
 
     Average NIS inside its 95 % chi-square band (and the per-step 50-run average inside its
     band for at least 90 % of the steps, 95 % expected); speed RMSE <= 0.1 m/s after 30 s and
@@ -259,7 +259,7 @@ def test_constant_turn_monte_carlo_with_defaults() -> None:
     predicted spread): the average lies within 10 % below 2 (1.89 measured since the honest
     initiation, 1.90-1.95 with the former overconfident one) and not above the band, and the
     per-step averages are in their band for at least 90 % of the steps. Their turn-rate RMSE
-    at 60 s is biased toward the grid centre (SPEC 4.1) and only asserted <= 0.02 rad/s.
+    at 60 s is biased toward the grid centre (docs/design.md §4.1) and only asserted <= 0.02 rad/s.
     """
     params = IMMParams(measurement_sigma=SIGMA)
     nis, speed_rmse, omega_rmse = _constant_turn_monte_carlo(params)

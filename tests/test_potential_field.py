@@ -1,4 +1,4 @@
-"""Harmonic potential field by the panel method (SPEC 4.4): equations, boundary conditions, paths."""
+"""Harmonic potential field by the panel method (docs/design.md §4.4): equations, boundary conditions, paths."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Collision prediction with the time-varying dynamic window (SPEC 4.2) and the action rule (4.3)."""
+"""Collision prediction with the time-varying dynamic window (docs/design.md §4.2) and the action rule (4.3)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Right of way (SPEC 4.6): COLREG encounter classes, frames, and the team rule."""
+"""Right of way (docs/design.md §4.6): COLREG encounter classes, frames, and the team rule."""
 
 from __future__ import annotations
 
@@ -83,7 +83,7 @@ def test_imazu_style_crossing_give_way_side():
     port = nautical_to_project(0.0, -6 * nm, 90.0)
     assert classify_encounter(own[:2], own[2], stbd[:2], stbd[2]) is Encounter.CROSSING_GIVE_WAY
     assert classify_encounter(own[:2], own[2], port[:2], port[2]) is Encounter.CROSSING_STAND_ON
-    # The mistake the SPEC warns about (x = X, y = Y, theta = psi) mirrors the answer.
+    # The mistake docs/design.md §1 warns about (x = X, y = Y, theta = psi) mirrors the answer.
     wrong_own = (-6 * nm, 0.0, 0.0)
     wrong_stbd = (0.0, 6 * nm, math.radians(270.0))
     assert classify_encounter(wrong_own[:2], wrong_own[2], wrong_stbd[:2], wrong_stbd[2]) is not (

@@ -1,4 +1,4 @@
-"""Speed correction by the virtual vehicle on the path parameter (SPEC 4.5, paper 4.2)."""
+"""Speed correction by the virtual vehicle on the path parameter (docs/design.md §4.5, paper 4.2)."""
 
 from __future__ import annotations
 

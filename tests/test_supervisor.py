@@ -1,4 +1,4 @@
-"""The CAS supervisor state machine (SPEC 4.7, the paper's Petri net)."""
+"""The CAS supervisor state machine (docs/design.md §4.7, the paper's Petri net)."""
 
 from __future__ import annotations
 
@@ -179,7 +179,7 @@ def test_with_real_predictions():
 
 
 def test_caller_fallback_switch():
-    """A failed re-plan falls back to a speed correction (SPEC 4.4), logged and counted."""
+    """A failed re-plan falls back to a speed correction (docs/design.md §4.4), logged and counted."""
     sup = Supervisor()
     sup.update(0.0, {1: pred(1, True, 30.0)}, {}, False)
     tr = sup.switch(2.0, "speed", "re-plan failed: goal unreachable", pred(1, True, 30.0))

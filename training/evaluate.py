@@ -198,7 +198,7 @@ MANEUVER_FIELDS: tuple[str, ...] = ("time_in_state_s", "n_replans", "n_speed_cor
 
 
 def policy_maneuver_stats(policy: Any) -> dict[str, Any]:
-    """Team totals of a policy's supervisor counters (SPEC 6: time per state, maneuver counts).
+    """Team totals of a policy's supervisor counters (docs/design.md §6: time per state, maneuver counts).
 
     A policy exposing ``summary() -> {agent: {"time_in_state": {state: s}, "n_replans": int,
     "n_speed_corrections": int, ...}}`` (the ``cas`` policy) gives ``time_in_state_s`` (seconds

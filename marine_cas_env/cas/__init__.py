@@ -1,1 +1,1 @@
-"""The collision avoidance system of the paper (SPEC section 4)."""
+"""The collision avoidance system of the paper (docs/design.md §4)."""

@@ -1,6 +1,6 @@
-"""COLREG side bias for the harmonic-field re-plan: a virtual barrier on the port side (SPEC 4.6).
+"""COLREG side bias for the harmonic-field re-plan: a virtual barrier on the port side (docs/design.md §4.6).
 
-Beyond the paper (SPEC 4.6 allows it as an option): the paper's re-plan goes around the static
+Beyond the paper (docs/design.md §4.6 allows it as an option): the paper's re-plan goes around the static
 virtual obstacle on whichever side the harmonic field's streamline takes, which is the port
 side about half of the time. COLREG asks the give-way craft to alter course to starboard in a
 head-on situation (rule 14, pass port to port) and, when crossing, to keep out of the way of a

@@ -1,6 +1,6 @@
-"""Path re-planning with a harmonic potential field built by the panel method (SPEC 4.4, paper 4.1).
+"""Path re-planning with a harmonic potential field built by the panel method (docs/design.md §4.4, paper 4.1).
 
-Sign convention (SPEC 4.4; the paper's signs are not consistent): the velocity field is the
+Sign convention (docs/design.md §4.4; the paper's signs are not consistent): the velocity field is the
 gradient of the potential, ``v = grad(phi)``; streamlines climb ``phi`` to the goal.
 
 Field terms, with ``p`` a point, ``p_g`` the goal and ``1 / (2 pi)`` written ``k``:
@@ -142,7 +142,7 @@ class FieldParams:
     Field:
         sink_strength: ``lambda_g`` (m^2/s), < 0. Only ratios matter to the path; it may be
             strengthened automatically (see the module docstring).
-        kappa: target ratio ``sum lambda_j L_j / (-lambda_g)`` in (0, 1); SPEC 0.2 to 0.5.
+        kappa: target ratio ``sum lambda_j L_j / (-lambda_g)`` in (0, 1); docs/design.md §4.4: 0.2 to 0.5.
         stream_speed: ``U`` (m/s) >= 0 of the optional uniform stream; keep 0 or small.
         stream_angle: ``alpha`` (rad, CCW from +x); None points the stream from the start to
             the goal (the start must then be given to the field).
@@ -157,7 +157,7 @@ class FieldParams:
             ``kappa (-lambda_g) / s_1`` (its value for a far goal and no stream).
 
     Streamlines:
-        step: integration step (m), SPEC ~0.5 m; also the default resampling spacing.
+        step: integration step (m), about 0.5 m (docs/design.md §4.4); also the default resampling spacing.
         min_step_fraction: smallest local step as a fraction of ``step``.
         max_turn_per_step: direction change (rad) within one step above which it is halved.
         length_budget_factor, length_budget_margin: a streamline may be at most
@@ -275,7 +275,7 @@ def _unit_and_left(a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray
 def panel_velocity(points: ArrayLike, a: ArrayLike, b: ArrayLike) -> FloatArray:
     """Velocity (P, N, 2) induced at points (P, 2) by unit-strength source panels A (N, 2) -> B.
 
-    ``v_panel(p) = (1 / 2 pi) [ln(|p - A| / |p - B|) t + beta n_L]`` (SPEC 4.4). On the panel
+    ``v_panel(p) = (1 / 2 pi) [ln(|p - A| / |p - B|) t + beta n_L]`` (docs/design.md §4.4). On the panel
     itself the normal part jumps by 1 (+1/2 on the left, -1/2 on the right).
     """
     p = np.atleast_2d(np.asarray(points, dtype=float))
@@ -1407,7 +1407,7 @@ def inflate_polygon(vertices: ArrayLike, margin: float, arc_step: float = math.p
 def swept_disk_polygon(points: ArrayLike, radius: float, arc_step: float = math.pi / 8.0) -> FloatArray:
     """Region swept by a disk of ``radius`` moving along a polyline (K, 2), as one simple polygon.
 
-    The static virtual obstacle of SPEC 4.4: pass the obstacle's predicted positions over
+    The static virtual obstacle of docs/design.md §4.4: pass the obstacle's predicted positions over
     ``[t_i, t_f]`` and ``radius = eps``. The polyline is traversed forth and back and offset
     like :func:`inflate_polygon`: a "stadium" for a straight track, semicircular caps at the
     ends, arcs on the outside and mitres on the inside of bends; on a tight turn (turn radius
@@ -1459,7 +1459,7 @@ class LocalPlan:
         reached: whether the path reaches the goal.
         reason: what happened, in words.
         fallback: True when there is no usable path: the caller should fall back to speed
-            correction or stop (SPEC 4.4).
+            correction or stop (docs/design.md §4.4).
         field: the field used (None when it could not be built), for overlays.
     """
 
@@ -1531,7 +1531,7 @@ def plan_local_path(
     obstacles: Sequence[ArrayLike],
     params: FieldParams | None = None,
 ) -> LocalPlan:
-    """Re-plan a local path around (already inflated) obstacles to a rejoin point (SPEC 4.4).
+    """Re-plan a local path around (already inflated) obstacles to a rejoin point (docs/design.md §4.4).
 
     Args:
         start: vehicle position (2,).

@@ -1,6 +1,6 @@
-"""Collision prediction with a time-varying dynamic window (TVDW), SPEC 4.2 and 4.3, paper section 3.
+"""Collision prediction with a time-varying dynamic window (TVDW), docs/design.md §4.2 and 4.3, paper section 3.
 
-Symbols (SPEC section 1 conventions: world x east, y north, angles counter-clockwise from +x):
+Symbols (docs/design.md §1 conventions: world x east, y north, angles counter-clockwise from +x):
 
 * Window ``W = [t0, t0 + delta]``, ``delta = v0 / a + zeta`` (:func:`window_length`): ``v0`` the
   own speed at ``t0``, ``a`` the maximum braking deceleration, ``zeta`` a safety horizon.
@@ -28,7 +28,7 @@ Symbols (SPEC section 1 conventions: world x east, y north, angles counter-clock
   the last one. ``[gamma_i, gamma_f]`` is the stretch of the own path the obstacle occupies during
   the conflict: speed correction stops short of ``gamma_i``, a re-plan rejoins beyond ``gamma_f``.
 
-Choice of the action (:func:`choose_action`), SPEC 4.3: the paper's section 4 sentence swaps its
+Choice of the action (:func:`choose_action`), docs/design.md §4.3: the paper's section 4 sentence swaps its
 actions i) and ii); its sections 4.2 and 5 and its rationale ("if the projected paths overlap for
 a long period of time, the safest approach is to locally deform the vehicle path") give the rule
 used here: ``Delta_t_ob < Delta_t_thr`` -> speed correction, ``Delta_t_ob >= Delta_t_thr`` -> path
@@ -627,7 +627,7 @@ def predict_conflict(
 def choose_action(
     prediction: ConflictPrediction, threshold: float = DEFAULT_THRESHOLD
 ) -> Literal["speed", "replan"] | None:
-    """The avoidance action for a prediction (SPEC 4.3, which resolves the paper's contradiction).
+    """The avoidance action for a prediction (docs/design.md §4.3, which resolves the paper's contradiction).
 
     ``None`` without a predicted collision; ``"speed"`` (speed correction, temporal
     deconfliction) if ``Delta_t_ob < Delta_t_thr``; ``"replan"`` (path re-planning around a

@@ -1,6 +1,6 @@
-"""Right of way: COLREG encounter classes and the team rule (SPEC 4.6, paper section 4.3).
+"""Right of way: COLREG encounter classes and the team rule (docs/design.md §4.6, paper section 4.3).
 
-Geometry (SPEC section 1): project frame x east, y north, headings ``theta`` counter-clockwise
+Geometry (docs/design.md §1): project frame x east, y north, headings ``theta`` counter-clockwise
 from +x. Relative bearings are maritime, clockwise from the bow, starboard positive, in
 (-pi, pi], and come from :func:`marine_cas_env.core.geometry.relative_bearing` (the one
 conversion). Symbols:
@@ -9,7 +9,7 @@ conversion). Symbols:
 * ``beta_o`` = bearing of own ship seen from the target (relative to the target's course);
 * ``dc = wrap(target_course - own_heading)``, the course difference.
 
-Sectors (one published set, SPEC 4.6; the head-on half-width is chosen as 6 deg, inside the
+Sectors (one published set, docs/design.md §4.6; the head-on half-width is chosen as 6 deg, inside the
 5..10 deg that the literature uses, and the beam sector edge is 112.5 deg = 22.5 deg abaft the
 beam, the sternlight sector of COLREG rule 21):
 
@@ -29,7 +29,7 @@ beam, the sternlight sector of COLREG rule 21):
    (``beta_o < 0``) means the target has own ship to port and stands on, so own ship gives way;
    ``beta_o > 0`` means the target has own ship to starboard and gives way, so own ship stands on.
 
-Versus a non-team vessel the team always gives way (:func:`gives_way_to_obstacle`, SPEC 4.6);
+Versus a non-team vessel the team always gives way (:func:`gives_way_to_obstacle`, docs/design.md §4.6);
 the class is still computed for the COLREG-compliance metrics and as a bias for the re-planned
 side (:func:`preferred_pass_side`). Between team members the paper's rule "priority to the
 vehicle on a starboard track" is COLREG rule 15 (:func:`team_priority`).
@@ -177,7 +177,7 @@ def _classify_bearings(beta_t: float, beta_o: float, dc: float, params: RightOfW
 
 
 def gives_way_to_obstacle(encounter: Encounter) -> bool:
-    """Whether a team craft gives way to a non-team vessel: always (SPEC 4.6, paper 4.3).
+    """Whether a team craft gives way to a non-team vessel: always (docs/design.md §4.6, paper 4.3).
 
     The team's craft are the burdened party whatever the COLREG class (the paper's "primary
     drive for the vehicle is to give right of way to an obstacle"); the class is kept for the

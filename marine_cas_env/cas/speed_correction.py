@@ -1,4 +1,4 @@
-"""Speed correction by a virtual vehicle on the path parameter (SPEC 4.5, paper section 4.2).
+"""Speed correction by a virtual vehicle on the path parameter (docs/design.md §4.5, paper section 4.2).
 
 Temporal deconfliction: the craft keeps its path but changes the rate of its path parameter
 ``gamma`` so that it reaches the start of the conflict stretch only after the obstacle has left.

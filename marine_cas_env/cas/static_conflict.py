@@ -1,13 +1,13 @@
 """Collision prediction against known static polygons (islands, piers, buoys).
 
 The TVDW of :mod:`marine_cas_env.cas.prediction` treats obstacles as disks moving by model (1).
-A static polygon is the nearly-static case of SPEC 4.2 with a polygonal shape: the own plan's
+A static polygon is the nearly-static case of docs/design.md §4.2 with a polygonal shape: the own plan's
 predicted positions ``P_v(t)``, ``t in W = [t0, t0 + delta]``, collide with polygon ``S`` when
 
     dist(P_v(t), S) < R_vh + m          (m: safety margin)
 
 for some sample. The conflict interval starts at the first such sample ``t_i`` and, the
-obstacle being static, ends at ``t_f = t0 + delta`` (SPEC 4.2's rule). A polygon never moves
+obstacle being static, ends at ``t_f = t0 + delta`` (docs/design.md §4.2's rule). A polygon never moves
 out of the way, so no speed profile clears it: ``Delta_t_ob`` is reported as at least
 ``threshold`` (default the paper's 15 s) even when the conflict first shows near the end of the
 window, and :func:`~marine_cas_env.cas.prediction.choose_action` picks path re-planning. ``gamma_i`` and

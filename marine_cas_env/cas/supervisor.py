@@ -1,7 +1,7 @@
-"""The CAS supervisor: the paper's Petri net (Fig. 2) as an event-based state machine (SPEC 4.7).
+"""The CAS supervisor: the paper's Petri net (Fig. 2) as an event-based state machine (docs/design.md §4.7).
 
-States: ``MISSION`` (cooperative path following), ``AVOID_SPEED`` (speed correction, SPEC 4.5)
-and ``AVOID_REPLAN`` (path re-planning around a static virtual obstacle, SPEC 4.4). Tracking
+States: ``MISSION`` (cooperative path following), ``AVOID_SPEED`` (speed correction, docs/design.md §4.5)
+and ``AVOID_REPLAN`` (path re-planning around a static virtual obstacle, docs/design.md §4.4). Tracking
 runs whenever a contact is in range, in every state (outside this class).
 
 Each decision step the caller predicts conflicts
@@ -11,7 +11,7 @@ teammates for which :func:`~marine_cas_env.cas.right_of_way.team_priority` is Tr
 tracks harmless or not (:func:`is_harmless`), and calls :meth:`Supervisor.update`. Transitions:
 
 * ``MISSION`` -> ``AVOID_SPEED`` / ``AVOID_REPLAN``: a collision is predicted; the state is
-  chosen by :func:`~marine_cas_env.cas.prediction.choose_action` (SPEC 4.3: ``Delta_t_ob <
+  chosen by :func:`~marine_cas_env.cas.prediction.choose_action` (docs/design.md §4.3: ``Delta_t_ob <
   Delta_t_thr`` -> speed, else re-plan) for the most urgent prediction (earliest predicted
   collision). Avoidance commands then override the mission commands ("self-preservation
   first").
@@ -22,12 +22,12 @@ tracks harmless or not (:func:`is_harmless`), and calls :meth:`Supervisor.update
   A collision still predicted with the handled track(s) while the maneuver runs does not restart
   it (no chattering: the prediction against an executing maneuver may lag it).
 * The caller may change the maneuver itself with :meth:`Supervisor.switch` (e.g. a re-plan
-  that finds no path falls back to a speed correction or a stop, SPEC 4.4).
+  that finds no path falls back to a speed correction or a stop, docs/design.md §4.4).
 * Avoidance -> ``MISSION``: the maneuver is complete, no collision is predicted, and every track
   the maneuver handled is harmless (CPA passed and range opening, or far away) or no longer
   tracked.
 
-Team coordination (gamma consensus, SPEC section 3) keeps running in every state, in the caller:
+Team coordination (gamma consensus, docs/design.md §3) keeps running in every state, in the caller:
 while a craft avoids, the others slow or wait through the coordination term so that the
 formation is restored after the maneuver (the paper's Fig. 7). Nothing here depends on the env
 or on a policy: it is a pure state machine over the caller's inputs.
@@ -271,7 +271,7 @@ class Supervisor:
         prediction: ConflictPrediction | None = None,
     ) -> Transition:
         """Caller-initiated change of maneuver, e.g. a re-plan that failed (goal unreachable
-        within the length budget, SPEC 4.4) falling back to a speed correction / stop.
+        within the length budget, docs/design.md §4.4) falling back to a speed correction / stop.
 
         Fires a transition to the state of ``action`` (counted like any other maneuver) and
         adds the prediction's track, if any, to the handled tracks.

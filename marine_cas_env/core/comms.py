@@ -1,4 +1,4 @@
-"""Communication between team members (SPEC section 2, "Communication").
+"""Communication between team members (docs/design.md §2, "Communication").
 
 Each decision step every craft broadcasts its coordination state. A message from i to j is
 sent only over an edge of the communication graph, is lost with probability ``loss_probability``

@@ -3,7 +3,7 @@
 Every model advances a batch of ``n`` vessels that share the model by one fixed sub-step ``dt``
 (s). Heterogeneous teams are allowed: per-vessel limits are stored as ``(n,)`` arrays.
 
-Conventions (SPEC section 1), shared by all models:
+Conventions (docs/design.md §1), shared by all models:
 
 * ``eta`` (n, 3) = [x, y, psi]: world position (m, x east, y north) and heading psi (rad,
   counter-clockwise from +x, wrapped to (-pi, pi] on output).

@@ -1,6 +1,6 @@
 """Planar geometry: angles, frames, exact circle-circle and circle-polygon tests, ray casting.
 
-Conventions (SPEC section 1): world frame x east, y north; heading ``theta`` counter-clockwise
+Conventions (docs/design.md §1): world frame x east, y north; heading ``theta`` counter-clockwise
 from +x; angles wrapped to (-pi, pi]. Body frame: x forward (bow), y to port (left).
 Relative bearings in the maritime habit are measured clockwise from the bow, so a target on
 the starboard side has a positive bearing: :func:`relative_bearing` is the one place that
@@ -75,7 +75,7 @@ def relative_bearing(own_xy: ArrayLike, own_heading: float, target_xy: ArrayLike
 def nautical_to_project(x_north: float, y_east: float, psi: float) -> tuple[float, float, float]:
     """Nautical (X north, Y east, psi clockwise from north, rad) to the project frame.
 
-    ``x = Y, y = X, theta = wrap(pi/2 - psi)`` (SPEC section 1): the one frame conversion of
+    ``x = Y, y = X, theta = wrap(pi/2 - psi)`` (docs/design.md §1): the one frame conversion of
     the project. Getting it wrong mirrors port and starboard (tests check a crossing case).
     """
     return float(y_east), float(x_north), float(wrap_angle(math.pi / 2 - psi))
@@ -234,7 +234,7 @@ def ray_segment_ranges(
 
 
 def cpa(rel_position: ArrayLike, rel_velocity: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    """Closest point of approach of a target relative to own ship (SPEC section 6).
+    """Closest point of approach of a target relative to own ship (docs/design.md §6).
 
     With ``p_r = p_t - p_o`` and ``v_r = v_t - v_o`` (..., 2):
     ``TCPA = -(p_r . v_r) / |v_r|^2`` (s; 0 when |v_r| is ~0) and ``DCPA = |p_r + v_r TCPA|`` (m).

@@ -1,4 +1,4 @@
-"""The radar of each craft (SPEC section 2, "Sensor").
+"""The radar of each craft (docs/design.md §2, "Sensor").
 
 Every ``period`` seconds a craft's radar reports a position fix of each dynamic obstacle within
 ``max_range`` of it: ``z = p_true + n``, ``n ~ N(0, sigma^2 I_2)``, kept with probability

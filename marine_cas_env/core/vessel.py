@@ -1,6 +1,6 @@
 """Vessel parameters and the navigation state of one craft.
 
-Defaults are the Otter-class USV of SPEC section 2. Teams may be heterogeneous: every craft
+Defaults are the Otter-class USV of docs/design.md §2. Teams may be heterogeneous: every craft
 carries its own :class:`VesselParams`.
 """
 

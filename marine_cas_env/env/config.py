@@ -64,7 +64,7 @@ class EnvConfig:
 
     Attributes:
         tracker: obstacle tracker behind the observation's obstacle features: ``"imm"``
-            (batched IMM of EKFs, SPEC 4.1, default), ``"imm_filterpy"`` (the filterpy
+            (batched IMM of EKFs, docs/design.md §4.1, default), ``"imm_filterpy"`` (the filterpy
             reference backend), ``"kf"`` (constant-velocity Kalman filter), ``"truth"``
             (ablation), or any name registered in :mod:`marine_cas_env.tracking.registry`.
         n_obstacle_slots: K, number of nearest tracked obstacles in the observation.

@@ -77,7 +77,7 @@ class MarineCASParallelEnv(ParallelEnv):
 
     **Description.** N autonomous surface craft (agents ``asc_0 ... asc_{N-1}``) follow their
     formation paths p_i(gamma) = p0(gamma) + R(psi0(gamma)) [m_i, d_i] along a nominal path
-    while static polygons and non-cooperative vessels cross the route (SPEC sections 2-3, 7).
+    while static polygons and non-cooperative vessels cross the route (docs/design.md §§2-3, 7).
     Each craft has its own radar and tracker and hears its teammates' broadcasts.
 
     **Action space.** ``Box(-1, 1, (2,), float32)`` for every agent: ``a = [a_u, a_r]``,
@@ -112,7 +112,7 @@ class MarineCASParallelEnv(ParallelEnv):
     =========  ==================================================================  ============
 
     Tracked-obstacle features come from the craft's own tracker (``tracker`` config:
-    ``"imm"``, the batched IMM of EKFs of SPEC 4.1, by default; ``"imm_filterpy"``, ``"kf"``
+    ``"imm"``, the batched IMM of EKFs of docs/design.md §4.1, by default; ``"imm_filterpy"``, ``"kf"``
     (constant velocity) and ``"truth"`` for ablations). No feature
     uses obstacle ground truth unless ``tracker="truth"``.
 

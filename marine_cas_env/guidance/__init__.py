@@ -1,1 +1,1 @@
-"""Paths, formation offsets, gamma coordination and path-following guidance (SPEC section 3)."""
+"""Paths, formation offsets, gamma coordination and path-following guidance (docs/design.md §3)."""

@@ -8,7 +8,7 @@ Each craft i follows its own formation path ``p_i(gamma)``
 
 where ``v_L`` is the mission (leader) speed along gamma (m/s), ``N_i`` the neighbours whose gamma
 craft i receives over the communication graph, ``k_c`` the coordination gain (m/s) and
-``gamma_s`` an error scale (m; ``gamma_s = 1`` is the law of SPEC section 3 exactly). The tanh
+``gamma_s`` an error scale (m; ``gamma_s = 1`` is the law of docs/design.md §3 exactly). The tanh
 bounds the correction, ``|v_c,i| < k_c``, so a craft never has to exceed ``v_L + k_c`` along
 gamma to catch up. The formation holds when all gamma_i are equal. For an undirected connected
 graph the correction is a gradient flow of the disagreement and the gamma errors decay to zero.
@@ -36,7 +36,7 @@ class CoordinationParams:
 
     Attributes:
         gain: ``k_c`` (m/s), the saturation level of the correction; >= 0 (0 disables
-            coordination). SPEC suggests 0.2 to 1 m/s.
+            coordination). docs/design.md §3 suggests 0.2 to 1 m/s.
         error_scale: ``gamma_s`` (m) > 0, the summed gamma error at which the correction reaches
             ``tanh(1) = 76 %`` of ``k_c``; the slope at zero error is ``k_c / gamma_s`` (1/s).
     """

@@ -1,4 +1,4 @@
-"""Line-of-sight (LOS) path-following guidance (SPEC section 3).
+"""Line-of-sight (LOS) path-following guidance (docs/design.md §3).
 
 Given the projection of the craft on its path (closest point q at parameter s, path direction
 ``psi_P``, signed cross-track error ``e``, positive to the left/port, and curvature ``kappa``):
@@ -6,7 +6,7 @@ Given the projection of the craft on its path (closest point q at parameter s, p
     chi_d = psi_P - atan(e / Delta)                        (desired course, rad)
     r_d   = sat( k_psi wrap(chi_d - theta) + u kappa , r_max )   (yaw-rate reference, rad/s)
 
-``Delta`` is the lookahead distance (m; SPEC: 2 to 5 boat lengths) and ``k_psi`` the heading
+``Delta`` is the lookahead distance (m; docs/design.md §3: 2 to 5 boat lengths) and ``k_psi`` the heading
 gain (1/s). A craft left of the path (``e > 0``) is steered right, towards it; far from the path
 the course approaches ``psi_P -+ pi/2`` (straight at the path), on it ``chi_d = psi_P``. The
 optional curvature feed-forward ``u kappa`` is the yaw rate that keeps a craft moving at surge
@@ -42,7 +42,7 @@ class LOSParams:
     """Gains of the LOS law.
 
     Attributes:
-        lookahead: ``Delta`` (m) > 0. Smaller converges faster but overshoots more; SPEC
+        lookahead: ``Delta`` (m) > 0. Smaller converges faster but overshoots more; docs/design.md §3
             suggests 2 to 5 boat lengths (default 8 m for the 2 m Otter).
         heading_gain: ``k_psi`` (1/s) > 0, the proportional gain on the course error.
         curvature_feedforward: add ``u kappa`` to the yaw-rate reference.

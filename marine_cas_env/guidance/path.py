@@ -1,6 +1,6 @@
-"""Paths parameterised by a scalar s (the path parameter gamma of SPEC section 3).
+"""Paths parameterised by a scalar s (the path parameter gamma of docs/design.md §3).
 
-Conventions (SPEC section 1): world x east, y north; headings counter-clockwise from +x,
+Conventions (docs/design.md §1): world x east, y north; headings counter-clockwise from +x,
 wrapped to (-pi, pi]. The path frame at s has the unit tangent ``t = (cos psi, sin psi)`` and
 the left (port) normal ``n = (-sin psi, cos psi)``. A query point ``p`` with closest path point
 ``q`` has the signed cross-track error ``e = n . (p - q)``: positive when ``p`` lies to the
@@ -836,7 +836,7 @@ class SampledPath(Path):
 def formation_path(
     base: Path, along_offset: float, lateral_offset: float, spacing: float = 0.5
 ) -> SampledPath:
-    """The formation path of one craft (SPEC section 3), sampled with ``s = gamma``.
+    """The formation path of one craft (docs/design.md §3), sampled with ``s = gamma``.
 
     ``p_i(gamma) = p0(gamma) + R(psi0(gamma)) [m_i, d_i] = p0 + m_i t0 + d_i n0``, with ``m_i``
     the along-track offset (m, positive ahead) and ``d_i`` the lateral offset (m, positive to

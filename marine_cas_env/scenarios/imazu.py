@@ -1,4 +1,4 @@
-"""The 22 Imazu problems (SPEC section 7) as a scenario generator scaled to an ASC.
+"""The 22 Imazu problems (docs/design.md §7) as a scenario generator scaled to an ASC.
 
 The Imazu set is the standard benchmark of ship encounters: one own ship and one to three
 target ships, every target on a collision course (all reach the origin at the same time as the
@@ -10,17 +10,17 @@ ship's speed except those marked ``*`` (0.7 x own speed: a slow ship that the ow
 :func:`imazu_scenario` scales the geometry to an ASC: the own ship runs at ``own_speed`` and
 reaches the origin (the CPA point) after ``tcpa`` seconds, so lengths scale by
 ``own_speed * tcpa / 6 NM``. Frames are converted once, by :func:`nautical_to_project`
-(x = Y, y = X, theta = pi/2 - psi, SPEC section 1). Each target's start is computed, not copied
+(x = Y, y = X, theta = pi/2 - psi, docs/design.md §1). Each target's start is computed, not copied
 from the rounded table: ``start = cpa_point - v_t * tcpa * (cos theta, sin theta)``; the table's
 positions are kept to check the transcription (they agree with the computed starts to the
 table's 3-4 digit rounding).
 
-Source differences (kept as transcribed in SPEC section 7, noted here as the issue asks):
+Source differences (kept as transcribed in docs/design.md §7, noted here as the issue asks):
 
 * Cases 8, 12 and 22: published tables disagree. This transcription repeats other cases there:
   case 8 has the same targets as case 5, case 12 the same as case 6 (in the other order), and
   case 22 the same as case 15. Other sources give different three-ship geometries; the repeats
-  are kept so that case numbers stay aligned with SPEC 7 and its tests.
+  are kept so that case numbers stay aligned with docs/design.md §7 and its tests.
 * Case 2: the target's course is 270 deg (it comes from the east, own starboard, heading west);
   one published table prints 90 deg, which would put the target on a course moving away from
   the CPA point (geometrically wrong for a collision-course benchmark).
@@ -81,7 +81,7 @@ IMAZU_TABLE: dict[int, tuple[ImazuTarget, ...]] = {
     21: ((-5.796, 1.553, -15.0, False), (-5.796, -1.553, 15.0, False), (0.0, 6.0, -90.0, False)),
     22: ((-4.2, 0.0, 0.0, True), (-4.243, 4.243, -45.0, False), (0.0, 6.0, -90.0, False)),  # repeats case 15
 }
-"""SPEC 7's transcription of the Imazu problems, nautical frame, TCPA 30 min at 12 kn."""
+"""docs/design.md §7's transcription of the Imazu problems, nautical frame, TCPA 30 min at 12 kn."""
 
 SOURCE_DIFFERENCES: dict[int, str] = {
     2: "target course 270 deg; one published table prints 90 deg (geometrically wrong)",
@@ -92,10 +92,10 @@ SOURCE_DIFFERENCES: dict[int, str] = {
 """Cases whose geometry differs between published sources (see the module docstring)."""
 
 HEAD_ON_SECTOR = math.radians(10.0)
-"""Half-width of the head-on sector (rad): both relative bearings within it (SPEC 4.6)."""
+"""Half-width of the head-on sector (rad): both relative bearings within it (docs/design.md §4.6)."""
 
 ABAFT_BEAM = math.radians(112.5)
-"""Relative bearing beyond which a ship is overtaking (22.5 deg abaft the beam, SPEC 4.6)."""
+"""Relative bearing beyond which a ship is overtaking (22.5 deg abaft the beam, docs/design.md §4.6)."""
 
 
 def imazu_cases() -> list[int]:
@@ -115,7 +115,7 @@ _ENCOUNTER_LABELS = {
 def classify_encounter(
     own_xy: tuple[float, float], own_heading: float, target_xy: tuple[float, float], target_heading: float
 ) -> str:
-    """COLREG class of a target seen from the own ship, as a label (SPEC 4.6).
+    """COLREG class of a target seen from the own ship, as a label (docs/design.md §4.6).
 
     The geometry is :func:`marine_cas_env.cas.right_of_way.classify_encounter`'s (with this
     module's 10 deg head-on sector): ``head-on``, ``overtaking``, ``overtaken``,

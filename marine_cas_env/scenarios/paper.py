@@ -1,4 +1,4 @@
-"""The source paper's scenarios (SPEC section 7), rebuilt with explicit numbers.
+"""The source paper's scenarios (docs/design.md §7), rebuilt with explicit numbers.
 
 The paper gives pictures, not coordinates; these layouts reproduce what the pictures show and
 are timed so that plain path following meets each obstacle (the scenarios are real tests):

@@ -1,4 +1,4 @@
-"""A seeded random scenario generator (SPEC section 7): team, formation, path, clutter and traffic.
+"""A seeded random scenario generator (docs/design.md §7): team, formation, path, clutter and traffic.
 
 ``random_scenario(seed, params)`` draws every choice from ``np.random.default_rng(seed)`` (no global
 generator), so one seed always gives the same :class:`~marine_cas_env.scenarios.spec.Scenario`.
@@ -288,7 +288,7 @@ def _path_waypoints(
 
 
 def _formation_point(path: WaypointPath, gamma: float, along: float, lateral: float) -> FloatArray:
-    """``p_i(gamma) = p0 + m t0 + d n0`` (SPEC 3)."""
+    """``p_i(gamma) = p0 + m t0 + d n0`` (docs/design.md §3)."""
     p = path.point(gamma)
     psi = float(path.heading(gamma))
     c, s = math.cos(psi), math.sin(psi)

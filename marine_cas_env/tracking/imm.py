@@ -1,4 +1,4 @@
-"""Batched interacting multiple model (IMM) estimator of extended Kalman filters (SPEC 4.1).
+"""Batched interacting multiple model (IMM) estimator of extended Kalman filters (docs/design.md §4.1).
 
 Each track carries a bank of ``M`` EKFs, one per turn rate ``omega_j`` of a fixed grid that
 includes 0. Every model shares the state ``s = [x, y, theta, v]`` (position in m, heading in
@@ -124,7 +124,7 @@ def _finite_positive(name: str, value: float, *, allow_inf: bool = False) -> flo
 
 @dataclass(frozen=True)
 class IMMParams:
-    """Parameters of the IMM of EKFs (SPEC 4.1). All fields are validated on construction.
+    """Parameters of the IMM of EKFs (docs/design.md §4.1). All fields are validated on construction.
 
     Attributes:
         n_models: number ``M`` of turn-rate models, odd and >= 3, so that the grid
@@ -157,7 +157,7 @@ class IMMParams:
     [3.62, 4.40], 2.6-2.8 in turns, the NIS 1.92-1.95. :meth:`consistent` gives the parameters
     tuned for consistency (straight-leg NEES 2.4-3.1, turns 4.2-4.9, the same turn-rate
     responsiveness); they shrink the CAS's margins and change its outcomes (docs/tracking.md,
-    "Consistency" and "Effect on the CAS"), so they are not the default. With the SPEC's
+    "Consistency" and "Effect on the CAS"), so they are not the default. With the design page's
     Monte Carlo case (``tests/test_imm.py``) the defaults give a speed RMSE of about 0.09 m/s
     at 30 s and 0.04 m/s at 60 s, an average NIS within 5 % of 2; the turn-rate estimate at
     ``stay_probability = 0.97`` is biased toward 0 (RMSE 0.01 to 0.018 rad/s at 60 s);

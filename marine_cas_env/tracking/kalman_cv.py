@@ -7,7 +7,7 @@ Measurement ``z = [x, y] + n``, ``n ~ N(0, sigma^2 I)``, ``H = [I 0]``.
 A track starts from two fixes (position from the last, velocity from the difference) and is
 deleted after ``max_unseen`` seconds without a fix or when it leaves the sensor range.
 Fixes whose normalised innovation exceeds ``gate`` (chi-square, 2 dof) are treated as misses.
-This is the simple baseline filter; the IMM (SPEC 4.1) plugs into the same interface.
+This is the simple baseline filter; the IMM (docs/design.md §4.1) plugs into the same interface.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Track management shared by the IMM trackers and the env's batched IMM bank (SPEC 4.1).
+"""Track management shared by the IMM trackers and the env's batched IMM bank (docs/design.md §4.1).
 
 The filter arithmetic lives in :mod:`marine_cas_env.tracking.imm`; this module holds the
 bookkeeping around it, written once so that one craft's :class:`~marine_cas_env.tracking.imm.IMMTracker`

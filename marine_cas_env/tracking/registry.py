@@ -62,7 +62,7 @@ TRACKERS: dict[str, TrackerFactory] = {
     "kf": lambda ctx: CVKalmanTracker(ctx.sensor_range, ctx.filter_sigma),
     "truth": lambda ctx: TruthTracker(ctx.truth, ctx.sensor_range),
 }
-"""Trackers by name: ``imm`` (batched IMM of EKFs, SPEC 4.1, the default), ``imm_filterpy``
+"""Trackers by name: ``imm`` (batched IMM of EKFs, docs/design.md §4.1, the default), ``imm_filterpy``
 (the same IMM on filterpy 2.0, the reference; needs ``pip install filterpy``), ``kf``
 (constant-velocity Kalman filter), ``truth`` (ablation: exact states of detected obstacles)."""
 
