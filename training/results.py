@@ -93,16 +93,11 @@ def _group_table(policies: Sequence[str], summaries: Sequence[Mapping[str, Any]]
 RESULTS_NOTES = "results_notes.md"
 """Hand-written reading of the tables (``training/results_notes.md``), appended to RESULTS.md."""
 
-SHIPPED_CHECKPOINTS = ("training/checkpoints/ppo_small",)
-"""Learned policies shipped in the repository, evaluated by default as ``ppo:DIR``."""
-
-
 def shipped_learned_policies() -> list[str]:
-    """``ppo:DIR`` specs of the shipped checkpoints that exist (paths relative to the repo root)."""
-    from pathlib import Path
+    """``ppo:NAME`` specs of the learned policies shipped as package data."""
+    from training.ppo_policy import shipped_checkpoints
 
-    root = Path(__file__).resolve().parents[1]
-    return [f"ppo:{d}" for d in SHIPPED_CHECKPOINTS if (root / d / "model.zip").is_file()]
+    return [f"ppo:{name}" for name in shipped_checkpoints()]
 
 
 def write_results_md(
@@ -120,7 +115,7 @@ def write_results_md(
         out_path: the Markdown file to write (atomically).
         suites: suite names.
         policies: policy specs; None = every registered policy (:func:`baselines.list_policies`)
-            plus the shipped learned policy (``ppo:training/checkpoints/ppo_small``) when present.
+            plus the shipped learned policies (``ppo:ppo_small``).
         runs_dir: where the evaluation directories go (``RUNS_DIR/SUITE/POLICY``).
         workers: local worker processes per evaluation.
         episodes: only the first ``episodes`` of each suite (all of a shorter suite; a quick run,
