@@ -27,6 +27,12 @@ def _velocity_obstacle(env: Any) -> Policy:
     return make_velocity_obstacle(env)
 
 
+def _sbmpc(env: Any) -> Policy:
+    from baselines.sbmpc import make_sbmpc
+
+    return make_sbmpc(env)
+
+
 def _naive_apf(env: Any) -> Policy:
     from baselines.potential_field_naive import make_naive_apf
 
@@ -38,13 +44,14 @@ POLICIES: dict[str, Callable[[Any], Policy]] = {
     "cas_paper": _cas_paper,
     "naive_apf": _naive_apf,
     "path_following": make_path_following,
+    "sbmpc": _sbmpc,
     "velocity_obstacle": _velocity_obstacle,
 }
 """Policies by name: ``cas`` (the paper's collision avoidance system, with the COLREG side bias
 of SPEC 4.6 on its re-plans), ``cas_paper`` (the same without that bias: the paper as
 published), ``path_following``
-(no avoidance: the lower bound), and the reference avoiders ``velocity_obstacle`` and
-``naive_apf``."""
+(no avoidance: the lower bound), and the reference avoiders ``velocity_obstacle``,
+``naive_apf`` and ``sbmpc`` (scenario-based MPC, Johansen et al. 2016)."""
 
 
 def list_policies() -> list[str]:
