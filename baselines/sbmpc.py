@@ -88,9 +88,16 @@ class SBMPCParams:
         course_offsets_deg: the course offsets ``chi_ca`` (deg, positive = starboard); must hold 0.
         speed_factors: the propulsion factors ``P`` (fraction of the coordinated speed); must hold 1.
         horizon: ``T``, prediction horizon (s).
-        time_step: ``dt``, prediction step (s).
+        time_step: ``dt``, prediction step over the first ``near_horizon`` seconds (s).
+        far_time_step: ``dt_far``, prediction step beyond ``near_horizon`` (s).
+        near_horizon: ``T_near`` (s): where the step grows from ``dt`` to ``dt_far``.
+        min_relative_speed: ``v_min`` (m/s), floor of ``|v_0 - v_i|`` in the collision cost, so a
+            slow overtaking or a stopped craft is not free to brush past (not in the paper).
         decision_interval: ``T_dec``, time between decisions (s); a new track or polygon also
             triggers one.
+        urgent_range: a vessel or teammate closer than this (centre to centre, m) makes the
+            controller re-decide every ``urgent_interval`` instead (close quarters).
+        urgent_interval: time between decisions in close quarters (s).
         avoid_lookahead: ``Delta_ca``, LOS lookahead while an offset is applied (m).
         safety_margin: vessels: ``d_safe = R_vh + R_ob + margin + k_sigma sigma`` (m).
         k_sigma: multiple of the track's position standard deviation added to ``d_safe``.
@@ -121,13 +128,18 @@ class SBMPCParams:
     speed_factors: tuple[float, ...] = (1.0, 0.5, 0.0)
     horizon: float = 150.0
     time_step: float = 2.5
+    far_time_step: float = 5.0
+    near_horizon: float = 30.0
+    min_relative_speed: float = 1.0
     decision_interval: float = 5.0
+    urgent_range: float = 60.0
+    urgent_interval: float = 1.0
     avoid_lookahead: float = 40.0
     safety_margin: float = 12.0
     k_sigma: float = 2.0
     close_range: float = 60.0
-    teammate_margin: float = 3.0
-    standon_margin: float = 0.5
+    teammate_margin: float = 5.0
+    standon_margin: float = 2.0
     time_exponent: float = 1.0
     distance_exponent: float = 4.0
     collision_cost: float = 1.0
@@ -150,7 +162,10 @@ class SBMPCParams:
         positive = (
             "horizon",
             "time_step",
+            "far_time_step",
+            "near_horizon",
             "decision_interval",
+            "urgent_interval",
             "avoid_lookahead",
             "close_range",
             "time_exponent",
@@ -164,10 +179,12 @@ class SBMPCParams:
                 raise ValueError(f"SBMPCParams.{name} must be a finite number > 0, got {value!r}")
         non_negative = (
             "safety_margin",
+            "urgent_range",
             "k_sigma",
             "teammate_margin",
             "standon_margin",
             "collision_cost",
+            "min_relative_speed",
             "colreg_penalty",
             "grounding_cost",
             "static_margin",
@@ -190,9 +207,10 @@ class SBMPCParams:
             )
         if not factors or 1.0 not in factors or any(not (0.0 <= f <= 1.0) for f in factors):
             raise ValueError(f"SBMPCParams.speed_factors must hold 1 and lie in [0, 1], got {factors!r}")
-        if self.time_step > self.horizon:
+        if not (self.time_step <= self.near_horizon <= self.horizon and self.time_step <= self.far_time_step):
             raise ValueError(
-                f"SBMPCParams.time_step ({self.time_step}) must not exceed horizon ({self.horizon})"
+                "SBMPCParams needs time_step <= near_horizon <= horizon and time_step <= far_time_step, "
+                f"got {self.time_step}, {self.near_horizon}, {self.horizon}, {self.far_time_step}"
             )
         if self.grounding_horizon > self.horizon:
             raise ValueError(
@@ -329,8 +347,12 @@ class SBMPCController:
         self._offsets = grid_o.ravel()  # (K,) behaviours, offset-major
         self._factors = grid_p.ravel()
         self._shape = grid_o.shape
-        n = int(math.ceil(p.horizon / p.time_step - 1e-9))
-        self._times = p.time_step * np.arange(1, n + 1)  # (N,) sample times after t_0
+        n_near = int(math.ceil(p.near_horizon / p.time_step - 1e-9))
+        near = p.time_step * np.arange(1, n_near + 1)
+        n_far = int(math.ceil((p.horizon - near[-1]) / p.far_time_step - 1e-9))
+        far = near[-1] + p.far_time_step * np.arange(1, n_far + 1)
+        self._times = np.concatenate([near, far])  # (N,) sample times after t_0 (s)
+        self._steps = np.diff(np.concatenate([[0.0], self._times]))  # (N,) step lengths (s)
         self._n_ground = int(np.count_nonzero(self._times <= p.grounding_horizon + 1e-9))
         self._discount = self._times ** (-p.time_exponent)
         # Path tables for the (s, e) prediction: points, left normals, unwrapped tangent headings.
@@ -391,51 +413,56 @@ class SBMPCController:
         """Positions (K, N + 1, 2) and velocities (K, N + 1, 2) of every behaviour at ``t_0`` and
         the sample times (m, m/s).
 
-        Path-frame kinematics, per step ``dt``: ``chi_c = psi_P(s) - atan(e / Delta_k) - chi_ca``,
-        ``theta += clip(wrap(chi_c - theta), +-r_max dt)``, the surge towards ``P u_d`` through
-        the lag ``T_u`` (braking at most ``a_max dt``), ``s += u cos(theta_m - psi_P) dt / h``,
-        ``e += u sin(theta_m - psi_P) dt`` with ``theta_m`` the mid-step heading; world
-        positions ``p(s) + e n(s)``.
+        Surge ``u(t) = max(u_c + (u_0 - u_c) exp(-t / T_u), u_0 - a_max t)`` with ``u_c = P u_d``
+        (the lag ``T_u``, braking at most ``a_max``); path-frame kinematics per step ``dt``:
+        ``chi_c = psi_P(s) - atan(e / Delta_k) - chi_ca``,
+        ``theta += clip(wrap(chi_c - theta), +-r_max dt)``, ``s += l cos(theta_m - psi_P) / h``,
+        ``e += l sin(theta_m - psi_P)`` with ``l`` the distance sailed in the step (trapezoid of
+        ``u``) and ``theta_m`` the mid-step heading; world positions ``p(s) + e n(s)``.
         """
         p = self.params
         vessel = self.mission.vessel
-        dt = p.time_step
         k = self._offsets.shape[0]
         n = self._times.shape[0]
-        lookahead = np.where(self._offsets == 0.0, p.follower.los.lookahead, p.avoid_lookahead)
-        target_u = self._factors * surge
-        lag = 1.0 - math.exp(-dt / max(vessel.surge_time_constant, _EPS))
-        max_brake = vessel.max_deceleration * dt
-        max_turn = vessel.max_yaw_rate * dt
-        s = np.full(k, s0)
-        e = np.full(k, e0)
-        theta = np.full(k, float(state[2]))
-        u = np.full(k, float(state[3]))
-        s_hist = np.empty((k, n + 1))
-        e_hist = np.empty((k, n + 1))
-        th_hist = np.empty((k, n + 1))
-        u_hist = np.empty((k, n + 1))
-        s_hist[:, 0], e_hist[:, 0], th_hist[:, 0], u_hist[:, 0] = s, e, theta, u
+        inv_lookahead = 1.0 / np.where(self._offsets == 0.0, p.follower.los.lookahead, p.avoid_lookahead)
+        # Surge in closed form: u(t) = max(u_c + (u_0 - u_c) exp(-t / T_u), u_0 - a_max t), u_c = P u_d.
+        t_all = self._times_with_zero()[:, None]
+        target_u = (self._factors * surge)[None, :]
+        u0 = float(state[3])
+        u_h = np.maximum(
+            target_u + (u0 - target_u) * np.exp(-t_all / max(vessel.surge_time_constant, _EPS)),
+            u0 - vessel.max_deceleration * t_all,
+        )  # (N + 1, K)
+        sailed = 0.5 * self._steps[:, None] * (u_h[:-1] + u_h[1:])  # (N, K) distance per step (m)
+        max_turn = vessel.max_yaw_rate * self._steps
+        interp = np.interp
         s_tab, psi_tab, h_tab = self._s_tab, self._psi_tab, self._h_tab
-        for i in range(1, n + 1):
-            psi = np.interp(s, s_tab, psi_tab)
-            chi = psi - np.arctan(e / lookahead) - self._offsets
-            turn = np.clip(np.mod(chi - theta + math.pi, 2.0 * math.pi) - math.pi, -max_turn, max_turn)
-            theta_mid = theta + 0.5 * turn
-            theta = theta + turn
-            u_new = u + lag * (target_u - u)
-            u_new = np.maximum(u_new, u - max_brake)
-            u_mid = 0.5 * (u + u_new)
-            u = u_new
-            rel = theta_mid - psi
-            s = np.minimum(s + u_mid * np.cos(rel) * dt / np.interp(s, s_tab, h_tab), s_tab[-1])
-            e = e + u_mid * np.sin(rel) * dt
-            s_hist[:, i], e_hist[:, i], th_hist[:, i], u_hist[:, i] = s, e, theta, u
-        px = np.interp(s_hist, s_tab, self._p_tab[:, 0])
-        py = np.interp(s_hist, s_tab, self._p_tab[:, 1])
-        psi_h = np.interp(s_hist, s_tab, psi_tab)
-        pos = np.stack([px - e_hist * np.sin(psi_h), py + e_hist * np.cos(psi_h)], axis=-1)
-        vel = np.stack([u_hist * np.cos(th_hist), u_hist * np.sin(th_hist)], axis=-1)
+        s_end = float(s_tab[-1])
+        unit_h = bool(np.all(h_tab == 1.0))
+        hist = np.empty((3, n + 1, k))  # s, e, theta per sample (time-major: contiguous rows)
+        psi0 = float(interp(s0, s_tab, psi_tab))
+        hist[0, 0], hist[1, 0] = s0, e0
+        hist[2, 0] = psi0 + float(wrap_angle(float(state[2]) - psi0))  # on the branch of the psi table
+        s, e, theta = hist[0, 0], hist[1, 0], hist[2, 0]
+        offsets = self._offsets
+        two_pi, pi = 2.0 * math.pi, math.pi
+        for i in range(n):
+            psi = interp(s, s_tab, psi_tab)
+            err = np.mod(psi - np.arctan(e * inv_lookahead) - offsets - theta + pi, two_pi) - pi
+            turn = np.minimum(np.maximum(err, -max_turn[i]), max_turn[i])
+            rel = theta + 0.5 * turn - psi  # mid-step heading relative to the path
+            along = sailed[i] * np.cos(rel)
+            if not unit_h:
+                along /= interp(s, s_tab, h_tab)
+            s = np.minimum(s + along, s_end, out=hist[0, i + 1])
+            e = np.add(e, sailed[i] * np.sin(rel), out=hist[1, i + 1])
+            theta = np.add(theta, turn, out=hist[2, i + 1])
+        s_h, e_h, th_h, u_h = hist[0].T, hist[1].T, hist[2].T, u_h.T  # (K, N + 1)
+        psi_h = interp(s_h, s_tab, psi_tab)
+        px = interp(s_h, s_tab, self._p_tab[:, 0]) - e_h * np.sin(psi_h)
+        py = interp(s_h, s_tab, self._p_tab[:, 1]) + e_h * np.cos(psi_h)
+        pos = np.stack([px, py], axis=-1)
+        vel = np.stack([u_h * np.cos(th_h), u_h * np.sin(th_h)], axis=-1)
         return pos, vel
 
     def _times_with_zero(self) -> FloatArray:
@@ -468,7 +495,7 @@ class SBMPCController:
         rel = track[None] - own_pos[:, :, None, :]  # (K, N + 1, O, 2): obstacle relative to own
         dist = segment_min_distance(rel[:, :-1], rel[:, 1:])  # (K, N, O)
         dv = own_vel[:, 1:, None, :] - obs_vel[None, None, :, :]
-        c = p.collision_cost * (dv[..., 0] ** 2 + dv[..., 1] ** 2)
+        c = p.collision_cost * np.maximum(dv[..., 0] ** 2 + dv[..., 1] ** 2, p.min_relative_speed**2)
         ratio = d_safe[None, None, :] / np.maximum(dist, p.min_distance)
         risk = np.where(dist <= d_safe[None, None, :], self._discount[None, :, None] * ratio**p.distance_exponent, 0.0)
         coll = (c * risk).max(axis=(1, 2))
@@ -627,7 +654,9 @@ class SBMPCController:
         news = not (tracks <= self._known_tracks and polys <= self._known_polygons)
         if per.time >= self._next_decision - 1e-9 or news:
             self.decide_behaviour(per, proj.s, proj.cross_track, cmd.surge)
-            self._next_decision = per.time + p.decision_interval
+            others = np.concatenate([per.track_position, per.mate_position]) - state[:2]
+            urgent = others.shape[0] > 0 and float(np.min(np.hypot(others[:, 0], others[:, 1]))) < p.urgent_range
+            self._next_decision = per.time + (p.urgent_interval if urgent else p.decision_interval)
             self._known_tracks, self._known_polygons = tracks, polys
         else:
             self._known_tracks &= tracks  # a lost track that comes back is news again
