@@ -68,6 +68,7 @@ from marine_cas_env.core.geometry import next_vertices, points_in_polygon, wrap_
 from marine_cas_env.env.actions import encode_action
 from marine_cas_env.env.mission import MissionInfo
 from marine_cas_env.guidance.follower import FollowerParams
+from marine_cas_env.guidance.los import los_course
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -95,9 +96,12 @@ class SBMPCParams:
             slow overtaking or a stopped craft is not free to brush past (not in the paper).
         decision_interval: ``T_dec``, time between decisions (s); a new track or polygon also
             triggers one.
-        urgent_range: a vessel or teammate closer than this (centre to centre, m) makes the
-            controller re-decide every ``urgent_interval`` instead (close quarters).
+        urgent_range: a tracked vessel closer than this (centre to centre, m), or a collision risk
+            left in every behaviour, makes the controller re-decide every ``urgent_interval``
+            instead (close quarters).
         urgent_interval: time between decisions in close quarters (s).
+        turn_in_place_angle: ``alpha_turn`` (rad): a course change larger than this is turned on
+            the spot (surge reference 0) before the craft gets under way.
         avoid_lookahead: ``Delta_ca``, LOS lookahead while an offset is applied (m).
         safety_margin: vessels: ``d_safe = R_vh + R_ob + margin + k_sigma sigma`` (m).
         k_sigma: multiple of the track's position standard deviation added to ``d_safe``.
@@ -110,6 +114,7 @@ class SBMPCParams:
         colreg_penalty: ``kappa``, cost of a COLREG violation.
         grounding_cost: ``K_g``, weight of the grounding risk.
         static_margin: ``m_g``, inflation of the polygons beyond ``R_vh`` (m).
+        grounding_tolerance: inside the band, closing in by less than this is not counted (m).
         grounding_horizon: ``T_g``, horizon of the grounding cost (s), at most ``T``.
         min_distance: floor of ``d`` and ``g`` in the risk ratios (m), so a contact has a finite cost.
         k_speed: ``k_P``, cost of ``1 - P`` (slowing down).
@@ -134,6 +139,7 @@ class SBMPCParams:
     decision_interval: float = 5.0
     urgent_range: float = 60.0
     urgent_interval: float = 1.0
+    turn_in_place_angle: float = math.radians(90.0)
     avoid_lookahead: float = 40.0
     safety_margin: float = 12.0
     k_sigma: float = 2.0
@@ -147,8 +153,9 @@ class SBMPCParams:
     grounding_cost: float = 10.0
     static_margin: float = 3.0
     grounding_horizon: float = 90.0
+    grounding_tolerance: float = 0.5
     min_distance: float = 0.5
-    k_speed: float = 4.0
+    k_speed: float = 6.0
     k_chi_starboard: float = 1.0
     k_chi_port: float = 2.5
     delta_speed: float = 0.5
@@ -167,6 +174,7 @@ class SBMPCParams:
             "decision_interval",
             "urgent_interval",
             "avoid_lookahead",
+            "turn_in_place_angle",
             "close_range",
             "time_exponent",
             "distance_exponent",
@@ -188,6 +196,7 @@ class SBMPCParams:
             "colreg_penalty",
             "grounding_cost",
             "static_margin",
+            "grounding_tolerance",
             "k_speed",
             "k_chi_starboard",
             "k_chi_port",
@@ -425,13 +434,24 @@ class SBMPCController:
         k = self._offsets.shape[0]
         n = self._times.shape[0]
         inv_lookahead = 1.0 / np.where(self._offsets == 0.0, p.follower.los.lookahead, p.avoid_lookahead)
-        # Surge in closed form: u(t) = max(u_c + (u_0 - u_c) exp(-t / T_u), u_0 - a_max t), u_c = P u_d.
+        # Surge in closed form, u_c = P u_d: a course change beyond alpha_turn is first turned on
+        # the spot (for t < t_turn = (|wrap(chi_c(t_0) - theta_0)| - alpha_turn) / r_max, braking
+        # at a_max), then u(t) = max(u_c + (u_1 - u_c) exp(-(t - t_turn) / T_u), u_1 - a_max (t - t_turn)).
         t_all = self._times_with_zero()[:, None]
         target_u = (self._factors * surge)[None, :]
         u0 = float(state[3])
-        u_h = np.maximum(
-            target_u + (u0 - target_u) * np.exp(-t_all / max(vessel.surge_time_constant, _EPS)),
-            u0 - vessel.max_deceleration * t_all,
+        psi_now = float(np.interp(s0, self._s_tab, self._psi_tab))
+        err0 = wrap_angle(psi_now - np.arctan(e0 * inv_lookahead) - self._offsets - float(state[2]))
+        t_turn = (np.maximum(np.abs(err0) - p.turn_in_place_angle, 0.0) / vessel.max_yaw_rate)[None, :]
+        u1 = np.maximum(u0 - vessel.max_deceleration * t_turn, 0.0)
+        tau = np.maximum(t_all - t_turn, 0.0)
+        u_h = np.where(
+            t_all < t_turn,
+            np.maximum(u0 - vessel.max_deceleration * t_all, 0.0),
+            np.maximum(
+                target_u + (u1 - target_u) * np.exp(-tau / max(vessel.surge_time_constant, _EPS)),
+                u1 - vessel.max_deceleration * tau,
+            ),
         )  # (N + 1, K)
         sailed = 0.5 * self._steps[:, None] * (u_h[:-1] + u_h[1:])  # (N, K) distance per step (m)
         max_turn = vessel.max_yaw_rate * self._steps
@@ -549,8 +569,12 @@ class SBMPCController:
         for j in np.unique(owner[close_edges]).tolist():
             inside |= points_in_polygon(flat, polygons[keys[j]]).reshape(g.shape)
         g = np.where(inside, 0.0, g)
-        ratio = d_g / np.maximum(g, p.min_distance)
-        risk = np.where(g <= d_g, self._discount[None, : self._n_ground] * ratio**p.distance_exponent, 0.0)
+        # Already inside the band (g_0 < d_g): only closing in further counts, so the craft may
+        # always keep its clearance or back out (a stop is then free, not forced).
+        g_now = float(points_to_edges_distance(here, seg_a[close_edges], seg_b[close_edges]))
+        d_eff = min(d_g, g_now)
+        ratio = d_eff / np.maximum(g, p.min_distance)
+        risk = np.where(g < d_eff - p.grounding_tolerance, self._discount[None, : self._n_ground] * ratio**p.distance_exponent, 0.0)
         return risk.max(axis=1), n_edges
 
     def behaviour_cost(self) -> FloatArray:
@@ -653,22 +677,27 @@ class SBMPCController:
         polys = frozenset(per.polygons)
         news = not (tracks <= self._known_tracks and polys <= self._known_polygons)
         if per.time >= self._next_decision - 1e-9 or news:
-            self.decide_behaviour(per, proj.s, proj.cross_track, cmd.surge)
-            others = np.concatenate([per.track_position, per.mate_position]) - state[:2]
-            urgent = others.shape[0] > 0 and float(np.min(np.hypot(others[:, 0], others[:, 1]))) < p.urgent_range
+            decision = self.decide_behaviour(per, proj.s, proj.cross_track, cmd.surge)
+            vessels = per.track_position - state[:2]
+            urgent = bool(decision.collision.min() > 0.0) or (
+                vessels.shape[0] > 0 and float(np.min(np.hypot(vessels[:, 0], vessels[:, 1]))) < p.urgent_range
+            )
             self._next_decision = per.time + (p.urgent_interval if urgent else p.decision_interval)
             self._known_tracks, self._known_polygons = tracks, polys
         else:
             self._known_tracks &= tracks  # a lost track that comes back is news again
         offset, factor = self._held
-        surge = factor * cmd.surge
         if offset == 0.0:
-            return surge, cmd.yaw_rate
-        chi = proj.heading - math.atan(proj.cross_track / p.avoid_lookahead) - offset
-        r = p.follower.los.heading_gain * float(wrap_angle(chi - float(state[2])))
-        if p.follower.los.curvature_feedforward:
-            r += float(state[3]) * proj.curvature
-        return surge, min(max(r, -vessel.max_yaw_rate), vessel.max_yaw_rate)
+            chi = los_course(proj, p.follower.los.lookahead)
+            r = cmd.yaw_rate
+        else:
+            chi = proj.heading - math.atan(proj.cross_track / p.avoid_lookahead) - offset
+            r = p.follower.los.heading_gain * float(wrap_angle(chi - float(state[2])))
+            if p.follower.los.curvature_feedforward:
+                r += float(state[3]) * proj.curvature
+            r = min(max(r, -vessel.max_yaw_rate), vessel.max_yaw_rate)
+        turning = abs(float(wrap_angle(chi - float(state[2])))) > p.turn_in_place_angle
+        return (0.0 if turning else factor * cmd.surge), r
 
     def act(self, observation: NDArray[np.float32], info: Mapping[str, Any]) -> Action:
         """Normalised action: the held behaviour applied to the guidance."""
