@@ -303,6 +303,7 @@ class SBMPCDecision:
 
     Attributes:
         time: decision time (s).
+        index: the chosen behaviour, an index into the flattened cost arrays (offset-major).
         offset: chosen course offset ``chi_ca`` (rad, positive = starboard).
         speed_factor: chosen ``P``.
         costs: ``H^k`` of every behaviour, shape (n_offsets, n_speed_factors).
@@ -313,6 +314,7 @@ class SBMPCDecision:
     """
 
     time: float
+    index: int
     offset: float
     speed_factor: float
     costs: FloatArray
@@ -386,6 +388,7 @@ class SBMPCController:
         self._velocities: dict[int, tuple[float, FloatArray]] = {}
         self._edges: tuple[tuple[int, ...], FloatArray, FloatArray, IntArray] | None = None
         self.last_decision: SBMPCDecision | None = None
+        self.n_decisions = 0  # behaviour evaluations this episode (for the cost benchmark)
 
     # ------------------------------------------------------------------ perception helpers
     def _smoothed_velocities(self, ids: IntArray, velocities: FloatArray, now: float) -> FloatArray:
@@ -651,9 +654,11 @@ class SBMPCController:
         grounding = p.grounding_cost * ground
         cost = coll + colreg + grounding + self.behaviour_cost()
         best = int(np.argmin(cost))
+        self.n_decisions += 1
         self._held = (float(self._offsets[best]), float(self._factors[best]))
         decision = SBMPCDecision(
             time=per.time,
+            index=best,
             offset=self._held[0],
             speed_factor=self._held[1],
             costs=cost.reshape(self._shape),
