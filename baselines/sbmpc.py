@@ -64,7 +64,7 @@ from numpy.typing import NDArray
 
 from baselines.base import Action, Policy, mission_follower
 from marine_cas_env.cas.right_of_way import Encounter, classify_encounter, team_priority
-from marine_cas_env.core.geometry import next_vertices, points_in_polygon, wrap_angle
+from marine_cas_env.core.geometry import cpa, next_vertices, points_in_polygon, wrap_angle
 from marine_cas_env.env.actions import encode_action
 from marine_cas_env.env.mission import MissionInfo
 from marine_cas_env.guidance.follower import FollowerParams
@@ -96,9 +96,11 @@ class SBMPCParams:
             slow overtaking or a stopped craft is not free to brush past (not in the paper).
         decision_interval: ``T_dec``, time between decisions (s); a new track or polygon also
             triggers one.
-        urgent_range: a tracked vessel closer than this (centre to centre, m), or a collision risk
-            left in every behaviour, makes the controller re-decide every ``urgent_interval``
-            instead (close quarters).
+        urgent_range: a tracked vessel closer than this (centre to centre, m) that is closing to a
+            CPA inside its safety distance, or a collision risk left in every behaviour, makes
+            the controller re-decide every ``urgent_interval`` instead (close quarters).
+        urgent_risk: the residual collision risk (least collision term over the behaviours) above
+            which the next decision is also urgent.
         urgent_interval: time between decisions in close quarters (s).
         turn_in_place_angle: ``alpha_turn`` (rad): a course change larger than this is turned on
             the spot (surge reference 0) before the craft gets under way.
@@ -106,6 +108,8 @@ class SBMPCParams:
         safety_margin: vessels: ``d_safe = R_vh + R_ob + margin + k_sigma sigma`` (m).
         k_sigma: multiple of the track's position standard deviation added to ``d_safe``.
         close_range: ``d_cl``, range within which the COLREG rules are enforced (m).
+        port_tolerance: a behaviour further to port of the path at the closest approach than at
+            the encounter's onset by more than this (m) counts as a port alteration.
         teammate_margin: ``m_t``, margin to a mate given way to (m).
         standon_margin: ``m_s``, margin to a stand-on mate (m): contact avoidance only.
         time_exponent: ``p``, exponent of the time discount ``1 / t^p``.
@@ -139,11 +143,13 @@ class SBMPCParams:
     decision_interval: float = 5.0
     urgent_range: float = 60.0
     urgent_interval: float = 1.0
+    urgent_risk: float = 0.5
     turn_in_place_angle: float = math.radians(90.0)
     avoid_lookahead: float = 40.0
     safety_margin: float = 12.0
     k_sigma: float = 2.0
     close_range: float = 60.0
+    port_tolerance: float = 1.0
     teammate_margin: float = 5.0
     standon_margin: float = 2.0
     time_exponent: float = 1.0
@@ -187,7 +193,9 @@ class SBMPCParams:
                 raise ValueError(f"SBMPCParams.{name} must be a finite number > 0, got {value!r}")
         non_negative = (
             "safety_margin",
+            "port_tolerance",
             "urgent_range",
+            "urgent_risk",
             "k_sigma",
             "teammate_margin",
             "standon_margin",
@@ -384,7 +392,7 @@ class SBMPCController:
         self._next_decision = -math.inf
         self._known_tracks: frozenset[int] = frozenset()
         self._known_polygons: frozenset[int] = frozenset()
-        self._classes: dict[int, int] = {}
+        self._classes: dict[int, tuple[int, float]] = {}
         self._velocities: dict[int, tuple[float, FloatArray]] = {}
         self._edges: tuple[tuple[int, ...], FloatArray, FloatArray, IntArray] | None = None
         self.last_decision: SBMPCDecision | None = None
@@ -421,9 +429,9 @@ class SBMPCController:
     # ------------------------------------------------------------------ prediction
     def predict_own(
         self, state: FloatArray, s0: float, e0: float, surge: float
-    ) -> tuple[FloatArray, FloatArray]:
-        """Positions (K, N + 1, 2) and velocities (K, N + 1, 2) of every behaviour at ``t_0`` and
-        the sample times (m, m/s).
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Positions (K, N + 1, 2), velocities (K, N + 1, 2) and cross-track errors (K, N + 1) of
+        every behaviour at ``t_0`` and the sample times (m, m/s, m; ``e`` positive to port).
 
         Surge ``u(t) = max(u_c + (u_0 - u_c) exp(-t / T_u), u_0 - a_max t)`` with ``u_c = P u_d``
         (the lag ``T_u``, braking at most ``a_max``); path-frame kinematics per step ``dt``:
@@ -486,7 +494,7 @@ class SBMPCController:
         py = interp(s_h, s_tab, self._p_tab[:, 1]) + e_h * np.cos(psi_h)
         pos = np.stack([px, py], axis=-1)
         vel = np.stack([u_h * np.cos(th_h), u_h * np.sin(th_h)], axis=-1)
-        return pos, vel
+        return pos, vel, e_h
 
     def _times_with_zero(self) -> FloatArray:
         return np.concatenate([[0.0], self._times])
@@ -500,6 +508,8 @@ class SBMPCController:
         obs_vel: FloatArray,
         d_safe: FloatArray,
         classes: IntArray,
+        own_e: FloatArray | None = None,
+        onset_e: FloatArray | None = None,
     ) -> tuple[FloatArray, FloatArray]:
         """``max_i max_t C_i R_i`` and ``max_i mu_i`` per behaviour (K,), (K,).
 
@@ -508,6 +518,10 @@ class SBMPCController:
             obs_pos, obs_vel: (O, 2) obstacle positions at ``t_0`` and constant velocities.
             d_safe: (O,) safety distances ``d_safe,i`` (m).
             classes: (O,) ``_HEAD_ON``, ``_CROSSING`` (give way, from starboard) or ``_OTHER``.
+            own_e: (K, N + 1) predicted cross-track errors (m, positive to port); with ``onset_e``
+                (O,), the cross-track error when each encounter began, a behaviour that is more
+                than ``port_tolerance`` further to port at the closest approach than at the onset
+                is a port alteration too (measured against the path, as the metrics do).
         """
         p = self.params
         k = own_pos.shape[0]
@@ -539,7 +553,10 @@ class SBMPCController:
             ahead = -(r_cpa[..., 0] * v_obs[..., 0] + r_cpa[..., 1] * v_obs[..., 1]) > 0.0
             cls = classes[judged][None, :]
             wrong_side = np.where(cls == _HEAD_ON, starboard, ahead & starboard)
-            port = (self._offsets < 0.0)[:, None]
+            port = np.broadcast_to((self._offsets < 0.0)[:, None], close.shape)
+            if own_e is not None and onset_e is not None:
+                e_cpa = own_e[kk, i_cpa + 1]  # (K, J)
+                port = port | (e_cpa > onset_e[judged][None, :] + p.port_tolerance)
             mu = (close & (port | wrong_side)).any(axis=1).astype(float)
         return coll, mu
 
@@ -591,19 +608,23 @@ class SBMPCController:
         return p.k_speed * (1.0 - factor) + k_chi * chi**2 + p.delta_speed * np.abs(factor - last_p) + d_chi * dchi**2
 
     # ------------------------------------------------------------------ decision
-    def _encounter_classes(self, per: Perception, pos: FloatArray, vel: FloatArray) -> IntArray:
-        """Per track, ``_HEAD_ON`` / ``_CROSSING`` / ``_OTHER``, fixed at the first decision that
-        sees the track closing and kept while it closes."""
+    def _encounter_classes(
+        self, per: Perception, pos: FloatArray, vel: FloatArray, e0: float
+    ) -> tuple[IntArray, FloatArray]:
+        """Per track, ``_HEAD_ON`` / ``_CROSSING`` / ``_OTHER`` and the own cross-track error at
+        the onset (m), fixed at the first decision that sees the track closing and kept while it
+        closes."""
         state = per.own_state
         heading, speed = float(state[2]), float(state[3])
         out = np.full(per.track_ids.shape[0], _OTHER, dtype=int)
-        kept: dict[int, int] = {}
+        onset = np.full(per.track_ids.shape[0], np.nan)
+        kept: dict[int, tuple[int, float]] = {}
         for j, track_id in enumerate(per.track_ids.tolist()):
             rel, rel_v = pos[j] - state[:2], vel[j] - speed * np.array([math.cos(heading), math.sin(heading)])
             if float(rel @ rel_v) >= 0.0:
                 continue  # opening: the encounter is over (or not begun)
-            cls = self._classes.get(track_id)
-            if cls is None:
+            entry = self._classes.get(track_id)
+            if entry is None:
                 enc = classify_encounter(
                     state[:2],
                     heading,
@@ -613,21 +634,24 @@ class SBMPCController:
                     target_speed=float(np.hypot(*vel[j])),
                 )
                 cls = _HEAD_ON if enc is Encounter.HEAD_ON else _CROSSING if enc is Encounter.CROSSING_GIVE_WAY else _OTHER
-            kept[track_id] = cls
-            out[j] = cls
+                entry = (cls, e0)
+            kept[track_id] = entry
+            out[j], onset[j] = entry
         self._classes = kept
-        return out
+        return out, onset
 
-    def _obstacles(self, per: Perception) -> tuple[FloatArray, FloatArray, FloatArray, IntArray]:
-        """Vessels then teammates: positions at ``t_0`` (O, 2), velocities (O, 2), ``d_safe`` (O,)
-        and COLREG classes (O,)."""
+    def _obstacles(
+        self, per: Perception, e0: float
+    ) -> tuple[FloatArray, FloatArray, FloatArray, IntArray, FloatArray]:
+        """Vessels then teammates: positions at ``t_0`` (O, 2), velocities (O, 2), ``d_safe`` (O,),
+        COLREG classes (O,) and onset cross-track errors (O,)."""
         p = self.params
         radius = self.mission.vessel.radius
         now = per.time
         vel = self._smoothed_velocities(per.track_ids, per.track_velocity, now)
         pos = per.track_position + per.track_velocity * (now - per.track_time)[:, None]
         d_track = radius + per.track_radius + p.safety_margin + p.k_sigma * per.track_sigma
-        classes = self._encounter_classes(per, pos, vel)
+        classes, onset = self._encounter_classes(per, pos, vel, e0)
         state = per.own_state
         m = per.mate_position.shape[0]
         m_vel = per.mate_speed[:, None] * np.stack([np.cos(per.mate_heading), np.sin(per.mate_heading)], axis=1)
@@ -641,14 +665,15 @@ class SBMPCController:
             np.concatenate([vel, m_vel]),
             np.concatenate([d_track, d_mate]),
             np.concatenate([classes, np.full(m, _OTHER, dtype=int)]),
+            np.concatenate([onset, np.full(m, np.nan)]),
         )
 
     def decide_behaviour(self, per: Perception, s0: float, e0: float, surge: float) -> SBMPCDecision:
         """Evaluate every behaviour and pick the one of least ``H^k`` (see the module docstring)."""
         p = self.params
-        own_pos, own_vel = self.predict_own(per.own_state, s0, e0, surge)
-        obs_pos, obs_vel, d_safe, classes = self._obstacles(per)
-        coll, mu = self.collision_terms(own_pos, own_vel, obs_pos, obs_vel, d_safe, classes)
+        own_pos, own_vel, own_e = self.predict_own(per.own_state, s0, e0, surge)
+        obs_pos, obs_vel, d_safe, classes, onset = self._obstacles(per, e0)
+        coll, mu = self.collision_terms(own_pos, own_vel, obs_pos, obs_vel, d_safe, classes, own_e, onset)
         ground, n_edges = self.grounding_term(own_pos, per.polygons)
         colreg = p.colreg_penalty * mu
         grounding = p.grounding_cost * ground
@@ -670,6 +695,21 @@ class SBMPCController:
         self.last_decision = decision
         return decision
 
+    def _close_quarters(self, per: Perception) -> bool:
+        """Whether a tracked vessel is within ``urgent_range`` and, at the present velocities,
+        closing to a CPA inside its safety distance (``DCPA < d_safe``, ``0 < TCPA``)."""
+        if per.track_ids.shape[0] == 0:
+            return False
+        p = self.params
+        state = per.own_state
+        heading, speed = float(state[2]), float(state[3])
+        rel_p = per.track_position + per.track_velocity * (per.time - per.track_time)[:, None] - state[:2]
+        rel_v = per.track_velocity - speed * np.array([math.cos(heading), math.sin(heading)])
+        tcpa, dcpa = cpa(rel_p, rel_v)
+        d_safe = self.mission.vessel.radius + per.track_radius + p.safety_margin + p.k_sigma * per.track_sigma
+        near = np.hypot(rel_p[:, 0], rel_p[:, 1]) < p.urgent_range
+        return bool(np.any(near & (tcpa > 0.0) & (dcpa < d_safe)))
+
     def decide(self, info: Mapping[str, Any]) -> tuple[float, float]:
         """(surge reference m/s, yaw-rate reference rad/s) from this craft's info only."""
         p = self.params
@@ -683,14 +723,12 @@ class SBMPCController:
         news = not (tracks <= self._known_tracks and polys <= self._known_polygons)
         if per.time >= self._next_decision - 1e-9 or news:
             decision = self.decide_behaviour(per, proj.s, proj.cross_track, cmd.surge)
-            vessels = per.track_position - state[:2]
-            urgent = bool(decision.collision.min() > 0.0) or (
-                vessels.shape[0] > 0 and float(np.min(np.hypot(vessels[:, 0], vessels[:, 1]))) < p.urgent_range
-            )
+            urgent = bool(decision.collision.min() > p.urgent_risk) or self._close_quarters(per)
             self._next_decision = per.time + (p.urgent_interval if urgent else p.decision_interval)
-            self._known_tracks, self._known_polygons = tracks, polys
-        else:
-            self._known_tracks &= tracks  # a lost track that comes back is news again
+            # Ids seen once stay known: a contact that flickers at the edge of radar range is
+            # not news every time it comes back (the regular decisions cover it).
+            self._known_tracks |= tracks
+            self._known_polygons |= polys
         offset, factor = self._held
         if offset == 0.0:
             chi = los_course(proj, p.follower.los.lookahead)

@@ -91,7 +91,7 @@ def test_crossing_from_starboard_passes_astern(mission):
     k = d.index
     assert d.colreg.ravel()[k] == 0.0
     # Its predicted track crosses the vessel's course line (y = -300) behind the vessel.
-    own_pos, _ = ctrl.predict_own(info["own_state"], 0.0, 0.0, 1.5)
+    own_pos, _, _ = ctrl.predict_own(info["own_state"], 0.0, 0.0, 1.5)
     times = np.concatenate([[0.0], ctrl._times])
     path = own_pos[k]
     i = int(np.argmax(path[:, 1] >= -300.0))
@@ -113,7 +113,7 @@ def test_polygon_dead_ahead_is_avoided(mission):
     assert d.offset != 0.0
     k = d.index
     assert d.grounding.ravel()[k] < 1.0
-    own_pos, _ = ctrl.predict_own(_info()["own_state"], 0.0, 0.0, 1.5)
+    own_pos, _, _ = ctrl.predict_own(_info()["own_state"], 0.0, 0.0, 1.5)
     n_g = ctrl._n_ground
     x, y = own_pos[k, : n_g + 1, 0], own_pos[k, : n_g + 1, 1]
     inside = (np.abs(x) < 30.0 + 1.2) & (y > -380.0 - 1.2) & (y < -340.0 + 1.2)
