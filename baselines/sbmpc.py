@@ -94,6 +94,8 @@ class SBMPCParams:
         near_horizon: ``T_near`` (s): where the step grows from ``dt`` to ``dt_far``.
         min_relative_speed: ``v_min`` (m/s), floor of ``|v_0 - v_i|`` in the collision cost, so a
             slow overtaking or a stopped craft is not free to brush past (not in the paper).
+        teammate_min_relative_speed: the same floor for teammates (m/s): a contact inside the
+            team costs as much as a head-on contact with a vessel.
         decision_interval: ``T_dec``, time between decisions (s); a new track or polygon also
             triggers one.
         urgent_range: a tracked vessel closer than this (centre to centre, m) that is closing to a
@@ -140,6 +142,7 @@ class SBMPCParams:
     far_time_step: float = 5.0
     near_horizon: float = 30.0
     min_relative_speed: float = 1.0
+    teammate_min_relative_speed: float = 3.0
     decision_interval: float = 5.0
     urgent_range: float = 60.0
     urgent_interval: float = 1.0
@@ -201,6 +204,7 @@ class SBMPCParams:
             "standon_margin",
             "collision_cost",
             "min_relative_speed",
+            "teammate_min_relative_speed",
             "colreg_penalty",
             "grounding_cost",
             "static_margin",
@@ -510,6 +514,7 @@ class SBMPCController:
         classes: IntArray,
         own_e: FloatArray | None = None,
         onset_e: FloatArray | None = None,
+        v_floor: FloatArray | None = None,
     ) -> tuple[FloatArray, FloatArray]:
         """``max_i max_t C_i R_i`` and ``max_i mu_i`` per behaviour (K,), (K,).
 
@@ -522,6 +527,8 @@ class SBMPCController:
                 (O,), the cross-track error when each encounter began, a behaviour that is more
                 than ``port_tolerance`` further to port at the closest approach than at the onset
                 is a port alteration too (measured against the path, as the metrics do).
+            v_floor: (O,) floors ``v_min`` of the relative speed in ``C`` (m/s); default
+                ``min_relative_speed`` for all.
         """
         p = self.params
         k = own_pos.shape[0]
@@ -532,7 +539,8 @@ class SBMPCController:
         rel = track[None] - own_pos[:, :, None, :]  # (K, N + 1, O, 2): obstacle relative to own
         dist = segment_min_distance(rel[:, :-1], rel[:, 1:])  # (K, N, O)
         dv = own_vel[:, 1:, None, :] - obs_vel[None, None, :, :]
-        c = p.collision_cost * np.maximum(dv[..., 0] ** 2 + dv[..., 1] ** 2, p.min_relative_speed**2)
+        floor = np.full(obs_pos.shape[0], p.min_relative_speed) if v_floor is None else v_floor
+        c = p.collision_cost * np.maximum(dv[..., 0] ** 2 + dv[..., 1] ** 2, floor[None, None, :] ** 2)
         ratio = d_safe[None, None, :] / np.maximum(dist, p.min_distance)
         risk = np.where(dist <= d_safe[None, None, :], self._discount[None, :, None] * ratio**p.distance_exponent, 0.0)
         coll = (c * risk).max(axis=(1, 2))
@@ -673,7 +681,10 @@ class SBMPCController:
         p = self.params
         own_pos, own_vel, own_e = self.predict_own(per.own_state, s0, e0, surge)
         obs_pos, obs_vel, d_safe, classes, onset = self._obstacles(per, e0)
-        coll, mu = self.collision_terms(own_pos, own_vel, obs_pos, obs_vel, d_safe, classes, own_e, onset)
+        n_mates = per.mate_position.shape[0]
+        v_floor = np.full(obs_pos.shape[0], p.min_relative_speed)
+        v_floor[obs_pos.shape[0] - n_mates :] = p.teammate_min_relative_speed
+        coll, mu = self.collision_terms(own_pos, own_vel, obs_pos, obs_vel, d_safe, classes, own_e, onset, v_floor)
         ground, n_edges = self.grounding_term(own_pos, per.polygons)
         colreg = p.colreg_penalty * mu
         grounding = p.grounding_cost * ground
@@ -696,17 +707,27 @@ class SBMPCController:
         return decision
 
     def _close_quarters(self, per: Perception) -> bool:
-        """Whether a tracked vessel is within ``urgent_range`` and, at the present velocities,
-        closing to a CPA inside its safety distance (``DCPA < d_safe``, ``0 < TCPA``)."""
-        if per.track_ids.shape[0] == 0:
-            return False
+        """Whether a tracked vessel or a teammate is within ``urgent_range`` and, at the present
+        velocities, closing to a CPA inside its safety distance (``DCPA < d_safe``, ``TCPA > 0``;
+        a teammate's ``d_safe`` is ``R_vh + R_mate + m_t`` whichever craft has the right of way)."""
         p = self.params
         state = per.own_state
         heading, speed = float(state[2]), float(state[3])
-        rel_p = per.track_position + per.track_velocity * (per.time - per.track_time)[:, None] - state[:2]
-        rel_v = per.track_velocity - speed * np.array([math.cos(heading), math.sin(heading)])
+        radius = self.mission.vessel.radius
+        rel_p = np.concatenate(
+            [per.track_position + per.track_velocity * (per.time - per.track_time)[:, None], per.mate_position]
+        ) - state[:2]
+        if rel_p.shape[0] == 0:
+            return False
+        m_vel = per.mate_speed[:, None] * np.stack([np.cos(per.mate_heading), np.sin(per.mate_heading)], axis=1)
+        rel_v = np.concatenate([per.track_velocity, m_vel]) - speed * np.array([math.cos(heading), math.sin(heading)])
         tcpa, dcpa = cpa(rel_p, rel_v)
-        d_safe = self.mission.vessel.radius + per.track_radius + p.safety_margin + p.k_sigma * per.track_sigma
+        d_safe = np.concatenate(
+            [
+                radius + per.track_radius + p.safety_margin + p.k_sigma * per.track_sigma,
+                np.full(per.mate_position.shape[0], radius + self._team_radius + p.teammate_margin),
+            ]
+        )
         near = np.hypot(rel_p[:, 0], rel_p[:, 1]) < p.urgent_range
         return bool(np.any(near & (tcpa > 0.0) & (dcpa < d_safe)))
 
