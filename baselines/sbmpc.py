@@ -75,6 +75,12 @@ BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int_]
 
 _EPS = 1e-9
+_NO_POINTS = np.empty((0, 2))
+
+try:  # the C routine behind np.interp, without its Python argument checks (same results)
+    from numpy._core.multiarray import interp as _interp
+except ImportError:  # pragma: no cover - older numpy
+    _interp = np.interp
 
 #: Encounter classes in which a behaviour can violate COLREG (rules 14 and 15).
 _COLREG_CLASSES = (Encounter.HEAD_ON, Encounter.CROSSING_GIVE_WAY)
@@ -277,18 +283,25 @@ class Perception:
     polygons: Mapping[int, FloatArray]
 
 
-def read_info(info: Mapping[str, Any]) -> Perception:
+def read_info(info: Mapping[str, Any], full: bool = True) -> Perception:
     """The one place that reads an info dict (own state, tracks, broadcasts, polygons).
 
     Tracks are :class:`~marine_cas_env.tracking.base.TrackEstimate` objects, broadcasts
     :class:`~marine_cas_env.core.comms.Broadcast` objects; a teammate's position is extrapolated
-    from its broadcast time at its broadcast heading and speed.
+    from its broadcast time at its broadcast heading and speed. With ``full=False`` (a step
+    without a decision) only the time, the own state, the track ids, the teammates' gammas and
+    the polygon ids are read; the other arrays are empty.
     """
     now = float(info.get("time", 0.0))
     state = np.asarray(info["own_state"], dtype=float)
     tracks = list(info.get("tracks", ()))
     n = len(tracks)
     ids = np.fromiter((t.track_id for t in tracks), dtype=int, count=n)
+    if not full:
+        gammas = np.fromiter((b.gamma for b in info.get("broadcasts", {}).values()), dtype=float)
+        polys = {int(k): _NO_POINTS for k in info.get("static_obstacles", {})}
+        e1, e2 = np.empty(0), np.empty((0, 2))
+        return Perception(now, state, ids, e1, e2, e2, e1, e1, e2, e1, e1, gammas, polys)
     t_time = np.fromiter((t.time for t in tracks), dtype=float, count=n)
     pos = np.array([t.position for t in tracks], dtype=float).reshape(n, 2)
     vel = np.array([t.velocity for t in tracks], dtype=float).reshape(n, 2)
@@ -470,7 +483,7 @@ class SBMPCController:
         )  # (N + 1, K)
         sailed = 0.5 * self._steps[:, None] * (u_h[:-1] + u_h[1:])  # (N, K) distance per step (m)
         max_turn = vessel.max_yaw_rate * self._steps
-        interp = np.interp
+        interp = _interp
         s_tab, psi_tab, h_tab = self._s_tab, self._psi_tab, self._h_tab
         s_end = float(s_tab[-1])
         unit_h = bool(np.all(h_tab == 1.0))
@@ -578,19 +591,23 @@ class SBMPCController:
         vessel = self.mission.vessel
         d_g = vessel.radius + p.static_margin
         here = own_pos[0, 0]
-        reach = vessel.max_speed * p.grounding_horizon + d_g
-        ab = seg_b - seg_a
-        t = np.clip(np.einsum("ij,ij->i", here - seg_a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), _EPS), 0.0, 1.0)
-        close_edges = np.hypot(*(seg_a + t[:, None] * ab - here).T) < reach
+        # Only edges whose box, grown by d_g, meets the box of the predicted points can come
+        # within d_g of them (a polygon entered has an edge crossing that box too).
+        lo = own_pos[:, : self._n_ground + 1].min(axis=(0, 1)) - d_g
+        hi = own_pos[:, : self._n_ground + 1].max(axis=(0, 1)) + d_g
+        close_edges = (
+            (np.maximum(seg_a[:, 0], seg_b[:, 0]) >= lo[0])
+            & (np.minimum(seg_a[:, 0], seg_b[:, 0]) <= hi[0])
+            & (np.maximum(seg_a[:, 1], seg_b[:, 1]) >= lo[1])
+            & (np.minimum(seg_a[:, 1], seg_b[:, 1]) <= hi[1])
+        )
         n_edges = int(np.count_nonzero(close_edges))
         if n_edges == 0:
             return np.zeros(k), 0
         pts = own_pos[:, 1 : self._n_ground + 1]  # (K, N_g, 2)
         mids = 0.5 * (own_pos[:, : self._n_ground] + pts)
-        g = np.minimum(
-            points_to_edges_distance(pts, seg_a[close_edges], seg_b[close_edges]),
-            points_to_edges_distance(mids, seg_a[close_edges], seg_b[close_edges]),
-        )
+        both = points_to_edges_distance(np.concatenate([pts, mids], axis=1), seg_a[close_edges], seg_b[close_edges])
+        g = np.minimum(both[:, : self._n_ground], both[:, self._n_ground :])
         inside = np.zeros(g.shape, dtype=bool)
         flat = pts.reshape(-1, 2)
         keys = sorted(polygons)
@@ -735,7 +752,7 @@ class SBMPCController:
         """(surge reference m/s, yaw-rate reference rad/s) from this craft's info only."""
         p = self.params
         vessel = self.mission.vessel
-        per = read_info(info)
+        per = read_info(info, full=False)
         state = per.own_state
         cmd = self.follower.command(state, per.mate_gamma.tolist())
         proj = cmd.projection
@@ -743,6 +760,7 @@ class SBMPCController:
         polys = frozenset(per.polygons)
         news = not (tracks <= self._known_tracks and polys <= self._known_polygons)
         if per.time >= self._next_decision - 1e-9 or news:
+            per = read_info(info)
             decision = self.decide_behaviour(per, proj.s, proj.cross_track, cmd.surge)
             urgent = bool(decision.collision.min() > p.urgent_risk) or self._close_quarters(per)
             self._next_decision = per.time + (p.urgent_interval if urgent else p.decision_interval)
