@@ -25,12 +25,14 @@ the next decision. The equations, units and choices are in ``docs/sbmpc.md``; in
 
    * ``R_i^k(t) = (1 / t^p) (d_safe,i / d_i^k(t))^q`` when ``d_i^k(t) <= d_safe,i``, else 0
      (``d`` the least distance over the sample interval, exact for the straight relative motion
-     in it), ``C_i^k(t) = K_coll |v_0^k(t) - v_i|^2``;
+     in it), ``C_i^k(t) = K_coll max(|v_0^k(t) - v_i|, v_min)^2`` (the floor ``v_min`` is ours:
+     1 m/s for vessels, 3 m/s for teammates);
    * ``mu_i^k`` = 1 (COLREG violation) for a vessel met head-on or crossing from starboard
      (``marine_cas_env.cas.right_of_way.classify_encounter``, fixed at the first decision that
-     sees it closing) that the behaviour brings within ``d_cl`` if the behaviour alters to port,
-     or passes the vessel on its wrong side: starboard to starboard in head-on, ahead of its bow
-     in a crossing;
+     sees it closing) that the behaviour brings within ``d_cl`` if the behaviour alters to port
+     (a port offset, or a cross-track error at the closest approach more than ``port_tolerance``
+     to port of the one at the onset), or passes the vessel on its wrong side: starboard to
+     starboard in head-on, ahead of its bow in a crossing;
    * ``R_g^k(t) = (1 / t^p) (d_g / g^k(t))^q`` when ``g^k(t) <= d_g = R_vh + m_g``, with ``g`` the
      distance to the nearest seen polygon (0 inside), over ``T_g <= T``;
    * ``f^k = k_P (1 - P) + k_chi(chi_ca) chi_ca^2 + Delta_P |P - P_last| + Delta_chi(dchi) dchi^2``
