@@ -23,7 +23,9 @@ the next decision. The equations, units and choices are in ``docs/sbmpc.md``; in
 3. **Cost** (the paper's eq. for ``H^k``), all behaviours x samples x obstacles in one array:
    ``H^k = max_i max_t [C_i^k(t) R_i^k(t)] + kappa max_i mu_i^k + K_g max_t R_g^k(t) + f^k``
 
-   * ``R_i^k(t) = (1 / t^p) (d_safe,i / d_i^k(t))^q`` when ``d_i^k(t) <= d_safe,i``, else 0
+   * ``R_i^k(t) = (1 / t^p) ((d_safe,i - R_i) / (d_i^k(t) - R_i))^q`` when ``d_i^k(t) <= d_safe,i``,
+     else 0, on clearances (``R_i = R_vh + R_ob`` the contact distance; the paper's ratio of
+     centre distances makes a contact with a large vessel cheap)
      (``d`` the least distance over the sample interval, exact for the straight relative motion
      in it), ``C_i^k(t) = K_coll max(|v_0^k(t) - v_i|, v_min)^2`` (the floor ``v_min`` is ours:
      1 m/s for vessels, 3 m/s for teammates);
@@ -33,7 +35,7 @@ the next decision. The equations, units and choices are in ``docs/sbmpc.md``; in
      (a port offset, or a cross-track error at the closest approach more than ``port_tolerance``
      to port of the one at the onset), or passes the vessel on its wrong side: starboard to
      starboard in head-on, ahead of its bow in a crossing;
-   * ``R_g^k(t) = (1 / t^p) (d_g / g^k(t))^q`` when ``g^k(t) <= d_g = R_vh + m_g``, with ``g`` the
+   * ``R_g^k(t) = (1 / t^p) ((d_g - R_vh) / (g^k(t) - R_vh))^q`` when ``g^k(t) <= d_g = R_vh + m_g``, with ``g`` the
      distance to the nearest seen polygon (0 inside), over ``T_g <= T``;
    * ``f^k = k_P (1 - P) + k_chi(chi_ca) chi_ca^2 + Delta_P |P - P_last| + Delta_chi(dchi) dchi^2``
      with ``dchi = chi_ca - chi_last``, the port weights larger than the starboard ones (the
@@ -530,6 +532,7 @@ class SBMPCController:
         own_e: FloatArray | None = None,
         onset_e: FloatArray | None = None,
         v_floor: FloatArray | None = None,
+        contact: FloatArray | None = None,
     ) -> tuple[FloatArray, FloatArray]:
         """``max_i max_t C_i R_i`` and ``max_i mu_i`` per behaviour (K,), (K,).
 
@@ -544,6 +547,8 @@ class SBMPCController:
                 is a port alteration too (measured against the path, as the metrics do).
             v_floor: (O,) floors ``v_min`` of the relative speed in ``C`` (m/s); default
                 ``min_relative_speed`` for all.
+            contact: (O,) contact distances ``R_vh + R_i`` (m); the distance ratio is taken on
+                the clearances, ``(d_safe - R) / max(d - R, d_min)`` (default 0: centre distances).
         """
         p = self.params
         k = own_pos.shape[0]
@@ -556,7 +561,8 @@ class SBMPCController:
         dv = own_vel[:, 1:, None, :] - obs_vel[None, None, :, :]
         floor = np.full(obs_pos.shape[0], p.min_relative_speed) if v_floor is None else v_floor
         c = p.collision_cost * np.maximum(dv[..., 0] ** 2 + dv[..., 1] ** 2, floor[None, None, :] ** 2)
-        ratio = d_safe[None, None, :] / np.maximum(dist, p.min_distance)
+        r_c = np.zeros(obs_pos.shape[0]) if contact is None else contact
+        ratio = (d_safe - r_c)[None, None, :] / np.maximum(dist - r_c[None, None, :], p.min_distance)
         risk = np.where(dist <= d_safe[None, None, :], self._discount[None, :, None] * ratio**p.distance_exponent, 0.0)
         coll = (c * risk).max(axis=(1, 2))
         mu = np.zeros(k)
@@ -620,7 +626,7 @@ class SBMPCController:
         # always keep its clearance or back out (a stop is then free, not forced).
         g_now = float(points_to_edges_distance(here, seg_a[close_edges], seg_b[close_edges]))
         d_eff = min(d_g, g_now)
-        ratio = d_eff / np.maximum(g, p.min_distance)
+        ratio = (d_eff - vessel.radius) / np.maximum(g - vessel.radius, p.min_distance)
         risk = np.where(g < d_eff - p.grounding_tolerance, self._discount[None, : self._n_ground] * ratio**p.distance_exponent, 0.0)
         return risk.max(axis=1), n_edges
 
@@ -669,9 +675,9 @@ class SBMPCController:
 
     def _obstacles(
         self, per: Perception, e0: float
-    ) -> tuple[FloatArray, FloatArray, FloatArray, IntArray, FloatArray]:
+    ) -> tuple[FloatArray, FloatArray, FloatArray, IntArray, FloatArray, FloatArray]:
         """Vessels then teammates: positions at ``t_0`` (O, 2), velocities (O, 2), ``d_safe`` (O,),
-        COLREG classes (O,) and onset cross-track errors (O,)."""
+        COLREG classes (O,), onset cross-track errors (O,) and contact distances (O,)."""
         p = self.params
         radius = self.mission.vessel.radius
         now = per.time
@@ -693,17 +699,20 @@ class SBMPCController:
             np.concatenate([d_track, d_mate]),
             np.concatenate([classes, np.full(m, _OTHER, dtype=int)]),
             np.concatenate([onset, np.full(m, np.nan)]),
+            np.concatenate([radius + per.track_radius, np.full(m, radius + self._team_radius)]),
         )
 
     def decide_behaviour(self, per: Perception, s0: float, e0: float, surge: float) -> SBMPCDecision:
         """Evaluate every behaviour and pick the one of least ``H^k`` (see the module docstring)."""
         p = self.params
         own_pos, own_vel, own_e = self.predict_own(per.own_state, s0, e0, surge)
-        obs_pos, obs_vel, d_safe, classes, onset = self._obstacles(per, e0)
+        obs_pos, obs_vel, d_safe, classes, onset, contact = self._obstacles(per, e0)
         n_mates = per.mate_position.shape[0]
         v_floor = np.full(obs_pos.shape[0], p.min_relative_speed)
         v_floor[obs_pos.shape[0] - n_mates :] = p.teammate_min_relative_speed
-        coll, mu = self.collision_terms(own_pos, own_vel, obs_pos, obs_vel, d_safe, classes, own_e, onset, v_floor)
+        coll, mu = self.collision_terms(
+            own_pos, own_vel, obs_pos, obs_vel, d_safe, classes, own_e, onset, v_floor, contact
+        )
         ground, n_edges = self.grounding_term(own_pos, per.polygons)
         colreg = p.colreg_penalty * mu
         grounding = p.grounding_cost * ground
