@@ -116,6 +116,9 @@ class SBMPCParams:
         urgent_interval: time between decisions in close quarters (s).
         turn_in_place_angle: ``alpha_turn`` (rad): a course change larger than this is turned on
             the spot (surge reference 0) before the craft gets under way.
+        standstill_speed: below this surge (m/s) the craft counts as at a standstill.
+        standstill_turn_angle: ``alpha_0`` (rad): at a standstill, a course change larger than this
+            is turned on the spot first (a stopped craft pointing at a wall can get out).
         avoid_lookahead: ``Delta_ca``, LOS lookahead while an offset is applied (m).
         safety_margin: vessels: ``d_safe = R_vh + R_ob + margin + k_sigma sigma`` (m).
         k_sigma: multiple of the track's position standard deviation added to ``d_safe``.
@@ -158,6 +161,8 @@ class SBMPCParams:
     urgent_interval: float = 1.0
     urgent_risk: float = 0.5
     turn_in_place_angle: float = math.radians(90.0)
+    standstill_speed: float = 0.3
+    standstill_turn_angle: float = math.radians(20.0)
     avoid_lookahead: float = 40.0
     safety_margin: float = 12.0
     k_sigma: float = 2.0
@@ -194,6 +199,8 @@ class SBMPCParams:
             "urgent_interval",
             "avoid_lookahead",
             "turn_in_place_angle",
+            "standstill_speed",
+            "standstill_turn_angle",
             "close_range",
             "time_exponent",
             "distance_exponent",
@@ -474,7 +481,8 @@ class SBMPCController:
         u0 = float(state[3])
         psi_now = float(np.interp(s0, self._s_tab, self._psi_tab))
         err0 = wrap_angle(psi_now - np.arctan(e0 * inv_lookahead) - self._offsets - float(state[2]))
-        t_turn = (np.maximum(np.abs(err0) - p.turn_in_place_angle, 0.0) / vessel.max_yaw_rate)[None, :]
+        alpha = self._turn_angle(u0)
+        t_turn = (np.maximum(np.abs(err0) - alpha, 0.0) / vessel.max_yaw_rate)[None, :]
         u1 = np.maximum(u0 - vessel.max_deceleration * t_turn, 0.0)
         tau = np.maximum(t_all - t_turn, 0.0)
         u_h = np.where(
@@ -516,6 +524,11 @@ class SBMPCController:
         pos = np.stack([px, py], axis=-1)
         vel = np.stack([u_h * np.cos(th_h), u_h * np.sin(th_h)], axis=-1)
         return pos, vel, e_h
+
+    def _turn_angle(self, speed: float) -> float:
+        """``alpha_turn``, or ``alpha_0`` when the craft is (nearly) at a standstill (rad)."""
+        p = self.params
+        return p.standstill_turn_angle if speed < p.standstill_speed else p.turn_in_place_angle
 
     def _times_with_zero(self) -> FloatArray:
         return np.concatenate([[0.0], self._times])
@@ -789,7 +802,7 @@ class SBMPCController:
             if p.follower.los.curvature_feedforward:
                 r += float(state[3]) * proj.curvature
             r = min(max(r, -vessel.max_yaw_rate), vessel.max_yaw_rate)
-        turning = abs(float(wrap_angle(chi - float(state[2])))) > p.turn_in_place_angle
+        turning = abs(float(wrap_angle(chi - float(state[2])))) > self._turn_angle(float(state[3]))
         return (0.0 if turning else factor * cmd.surge), r
 
     def act(self, observation: NDArray[np.float32], info: Mapping[str, Any]) -> Action:
