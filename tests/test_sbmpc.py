@@ -188,3 +188,28 @@ def test_deterministic():
     b, log_b = _episode(imazu_scenario(6), 3)
     assert log_a == log_b
     assert a["min_separation_m"] == b["min_separation_m"]
+
+
+def test_standstill_turns_on_the_spot(mission):
+    """At a standstill a large course change is turned on the spot before getting under way
+    (so a stopped craft facing a wall can turn away); under way it is not."""
+    params = SBMPCParams()
+    ctrl = SBMPCController(mission, params)
+    k = params.course_offsets_deg.index(90.0) * len(params.speed_factors)  # +90 deg, P = 1
+    stopped = (0.0, -446.0, math.pi / 2, 0.0, 0.0, 0.0)
+    pos, _, _ = ctrl.predict_own(np.asarray(stopped), 4.0, 0.0, 1.5)
+    turn_time = (math.pi / 2 - params.standstill_turn_angle) / mission.vessel.max_yaw_rate  # 7 s
+    times = np.concatenate([[0.0], ctrl._times])
+    still = times < turn_time - 1e-9
+    np.testing.assert_allclose(pos[k, still], np.broadcast_to([0.0, -446.0], pos[k, still].shape), atol=1e-9)
+    assert np.hypot(*(pos[k, -1] - [0.0, -446.0])) > 100.0
+    moving = (0.0, -446.0, math.pi / 2, 1.5, 0.0, 0.0)
+    pos_m, _, _ = ctrl.predict_own(np.asarray(moving), 4.0, 0.0, 1.5)
+    assert np.hypot(*(pos_m[k, 1] - [0.0, -446.0])) > 2.0
+    # The action agrees with the prediction: no surge while turning on the spot.
+    ctrl.reset(None)
+    ctrl._held = (math.radians(90.0), 1.0)
+    ctrl._next_decision = math.inf
+    ctrl._known_tracks = frozenset()
+    u_ref, r_ref = ctrl.decide(_info(state=stopped))
+    assert u_ref == 0.0 and r_ref < 0.0  # starboard = clockwise = negative yaw rate
