@@ -11,6 +11,7 @@ import pytest
 import marine_cas_env
 from baselines import list_policies, make_policy
 from baselines.sbmpc import SBMPCController, SBMPCParams, read_info, segment_min_distance
+from marine_cas_env.env.info import info_view
 from marine_cas_env.scenarios.imazu import imazu_scenario
 from marine_cas_env.tracking.base import TrackEstimate
 
@@ -20,7 +21,7 @@ def mission():
     """A straight path due north from (0, -450) to (0, 450), cruise 1.5 m/s (Imazu case 1's own ship)."""
     env = marine_cas_env.parallel_env(imazu_scenario(1))
     _, infos = env.reset(seed=0)
-    return infos["asc_0"]["mission"]
+    return info_view(infos["asc_0"])["mission"]
 
 
 def _track(track_id: int, position, velocity, radius: float = 5.0) -> TrackEstimate:

@@ -327,7 +327,8 @@ class InfoView(Mapping[str, Any]):
     :class:`RadarContact`, ``view["tracks"]`` a list of :class:`TrackEstimate`,
     ``view["broadcasts"]`` ``{teammate id: Broadcast}``, ``view["static_obstacles"]``
     ``{polygon id: vertices}``; every other key is the info's own value. Decoding happens on
-    first access and is cached, so a controller pays only for what it reads.
+    first access and is cached, so a controller pays only for what it reads. A hand-made info
+    that already holds objects under those keys (a test's, say) is passed through as it is.
     """
 
     def __init__(self, info: Mapping[str, Any]) -> None:
@@ -335,7 +336,7 @@ class InfoView(Mapping[str, Any]):
         self._decoded: dict[str, Any] = {}
 
     def __getitem__(self, key: str) -> Any:
-        if key in _DECODERS:
+        if key in _DECODERS and not (key in self._info and not isinstance(self._info[key], np.ndarray)):
             if key not in self._decoded:
                 self._decoded[key] = _DECODERS[key](self._info)
             return self._decoded[key]
