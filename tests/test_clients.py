@@ -26,6 +26,7 @@ from pettingzoo.test import (
     max_cycles_test,
     parallel_api_test,
     parallel_seed_test,
+    performance_benchmark,
     render_test,
     seed_test,
 )
@@ -65,6 +66,12 @@ def test_pettingzoo_max_cycles_test() -> None:
 
 def test_pettingzoo_render_test() -> None:
     render_test(lambda render_mode=None: marine_cas_v0.env(render_mode=render_mode, render_size=(96, 96)))
+
+
+def test_pettingzoo_performance_benchmark(capsys: pytest.CaptureFixture[str]) -> None:
+    """PettingZoo's own benchmark (it runs for 5 s and prints turns per second)."""
+    performance_benchmark(marine_cas_v0.env(collision_ends="none"))
+    assert "turns per second" in capsys.readouterr().out
 
 
 def test_pettingzoo_registries() -> None:
