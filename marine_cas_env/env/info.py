@@ -243,12 +243,6 @@ def broadcasts_from_info(info: Mapping[str, Any]) -> dict[str, Broadcast]:
     return out
 
 
-def teammate_gammas(info: Mapping[str, Any]) -> list[float]:
-    """The path parameters gamma_j of the teammates heard from (m), in sender order."""
-    b = np.asarray(info["broadcasts"], dtype=float)
-    return [float(g) for g in b[b[:, 0] > 0.5, _B["gamma"]]]
-
-
 def static_polygons_from_info(info: Mapping[str, Any]) -> dict[int, FloatArray]:
     """The static polygons seen so far, ``{polygon id: (V_k, 2) vertices}``."""
     seen = np.asarray(info["static_seen"], dtype=bool)

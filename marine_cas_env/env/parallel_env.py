@@ -219,7 +219,6 @@ class MarineCASParallelEnv(ParallelEnv):
             )
             for i, (a, spec) in enumerate(zip(self.possible_agents, self.scenario.vessels, strict=True))
         }
-        self._reward_term_names = tuple(REWARD_TERMS)
         self._world: World | None = None
         self._master_rng: np.random.Generator | None = None
         self.agents: list[str] = []
@@ -633,7 +632,7 @@ class MarineCASParallelEnv(ParallelEnv):
                 "clearance": float(clearance[i]),
                 "finished": bool(finished[i]),
             }
-            for name in self._reward_term_names:
+            for name in REWARD_TERMS:
                 info[f"reward_{name}"] = 0.0 if terms is None else float(terms[name][i])
             out[a] = info
         return out
