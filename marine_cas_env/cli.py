@@ -12,29 +12,15 @@ import argparse
 import json
 import os
 import sys
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from marine_cas_env.atomic_io import os_error_text, write_json_atomic
+
 
 class CLIError(Exception):
     """A user error reported as one line on stderr (exit code 2)."""
-
-
-def write_json_atomic(path: Path, payload: Any) -> None:
-    """Write JSON to ``path`` through a temporary file and ``os.replace`` (never half-written)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(payload, fh, indent=2, sort_keys=True)
-            fh.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def run_episode(
@@ -91,7 +77,7 @@ def run_episode(
         from marine_cas_env.rendering.plots import plot_trajectories
 
         out.mkdir(parents=True, exist_ok=True)
-        write_json_atomic(out / "metrics.json", metrics)
+        write_json_atomic(out / "metrics.json", metrics, allow_nan=True)
         plot_trajectories(env, out / "trajectory.png", collision_points=collision_points)
         if gif:
             from marine_cas_env.rendering.video import write_video
@@ -233,16 +219,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         print(f"marine-cas: error: {os_error_text(exc)}", file=sys.stderr)
         return 1
-
-
-def os_error_text(exc: OSError) -> str:
-    """One line for an I/O error (read-only or full disk, missing permission): what and where.
-
-    Everything written before the error is durable (records are fsync'ed one by one and files
-    replaced atomically), so rerunning the same command resumes (docs/reliability.md).
-    """
-    where = f" ({exc.filename})" if exc.filename else ""
-    return f"I/O error: {exc.strerror or exc}{where}; fix it and rerun the same command to resume"
 
 
 if __name__ == "__main__":

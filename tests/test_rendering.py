@@ -15,9 +15,12 @@ import numpy as np
 import pytest
 
 import marine_cas_env
+from marine_cas_env.rendering.contact_points import infer_collision_points
 from marine_cas_env.rendering.overlay import STYLE_KEYS, STYLES, Overlay, style_for
-from marine_cas_env.rendering.plots import infer_collision_points, plot_formation_error, plot_trajectories
-from marine_cas_env.rendering.renderer import HULL_OUTLINE, Renderer, covariance_ellipses, hull_polygons
+from marine_cas_env.rendering.plots import plot_formation_error, plot_trajectories
+from marine_cas_env.rendering.renderer import Renderer
+from marine_cas_env.rendering.shapes import covariance_ellipses, hull_polygons
+from marine_cas_env.rendering.style import HULL_OUTLINE
 from marine_cas_env.rendering.video import record_episode, write_video
 
 

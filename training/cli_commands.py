@@ -14,6 +14,8 @@ ones (the CLI prints it and exits with code 2).
 from __future__ import annotations
 
 import argparse
+import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -89,8 +91,8 @@ def _validate_names(suite: str, policy: str) -> None:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     """Run ``evaluate`` from parsed arguments; print the summary table and the written files."""
-    from training.compare import markdown_table
     from training.evaluate import evaluate
+    from training.summary_table import markdown_table
 
     _validate_names(args.suite, args.policy)
     result = evaluate(
@@ -115,8 +117,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """Print the comparison table of ``args.dirs``; write ``--png`` plots and ``--out`` Markdown."""
+    from marine_cas_env.atomic_io import write_text_atomic
     from training.compare import compare
-    from training.evaluate import write_text_atomic
 
     table = compare(args.dirs, out_png=args.png)
     print(table)
@@ -126,3 +128,22 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if args.png:
         print(f"wrote {args.png}")
     return 0
+
+
+def evaluate_main(argv: Sequence[str] | None = None) -> int:
+    """``python -m training.evaluate``: the options of ``marine-cas evaluate``."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m training.evaluate", description="Evaluate a policy on a suite of seeded scenarios (the options of marine-cas evaluate).")
+    configure_evaluate_parser(parser)
+    args = parser.parse_args(argv)
+    try:
+        return cmd_evaluate(args)
+    except ValueError as exc:
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        from marine_cas_env.atomic_io import os_error_text
+
+        print(f"{parser.prog}: error: {os_error_text(exc)}", file=sys.stderr)
+        return 1

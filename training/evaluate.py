@@ -46,7 +46,6 @@ import multiprocessing
 import os
 import statistics
 import sys
-import tempfile
 import time
 import warnings
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -56,6 +55,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any, Literal
 
+from marine_cas_env.atomic_io import write_json_atomic, write_text_atomic
 from training.run_lock import locked_out_dir
 
 Record = dict[str, Any]
@@ -346,52 +346,6 @@ def deterministic_part(record: Mapping[str, Any]) -> Record:
 
 
 # --------------------------------------------------------------------------- files
-
-
-def _fsync_dir(path: Path) -> None:
-    """Make a rename in ``path`` durable (best effort; not every platform allows it)."""
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
-def write_bytes_atomic(path: Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file, fsync and ``os.replace``; return ``path``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    _fsync_dir(path.parent)
-    return path
-
-
-def write_text_atomic(path: Path, text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` atomically (:func:`write_bytes_atomic`)."""
-    return write_bytes_atomic(path, text.encode("utf-8"))
-
-
-def write_json_atomic(path: Path, payload: Any) -> Path:
-    """Write ``payload`` as indented, key-sorted JSON to ``path`` atomically."""
-    return write_text_atomic(path, json.dumps(payload, indent=2, sort_keys=True, allow_nan=False) + "\n")
 
 
 def _record_line(record: Mapping[str, Any]) -> str:
@@ -969,7 +923,7 @@ def evaluate(
     summary = summarize(records, suite, policy)
     write_json_atomic(out / SUMMARY_JSON, summary)
     write_text_atomic(out / SUMMARY_CSV, _summary_csv(summary))
-    from training.compare import markdown_table
+    from training.summary_table import markdown_table
 
     write_text_atomic(out / SUMMARY_MD, markdown_table([(str(out), summary)]) + "\n")
     if worst_plots:
@@ -986,26 +940,9 @@ def evaluate(
     )
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m training.evaluate``: the options of ``marine-cas evaluate``."""
-    import argparse
-
-    from training.cli_commands import cmd_evaluate, configure_evaluate_parser
-
-    parser = argparse.ArgumentParser(prog="python -m training.evaluate", description=__doc__.split("\n")[0])
-    configure_evaluate_parser(parser)
-    args = parser.parse_args(argv)
-    try:
-        return cmd_evaluate(args)
-    except ValueError as exc:
-        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        from marine_cas_env.cli import os_error_text
-
-        print(f"{parser.prog}: error: {os_error_text(exc)}", file=sys.stderr)
-        return 1
-
-
 if __name__ == "__main__":
-    raise SystemExit(main())
+    # ``python -m training.evaluate`` runs the evaluate command; the command-line layer lives in
+    # training/cli_commands.py, and this script entry (not the module) reaches up to it.
+    from training.cli_commands import evaluate_main
+
+    raise SystemExit(evaluate_main())

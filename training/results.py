@@ -130,9 +130,10 @@ def write_results_md(
     """
     import marine_cas_env
     from baselines import list_policies
+    from marine_cas_env.atomic_io import write_text_atomic
     from marine_cas_env.scenarios.suites import get_suite
     from training.compare import markdown_table, plot_bars
-    from training.evaluate import check_policy_spec, evaluate, write_text_atomic
+    from training.evaluate import check_policy_spec, evaluate
 
     chosen = list(policies) if policies is not None else list_policies() + shipped_learned_policies()
     if not chosen:

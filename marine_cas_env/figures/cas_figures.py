@@ -53,8 +53,8 @@ def _run(
 
 def figure6_prediction(out: Path, seed: int = 0) -> list[Path]:
     """Fig. 6 with the CAS's prediction, static virtual obstacle and re-planned path."""
+    from marine_cas_env.atomic_io import atomic_path
     from marine_cas_env.rendering.plots import plot_trajectories
-    from marine_cas_env.rendering.video import atomic_path
 
     fig = prediction_figure(seed)
     first = out / "fig6_prediction.png"

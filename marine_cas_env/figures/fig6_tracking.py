@@ -91,7 +91,7 @@ def plot_fig6_tracking(record: TrackingRecord, path: str | Path, predict_at: flo
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from marine_cas_env.rendering.video import atomic_path
+    from marine_cas_env.atomic_io import atomic_path
 
     r = record
     fig = Figure(figsize=(12, 9), dpi=110)

@@ -7,13 +7,13 @@ from pathlib import Path
 
 
 def _fig6(out: Path, seed: int) -> list[Path]:
-    from marine_cas_env.cli import write_json_atomic
+    from marine_cas_env.atomic_io import write_json_atomic
     from marine_cas_env.figures.fig6_tracking import plot_fig6_tracking, record_tracking, tracking_errors
 
     record = record_tracking(seed=seed)
     png = plot_fig6_tracking(record, out / "fig6_tracking.png")
     errors = {"after_30s": tracking_errors(record, 30.0), "after_60s": tracking_errors(record, 60.0)}
-    write_json_atomic(out / "fig6_tracking.json", errors)
+    write_json_atomic(out / "fig6_tracking.json", errors, allow_nan=True)
     return [png, out / "fig6_tracking.json"]
 
 

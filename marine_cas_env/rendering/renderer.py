@@ -30,116 +30,33 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from marine_cas_env.rendering.overlay import DEFAULT_STYLE, STYLES, OverlayStyle, as_points, style_for
+from marine_cas_env.rendering.overlay import DEFAULT_STYLE, STYLES
+from marine_cas_env.rendering.scene import Frame, Scene
+from marine_cas_env.rendering.shapes import nice_length
+from marine_cas_env.rendering.style import (
+    COLLISION_COLOUR,
+    GRID_COLOUR,
+    HULL_EDGE,
+    LAND_EDGE,
+    LAND_FACE,
+    MIN_HULL_PX,
+    MUTED_TEXT,
+    NOMINAL_COLOUR,
+    OBSTACLE_COLOUR,
+    OBSTACLE_EDGE,
+    SENSOR_COLOUR,
+    TEXT_COLOUR,
+    WATER_COLOUR,
+    rgba,
+)
+from marine_cas_env.rendering.world_layer import WorldLayer
 
 FloatArray = NDArray[np.float64]
-
-AGENT_COLOURS: tuple[str, ...] = (
-    "#1f77b4",  # blue
-    "#2ca02c",  # green
-    "#8e44ad",  # purple
-    "#e377c2",  # pink
-    "#17becf",  # cyan
-    "#8c564b",  # brown
-    "#bcbd22",  # olive
-    "#34495e",  # slate
-)
-"""Craft colours, in agent order (cycled); reds and oranges are kept for obstacles and overlays."""
-
-OBSTACLE_COLOUR = "#c0392b"
-OBSTACLE_EDGE = "#7b241c"
-LAND_FACE = "#e8dcb5"
-LAND_EDGE = "#9c8555"
-WATER_COLOUR = "#f3f8fc"
-GRID_COLOUR = "#e0e8f0"
-NOMINAL_COLOUR = "#8e969e"
-SENSOR_COLOUR = "#4f7fa8"
-TEXT_COLOUR = "#24303b"
-MUTED_TEXT = "#5b6773"
-HULL_EDGE = "#17202a"
-COLLISION_COLOUR = "#e3342f"
-
-MIN_HULL_PX = 13.0
-"""Smallest hull length drawn in the main view (pixels); hulls are enlarged to reach it."""
-
-ARROW_SECONDS = 10.0
-"""Velocity arrows show this many seconds of motion."""
-
-HULL_OUTLINE = np.array(
-    [
-        [-0.50, -0.40],
-        [-0.44, -0.50],
-        [0.02, -0.50],
-        [0.30, -0.30],
-        [0.50, 0.00],
-        [0.30, 0.30],
-        [0.02, 0.50],
-        [-0.44, 0.50],
-        [-0.50, 0.40],
-    ]
-)
-"""Hull outline in body coordinates (x bow, y port) per unit length and unit beam."""
-
-
-def agent_colour(index: int) -> str:
-    """The colour of agent ``index`` (cycling through :data:`AGENT_COLOURS`)."""
-    return AGENT_COLOURS[index % len(AGENT_COLOURS)]
-
-
-def hull_polygons(eta: FloatArray, lengths: FloatArray, beams: FloatArray, scale: float = 1.0) -> FloatArray:
-    """World-frame hull outlines (N, V, 2) of craft at poses ``eta`` (N, 3) [x, y, psi].
-
-    ``lengths`` and ``beams`` are (N,) (m); ``scale`` enlarges every hull about its centre.
-    """
-    eta = np.asarray(eta, dtype=float).reshape(-1, 3)
-    body = HULL_OUTLINE[None, :, :] * np.stack([lengths, beams], axis=1)[:, None, :] * scale
-    c = np.cos(eta[:, 2])[:, None]
-    s = np.sin(eta[:, 2])[:, None]
-    x = c * body[..., 0] - s * body[..., 1] + eta[:, 0:1]
-    y = s * body[..., 0] + c * body[..., 1] + eta[:, 1:2]
-    return np.stack([x, y], axis=-1)
-
-
-def covariance_ellipses(covs: FloatArray, n_sigma: float = 2.0) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Full axis lengths (m) and angle (deg) of the ``n_sigma`` ellipses of (K, 2, 2) covariances."""
-    covs = np.asarray(covs, dtype=float).reshape(-1, 2, 2)
-    if covs.shape[0] == 0:
-        return np.zeros(0), np.zeros(0), np.zeros(0)
-    sym = 0.5 * (covs + np.swapaxes(covs, 1, 2))
-    vals, vecs = np.linalg.eigh(sym)
-    vals = np.maximum(vals, 0.0)
-    widths = 2.0 * n_sigma * np.sqrt(vals[:, 1])
-    heights = 2.0 * n_sigma * np.sqrt(vals[:, 0])
-    angles = np.degrees(np.arctan2(vecs[:, 1, 1], vecs[:, 0, 1]))
-    return widths, heights, angles
-
-
-def arrow_geometry(
-    origins: FloatArray, vectors: FloatArray, head_length: float, head_width: float
-) -> tuple[FloatArray, FloatArray]:
-    """Shaft segments (K, 2, 2) and head triangles (K, 3, 2) of arrows from ``origins`` along ``vectors``.
-
-    Head sizes are in data units; a head never exceeds 60 % of its arrow's length.
-    """
-    origins = np.asarray(origins, dtype=float).reshape(-1, 2)
-    vectors = np.asarray(vectors, dtype=float).reshape(-1, 2)
-    length = np.linalg.norm(vectors, axis=1)
-    safe = np.where(length > 1e-12, length, 1.0)
-    direction = vectors / safe[:, None]
-    normal = np.stack([-direction[:, 1], direction[:, 0]], axis=1)
-    hl = np.minimum(head_length, 0.6 * length)
-    hw = head_width * np.where(head_length > 0, hl / max(head_length, 1e-12), 0.0)
-    tip = origins + vectors
-    base = tip - direction * hl[:, None]
-    shafts = np.stack([origins, base], axis=1)
-    heads = np.stack([tip, base + normal * (0.5 * hw)[:, None], base - normal * (0.5 * hw)[:, None]], axis=1)
-    return shafts, heads
 
 
 def _backend_is_interactive() -> bool:
@@ -153,453 +70,6 @@ def _backend_is_interactive() -> bool:
     except ImportError:  # matplotlib < 3.9
         return backend not in {"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"}
     return backend in interactive
-
-
-def _rgba(colour: str, alpha: float) -> tuple[float, float, float, float]:
-    from matplotlib.colors import to_rgba
-
-    return to_rgba(colour, alpha)
-
-
-# ---------------------------------------------------------------------------- per-episode geometry
-@dataclass
-class _Scene:
-    """What stays fixed over an episode: geometry, colours, view bounds."""
-
-    world: Any
-    agents: tuple[str, ...]
-    colours: tuple[str, ...]
-    lengths: FloatArray
-    beams: FloatArray
-    radii: FloatArray
-    nominal: FloatArray
-    formation: tuple[FloatArray, ...]
-    polygons: tuple[FloatArray, ...]
-    obstacle_radii: FloatArray
-    sensor_range: float
-    bounds: tuple[float, float, float, float]
-    inset_half: float
-    scenario: str
-
-    @classmethod
-    def from_env(cls, env: Any) -> _Scene:
-        world = env.world
-        n = world.n
-        params = world.vessel_params
-        lengths = np.array([p.length for p in params], dtype=float)
-        beams = np.array([p.beam for p in params], dtype=float)
-        radii = np.asarray(world.radii, dtype=float)
-        nominal_path = env.nominal_path
-        spacing = max(nominal_path.length / 600.0, 0.5)
-        nominal, _ = nominal_path.resampled(spacing)
-        formation = tuple(p.resampled(max(p.length / 600.0, 0.5))[0] for p in env.vessel_paths)
-        polygons = tuple(np.asarray(o.vertices, dtype=float) for o in world.static_obstacles)
-        trail = world.trail
-        start = trail[0] if trail.shape[0] else world.eta[:, :2]
-        core = [nominal, *formation, *polygons, start]
-        pts = np.concatenate([np.asarray(c, dtype=float).reshape(-1, 2) for c in core])
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        sensor_range = float(getattr(getattr(world.radar, "params", None), "max_range", 0.0) or 0.0)
-        fleet = world.fleet
-        obstacle_radii = np.asarray(fleet.radii, dtype=float).reshape(-1)
-        if fleet.count:
-            # Obstacle start positions widen the frame, but only those reasonably near the mission.
-            reach = max(sensor_range, 0.5 * float(np.max(hi - lo)), 50.0)
-            o0 = fleet.states_at([0.0])[0][:, :2]
-            near = np.all((o0 >= lo - reach) & (o0 <= hi + reach), axis=1)
-            if near.any():
-                o0 = o0[near]
-                r = obstacle_radii[near][:, None]
-                lo = np.minimum(lo, (o0 - r).min(axis=0))
-                hi = np.maximum(hi, (o0 + r).max(axis=0))
-        extent = float(np.max(hi - lo))
-        margin = max(0.05 * extent, 15.0)
-        lo = lo - margin
-        hi = hi + margin
-        centre = start.mean(axis=0)
-        spread = float(np.max(np.linalg.norm(start - centre, axis=1))) if n > 1 else 0.0
-        inset_half = max(30.0, 1.3 * spread + 4.0 * float(radii.max()), 6.0 * float(lengths.max()))
-        return cls(
-            world=world,
-            agents=tuple(env.possible_agents),
-            colours=tuple(agent_colour(i) for i in range(n)),
-            lengths=lengths,
-            beams=beams,
-            radii=radii,
-            nominal=nominal,
-            formation=formation,
-            polygons=polygons,
-            obstacle_radii=obstacle_radii,
-            sensor_range=sensor_range,
-            bounds=(float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])),
-            inset_half=inset_half,
-            scenario=str(getattr(env.scenario, "name", "scenario")),
-        )
-
-    def content_points(self, horizon: float, samples: int = 60) -> FloatArray:
-        """Points of everything that will be drawn over the episode (for placing the inset)."""
-        parts = [self.nominal, *self.formation, *self.polygons]
-        fleet = self.world.fleet
-        if fleet.count:
-            times = np.linspace(0.0, max(horizon, 0.0), samples)
-            parts.append(fleet.states_at(times)[:, :, :2].reshape(-1, 2))
-        return np.concatenate([np.asarray(p, dtype=float).reshape(-1, 2) for p in parts])
-
-
-@dataclass
-class _Frame:
-    """A snapshot of what moves, taken once per draw and shared by the main view and the inset."""
-
-    time: float
-    eta: FloatArray
-    active: NDArray[np.bool_]
-    trail: FloatArray
-    obstacles: FloatArray
-    track_pos: FloatArray
-    track_vel: FloatArray
-    track_cov: FloatArray
-    track_owner: NDArray[np.intp]
-    overlays: list[tuple[int, Any]]
-    collisions: FloatArray
-
-
-# ---------------------------------------------------------------------------- artists of one axes
-class _Layer:
-    """The artists of one axes (the main view, or the close-up inset).
-
-    Static artists (paths, land) are plain children of the axes. Moving artists are created
-    once and updated in place; with ``animated`` they are skipped by a full draw and drawn by
-    the renderer on top of the cached background.
-    """
-
-    def __init__(
-        self, ax: Any, scene: _Scene, *, animated: bool, hull_scale: float, main: bool, font: float
-    ) -> None:
-        from matplotlib.collections import EllipseCollection, LineCollection, PolyCollection
-        from matplotlib.lines import Line2D
-
-        self.ax = ax
-        self.scene = scene
-        self.animated = animated
-        self.hull_scale = hull_scale
-        self.main = main
-        self.font = font
-        n = len(scene.agents)
-        lw = 1.0 if main else 0.8
-        # Static layer.
-        ax.plot(scene.nominal[:, 0], scene.nominal[:, 1], color=NOMINAL_COLOUR, lw=1.0 * lw, zorder=2.0)
-        for i, pts in enumerate(scene.formation):
-            ax.plot(
-                pts[:, 0],
-                pts[:, 1],
-                color=scene.colours[i],
-                lw=0.8 * lw,
-                ls=(0, (4, 3)),
-                alpha=0.6,
-                zorder=2.1,
-            )
-        if scene.polygons:
-            ax.add_collection(
-                PolyCollection(
-                    list(scene.polygons),
-                    facecolors=LAND_FACE,
-                    edgecolors=LAND_EDGE,
-                    linewidths=0.9,
-                    zorder=1.5,
-                ),
-                autolim=False,
-            )
-        # Moving layer.
-        self.dynamic: list[Any] = []
-        self._overlay_artists: list[Any] = []
-
-        def add(artist: Any) -> Any:
-            artist.set_animated(animated)
-            if isinstance(artist, Line2D):
-                ax.add_line(artist)
-            else:
-                ax.add_collection(artist, autolim=False)
-            self.dynamic.append(artist)
-            return artist
-
-        empty = np.zeros((0, 2))
-        if main and scene.sensor_range > 0.0:
-            self.sensor = add(
-                EllipseCollection(
-                    np.full(n, 2.0 * scene.sensor_range),
-                    np.full(n, 2.0 * scene.sensor_range),
-                    np.zeros(n),
-                    units="xy",
-                    offsets=np.zeros((n, 2)),
-                    offset_transform=ax.transData,
-                    facecolors=[_rgba(SENSOR_COLOUR, 0.018)] * n,
-                    edgecolors=[_rgba(c, 0.28) for c in scene.colours],
-                    linewidths=0.6,
-                    linestyles=(0, (5, 4)),
-                    zorder=0.6,
-                )
-            )
-        else:
-            self.sensor = None
-        self.trails = [
-            add(Line2D([], [], color=c, lw=1.5 * lw, alpha=0.9, zorder=3.0, solid_capstyle="round"))
-            for c in scene.colours
-        ]
-        self.obstacle_disks = add(
-            EllipseCollection(
-                2.0 * scene.obstacle_radii,
-                2.0 * scene.obstacle_radii,
-                np.zeros(len(scene.obstacle_radii)),
-                units="xy",
-                offsets=np.zeros((len(scene.obstacle_radii), 2)),
-                offset_transform=ax.transData,
-                facecolors=_rgba(OBSTACLE_COLOUR, 0.55),
-                edgecolors=OBSTACLE_EDGE,
-                linewidths=0.9,
-                zorder=5.0,
-            )
-        )
-        self.obstacle_shafts = add(LineCollection([], colors=OBSTACLE_EDGE, linewidths=1.2, zorder=5.7))
-        self.obstacle_heads = add(PolyCollection([], facecolors=OBSTACLE_EDGE, edgecolors="none", zorder=5.7))
-        self.track_ellipses = add(
-            EllipseCollection(
-                [],
-                [],
-                [],
-                units="xy",
-                offsets=empty,
-                offset_transform=ax.transData,
-                facecolors="none",
-                linewidths=0.8,
-                zorder=5.4,
-            )
-        )
-        self.track_shafts = add(LineCollection([], linewidths=0.7, zorder=5.5))
-        self.track_heads = add(PolyCollection([], edgecolors="none", zorder=5.5))
-        self.track_centres = [
-            add(Line2D([], [], ls="none", marker="+", ms=4.5 if main else 6.0, mew=0.9, color=c, zorder=5.6))
-            for c in scene.colours
-        ]
-        self.radius_circles = add(
-            EllipseCollection(
-                2.0 * scene.radii,
-                2.0 * scene.radii,
-                np.zeros(n),
-                units="xy",
-                offsets=np.zeros((n, 2)),
-                offset_transform=ax.transData,
-                facecolors=[_rgba(c, 0.10) for c in scene.colours],
-                edgecolors=[_rgba(c, 0.55) for c in scene.colours],
-                linewidths=0.6,
-                zorder=5.8,
-            )
-        )
-        self.hulls = add(
-            PolyCollection(
-                list(hull_polygons(np.zeros((n, 3)), scene.lengths, scene.beams, hull_scale)),
-                facecolors=list(scene.colours),
-                edgecolors=HULL_EDGE,
-                linewidths=0.7,
-                zorder=6.0,
-            )
-        )
-        self.collisions = add(
-            Line2D(
-                [],
-                [],
-                ls="none",
-                marker="X",
-                ms=10.0 if main else 12.0,
-                mfc=COLLISION_COLOUR,
-                mec="black",
-                mew=0.8,
-                zorder=7.0,
-            )
-        )
-        self.labels: list[Any] = []
-        if main:
-            for c in scene.colours:
-                text = ax.annotate(
-                    "",
-                    xy=(0.0, 0.0),
-                    xytext=(8.0, 8.0),
-                    textcoords="offset points",
-                    fontsize=font * 0.95,
-                    fontweight="bold",
-                    color=c,
-                    zorder=8.0,
-                    annotation_clip=True,
-                    bbox={"boxstyle": "round,pad=0.18", "fc": "white", "ec": c, "lw": 0.6, "alpha": 0.85},
-                )
-                text.set_animated(animated)
-                text.set_visible(False)
-                self.labels.append(text)
-                self.dynamic.append(text)
-
-    def px_per_m(self) -> float:
-        """Pixels per metre of this axes at its current limits."""
-        x0, x1 = self.ax.get_xlim()
-        return float(self.ax.bbox.width) / max(abs(x1 - x0), 1e-9)
-
-    def update(self, frame: _Frame) -> list[Any]:
-        """Move the artists to ``frame``; returns the moving artists in drawing order."""
-        scene = self.scene
-        eta = frame.eta
-        xy = eta[:, :2]
-        active = frame.active
-        colours = scene.colours
-        ppm = self.px_per_m()
-        head_len = 6.5 / ppm
-        head_w = 4.5 / ppm
-        if self.sensor is not None:
-            self.sensor.set_offsets(xy)
-            self.sensor.set_visible(bool(active.any()))
-            widths = np.where(active, 2.0 * scene.sensor_range, 0.0)
-            self.sensor.set_widths(widths)
-            self.sensor.set_heights(widths)
-        for i, line in enumerate(self.trails):
-            line.set_data(frame.trail[:, i, 0], frame.trail[:, i, 1])
-        # Obstacles.
-        obs = frame.obstacles
-        self.obstacle_disks.set_offsets(obs[:, :2] if obs.shape[0] else np.zeros((0, 2)))
-        if obs.shape[0]:
-            heading = np.stack([np.cos(obs[:, 2]), np.sin(obs[:, 2])], axis=1)
-            length = scene.obstacle_radii + np.maximum(ARROW_SECONDS * obs[:, 3], scene.obstacle_radii)
-            shafts, heads = arrow_geometry(obs[:, :2], heading * length[:, None], head_len, head_w)
-            self.obstacle_shafts.set_segments(list(shafts))
-            self.obstacle_heads.set_verts(list(heads))
-        # Tracks.
-        k = frame.track_pos.shape[0]
-        if k:
-            w, h, ang = covariance_ellipses(frame.track_cov)
-            track_colours = [colours[o] for o in frame.track_owner]
-            self.track_ellipses.set_offsets(frame.track_pos)
-            self.track_ellipses.set_widths(w)
-            self.track_ellipses.set_heights(h)
-            self.track_ellipses.set_angles(ang)
-            self.track_ellipses.set_edgecolor(track_colours)
-            shafts, heads = arrow_geometry(
-                frame.track_pos, frame.track_vel * ARROW_SECONDS, 0.8 * head_len, 0.8 * head_w
-            )
-            self.track_shafts.set_segments(list(shafts))
-            self.track_shafts.set_color(track_colours)
-            self.track_heads.set_verts(list(heads))
-            self.track_heads.set_facecolor(track_colours)
-        else:
-            self.track_ellipses.set_offsets(np.zeros((0, 2)))
-            self.track_ellipses.set_widths([])
-            self.track_ellipses.set_heights([])
-            self.track_ellipses.set_angles([])
-            self.track_shafts.set_segments([])
-            self.track_heads.set_verts([])
-        for i, line in enumerate(self.track_centres):
-            sel = frame.track_owner == i
-            line.set_data(frame.track_pos[sel, 0], frame.track_pos[sel, 1])
-        # Craft.
-        self.radius_circles.set_offsets(xy)
-        self.hulls.set_verts(list(hull_polygons(eta, scene.lengths, scene.beams, self.hull_scale)))
-        faces = [_rgba(c, 1.0) if a else _rgba(c, 0.3) for c, a in zip(colours, active, strict=True)]
-        self.hulls.set_facecolor(faces)
-        if frame.collisions.shape[0]:
-            self.collisions.set_data(frame.collisions[:, 0], frame.collisions[:, 1])
-        else:
-            self.collisions.set_data([], [])
-        # Overlays.
-        for artist in self._overlay_artists:
-            artist.remove()
-        self._overlay_artists = []
-        labelled = set()
-        live = active if active.any() else np.ones_like(active)
-        centroid = xy[live].mean(axis=0)
-        for i, overlay in frame.overlays:
-            self._draw_overlay(i, overlay)
-            text = str(getattr(overlay, "label", "") or "")
-            if self.labels and text:
-                self._place_label(self.labels[i], text, xy[i], xy[i] - centroid)
-                labelled.add(i)
-        for i, label in enumerate(self.labels):
-            if i not in labelled:
-                label.set_visible(False)
-        artists = self.dynamic + self._overlay_artists
-        return sorted(artists, key=lambda a: a.get_zorder())
-
-    @staticmethod
-    def _place_label(label: Any, text: str, at: FloatArray, away: FloatArray) -> None:
-        """Put ``text`` next to a craft at ``at``, on the side pointing ``away`` from the team."""
-        norm = float(np.hypot(away[0], away[1]))
-        d = away / norm if norm > 1e-6 else np.array([0.6, 0.8])
-        label.set_text(text)
-        label.xy = (float(at[0]), float(at[1]))
-        label.xyann = (11.0 * float(d[0]), 11.0 * float(d[1]))
-        label.set_horizontalalignment("left" if d[0] > 0.35 else "right" if d[0] < -0.35 else "center")
-        label.set_verticalalignment("bottom" if d[1] > 0.35 else "top" if d[1] < -0.35 else "center")
-        label.set_visible(True)
-
-    def _new_line(self, pts: FloatArray, colour: str, **kwargs: Any) -> Any:
-        from matplotlib.lines import Line2D
-
-        line = Line2D(pts[:, 0], pts[:, 1], ls="none", color=colour, mew=0.9, **kwargs)
-        line.set_animated(self.animated)
-        self.ax.add_line(line)
-        return line
-
-    def _draw_overlay(self, i: int, overlay: Any) -> None:
-        from matplotlib.collections import LineCollection, PolyCollection
-
-        ax = self.ax
-        colour = self.scene.colours[i]
-
-        def edge(style: OverlayStyle) -> tuple[float, float, float, float]:
-            return _rgba(style.color or colour, style.alpha)
-
-        for pts, key in getattr(overlay, "polygons", ()) or ():
-            style = style_for(key)
-            v = as_points(pts, f"overlay polygon ({key!r})", 3)
-            face = _rgba(style.facecolor, style.face_alpha) if style.facecolor else "none"
-            coll = PolyCollection(
-                [v],
-                facecolors=[face],
-                edgecolors=[edge(style)],
-                linewidths=style.linewidth,
-                linestyles=style.linestyle,
-                hatch=style.hatch,
-                zorder=style.zorder,
-            )
-            if style.hatch:
-                coll.set_hatchcolor(_rgba(style.color or colour, 0.55))
-            self._add_overlay(coll)
-        for pts, key in getattr(overlay, "polylines", ()) or ():
-            style = style_for(key)
-            v = as_points(pts, f"overlay polyline ({key!r})", 1)
-            coll = LineCollection(
-                [v],
-                colors=[edge(style)],
-                linewidths=style.linewidth * (1.0 if self.main else 0.9),
-                linestyles=style.linestyle,
-                zorder=style.zorder,
-                capstyle="round",
-            )
-            self._add_overlay(coll)
-        for pts, key in getattr(overlay, "points", ()) or ():
-            style = style_for(key)
-            v = as_points(pts, f"overlay point ({key!r})", 1)
-            line = self._new_line(
-                v,
-                style.color or colour,
-                marker=style.marker,
-                ms=style.markersize,
-                mfc=style.marker_facecolor or colour,
-                mec=edge(style) if style.marker_facecolor else HULL_EDGE,
-                alpha=style.alpha,
-                zorder=style.zorder,
-            )
-            self._overlay_artists.append(line)
-        ax.stale = True
-
-    def _add_overlay(self, artist: Any) -> None:
-        artist.set_animated(self.animated)
-        self.ax.add_collection(artist, autolim=False)
-        self._overlay_artists.append(artist)
 
 
 # ---------------------------------------------------------------------------- the renderer
@@ -649,12 +119,12 @@ class Renderer:
 
             self._fig = Figure(figsize=figsize, dpi=self.dpi, facecolor="white")
             self._canvas = FigureCanvasAgg(self._fig)
-        self._scene: _Scene | None = None
+        self._scene: Scene | None = None
         self._legend_key: tuple[Any, ...] | None = None
         self._seen_styles: set[str] = set()
         self._background: Any = None
-        self._main: _Layer | None = None
-        self._inset: _Layer | None = None
+        self._main: WorldLayer | None = None
+        self._inset: WorldLayer | None = None
         self._inset_ax: Any = None
         self._window: Any = None
         self._texts: dict[str, Any] = {}
@@ -680,7 +150,7 @@ class Renderer:
             fig.canvas.manager.set_window_title("marine_cas_env")
         return fig, fig.canvas
 
-    def _legend_handles(self, scene: _Scene, styles: set[str], collided: bool) -> list[Any]:
+    def _legend_handles(self, scene: Scene, styles: set[str], collided: bool) -> list[Any]:
         from matplotlib.lines import Line2D
         from matplotlib.patches import Patch
 
@@ -700,7 +170,7 @@ class Renderer:
                     ls="none",
                     marker="o",
                     ms=6.5,
-                    mfc=_rgba(OBSTACLE_COLOUR, 0.55),
+                    mfc=rgba(OBSTACLE_COLOUR, 0.55),
                     mec=OBSTACLE_EDGE,
                     label="vessel",
                 )
@@ -721,8 +191,8 @@ class Renderer:
         if scene.sensor_range > 0:
             handles.append(
                 Patch(
-                    fc=_rgba(SENSOR_COLOUR, 0.06),
-                    ec=_rgba(SENSOR_COLOUR, 0.5),
+                    fc=rgba(SENSOR_COLOUR, 0.06),
+                    ec=rgba(SENSOR_COLOUR, 0.5),
                     lw=0.6,
                     ls=(0, (5, 4)),
                     label=f"radar {scene.sensor_range:g} m",
@@ -734,8 +204,8 @@ class Renderer:
             if style.facecolor:
                 handles.append(
                     Patch(
-                        fc=_rgba(style.facecolor, max(style.face_alpha, 0.2)),
-                        ec=_rgba(colour, style.alpha),
+                        fc=rgba(style.facecolor, max(style.face_alpha, 0.2)),
+                        ec=rgba(colour, style.alpha),
                         hatch=style.hatch,
                         lw=style.linewidth,
                         ls=style.linestyle,
@@ -783,7 +253,7 @@ class Renderer:
             )
         return handles
 
-    def _build(self, env: Any, scene: _Scene, styles: set[str], collided: bool) -> None:
+    def _build(self, env: Any, scene: Scene, styles: set[str], collided: bool) -> None:
         """(Re)create the axes, static artists, legend and moving artists."""
         fig = self._fig
         fig.clear()
@@ -860,7 +330,7 @@ class Renderer:
         ppm = box_w / (2.0 * half_x)
         hull_scale = max(1.0, math.ceil(MIN_HULL_PX * f / (float(scene.lengths.max()) * ppm)))
         self._hull_scale = hull_scale
-        self._main = _Layer(ax, scene, animated=self.blit, hull_scale=hull_scale, main=True, font=font)
+        self._main = WorldLayer(ax, scene, animated=self.blit, hull_scale=hull_scale, main=True, font=font)
         self._ax = ax
         # Close-up inset, in the corner with the least content.
         self._inset = None
@@ -930,7 +400,7 @@ class Renderer:
             self._canvas.draw()
             self._background = self._canvas.copy_from_bbox(fig.bbox)
 
-    def _build_inset(self, env: Any, scene: _Scene, ax: Any, box_w: float, box_h: float, font: float) -> None:
+    def _build_inset(self, env: Any, scene: Scene, ax: Any, box_w: float, box_h: float, font: float) -> None:
         from matplotlib.lines import Line2D
         from matplotlib.patches import Rectangle
 
@@ -996,7 +466,7 @@ class Renderer:
             va="bottom",
             zorder=30,
         )
-        self._inset = _Layer(inset, scene, animated=False, hull_scale=1.0, main=False, font=font)
+        self._inset = WorldLayer(inset, scene, animated=False, hull_scale=1.0, main=False, font=font)
         self._inset_ax = inset
         window = Rectangle((0.0, 0.0), 1.0, 1.0, fill=False, ec="#56616c", lw=0.7, ls=(0, (3, 2)), zorder=7.5)
         window.set_animated(self.blit)
@@ -1013,14 +483,14 @@ class Renderer:
             return np.zeros((0, 2))
         if count == cached_count and (steps == cached_steps or points.shape[0] >= count):
             return points
-        from marine_cas_env.rendering.plots import infer_collision_points
+        from marine_cas_env.rendering.contact_points import infer_collision_points
 
         found = infer_collision_points(env)
         points = np.array([c.position for c in found]).reshape(-1, 2)
         self._collision_cache = (count, steps, points)
         return points
 
-    def _snapshot(self, env: Any, scene: _Scene) -> _Frame:
+    def _snapshot(self, env: Any, scene: Scene) -> Frame:
         world = env.world
         n = len(scene.agents)
         active = np.asarray(world.active, dtype=bool).reshape(n)
@@ -1049,7 +519,7 @@ class Renderer:
                 continue
             if overlay is not None:
                 overlays.append((index[agent], overlay))
-        return _Frame(
+        return Frame(
             time=float(world.time),
             eta=np.asarray(world.eta, dtype=float).copy(),
             active=active,
@@ -1071,7 +541,7 @@ class Renderer:
                     keys.add(key if key in STYLES else "default")
         return keys
 
-    def _update_inset(self, frame: _Frame) -> None:
+    def _update_inset(self, frame: Frame) -> None:
         assert self._inset is not None and self._inset_ax is not None
         scene = self._inset.scene
         live = frame.active if frame.active.any() else np.ones_like(frame.active)
@@ -1082,7 +552,7 @@ class Renderer:
         inset = self._inset_ax
         inset.set_xlim(centre[0] - half, centre[0] + half)
         inset.set_ylim(centre[1] - half, centre[1] + half)
-        bar = _nice_length(0.4 * half)
+        bar = nice_length(0.4 * half)
         frac = bar / (2.0 * half)
         self._scalebar.set_data([0.06, 0.06 + frac], [0.07, 0.07])
         self._scalebar_text.set_text(f"{bar:g} m")
@@ -1097,7 +567,7 @@ class Renderer:
             raise RuntimeError("Renderer.draw() called after close()")
         world = env.world
         if self._scene is None or self._scene.world is not world:
-            self._scene = _Scene.from_env(env)
+            self._scene = Scene.from_env(env)
             self._seen_styles = set()
             self._legend_key = None
             self._collision_cache = (-1, -1, np.zeros((0, 2)))
@@ -1181,14 +651,3 @@ class Renderer:
         self._inset_ax = self._window = None
         self._scene = None
         self._texts = {}
-
-
-def _nice_length(target: float) -> float:
-    """The largest 1-2-5 length not above ``target`` (m)."""
-    if not (target > 0):
-        return 1.0
-    mag = 10.0 ** math.floor(math.log10(target))
-    for m in (5.0, 2.0, 1.0):
-        if m * mag <= target:
-            return m * mag
-    return mag

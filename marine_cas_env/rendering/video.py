@@ -11,43 +11,17 @@ imageio is imported inside the functions, so importing this module is cheap.
 
 from __future__ import annotations
 
-import contextlib
 import os
-import tempfile
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from marine_cas_env.atomic_io import atomic_path
+
 SUPPORTED_SUFFIXES = (".gif", ".mp4")
 """File types :func:`write_video` can write."""
-
-
-@contextlib.contextmanager
-def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
-    """Yield a temporary path next to ``path``; on success rename it over ``path``.
-
-    The temporary file keeps ``path``'s suffix (writers choose the format from it). On error
-    it is removed and ``path`` is left untouched. The parent directory must exist.
-
-    Raises:
-        FileNotFoundError: the parent directory of ``path`` does not exist.
-    """
-    target = Path(path)
-    parent = target.parent if str(target.parent) else Path(".")
-    if not parent.is_dir():
-        raise FileNotFoundError(f"cannot write {target}: directory {parent} does not exist")
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=target.suffix, dir=parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
-        yield tmp
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
 
 
 def _check_suffix(target: Path) -> str:
