@@ -8,7 +8,7 @@ Regenerate it with one command (from the repository root)::
 Each (suite, policy) pair is evaluated with :func:`training.evaluate.evaluate` into
 ``RUNS_DIR/SUITE/POLICY`` (resumable: an interrupted regeneration continues where it stopped;
 delete ``RUNS_DIR`` to recompute from scratch), then ``RESULTS.md`` gets one comparison table
-per suite (:func:`training.compare.markdown_table`), a breakdown by team size and number of
+per suite (:func:`training.summary_table.markdown_table`), a breakdown by team size and number of
 targets where the suite varies them, and the command that regenerates it. Bar plots per suite
 are written to ``RUNS_DIR/SUITE/compare.png``.
 """
