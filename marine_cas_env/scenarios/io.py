@@ -58,12 +58,12 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from marine_cas_env.atomic_io import write_text_atomic
 from marine_cas_env.scenarios import limits as lim
 from marine_cas_env.scenarios.schema import (
     COMMS_SCHEMA,
@@ -170,19 +170,7 @@ def save_scenario(scenario: Scenario, path: str | os.PathLike[str]) -> Path:
     """
     target = Path(path)
     text = dumps_scenario(scenario, _format_for(target))
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return target
+    return write_text_atomic(target, text)
 
 
 class _StrictSafeLoader(yaml.SafeLoader):
