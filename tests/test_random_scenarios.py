@@ -203,9 +203,13 @@ def test_traffic_really_meets_the_team_with_the_named_encounter(random_200) -> N
 
 
 def test_suites_are_listed_and_sized() -> None:
-    assert list_suites() == ["paper", "imazu", "random-200", "dense-traffic"]
+    assert list_suites() == ["paper", "imazu", "random-200", "dense-traffic", "imazu-5seeds"]
     sizes = {name: len(get_suite(name)) for name in list_suites()}
-    assert sizes == {"paper": 3, "imazu": 22, "random-200": 200, "dense-traffic": 50}
+    assert sizes == {"paper": 3, "imazu": 22, "random-200": 200, "dense-traffic": 50, "imazu-5seeds": 110}
+    five = get_suite("imazu-5seeds")
+    # Case c of repeat j is the imazu suite's case c with another radar-noise seed.
+    assert five.episode_by_id("imazu-5seeds/02/3")[0] == get_suite("imazu").episode_by_id("imazu/02")[0]
+    assert len({five.episode(k)[1] for k in range(len(five))}) == 110
     with pytest.raises(ValueError, match=r"unknown suite 'nope'; expected one of \['paper'"):
         get_suite("nope")
     paper = get_suite("paper")

@@ -180,14 +180,14 @@ def suite_subgroup(suite: str, index: int, scenario: Any) -> str | None:
     """The stratum of episode ``index`` of ``suite`` that summaries break down by (None: none).
 
     ``random-200``: its traffic-density bin (:func:`~marine_cas_env.scenarios.suites.random_200_params`);
-    ``imazu``: the number of target ships; other suites: None.
+    ``imazu`` and ``imazu-5seeds``: the number of target ships; other suites: None.
     """
     if suite == "random-200":
         from marine_cas_env.scenarios.suites import random_200_params
 
         lo, hi = random_200_params(index).traffic_density
         return f"traffic {lo:g}-{hi:g} vessels/km"
-    if suite == "imazu":
+    if suite in ("imazu", "imazu-5seeds"):
         n = len(scenario.dynamic_obstacles)
         return f"{n} target ship{'s' if n != 1 else ''}"
     return None

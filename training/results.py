@@ -1,8 +1,8 @@
-"""``RESULTS.md``: every registered baseline evaluated on the ``paper``, ``imazu`` and ``random-200`` suites.
+"""``RESULTS.md``: every registered baseline and shipped learned policy evaluated on every named suite.
 
 Regenerate it with one command (from the repository root)::
 
-    python -m training.results [--suites paper imazu random-200] [--policies P ...] [--workers 2]
+    python -m training.results [--suites paper imazu ...] [--policies P ...] [--workers 2]
                                [--episodes K] [--runs-dir runs/results] [--out RESULTS.md]
 
 Each (suite, policy) pair is evaluated with :func:`training.evaluate.evaluate` into
@@ -24,7 +24,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-DEFAULT_SUITES: tuple[str, ...] = ("paper", "imazu", "random-200")
+DEFAULT_SUITES: tuple[str, ...] = ("paper", "imazu", "imazu-5seeds", "random-200", "dense-traffic")
 DEFAULT_RUNS_DIR = "runs/results"
 DEFAULT_OUT = "RESULTS.md"
 DEFAULT_WORKERS = 2

@@ -8,6 +8,7 @@ suite                episodes   what
 ``random-200``       200        generator seeds 10000-10199, stratified: team size
                                 ``1 + k % 6`` and traffic-density bin ``(k // 6) % 4``
 ``dense-traffic``    50         generator seeds 20000-20049, 10-15 vessels per km of path
+``imazu-5seeds``     110        the 22 Imazu problems, each with 5 radar-noise seeds
 ===================  =========  ==========================================================
 
 **Seeds reserved for evaluation.** Every seed these suites use (generator seeds and env reset
@@ -47,11 +48,18 @@ PAPER_ENV_SEEDS = range(29_000, 29_003)
 IMAZU_ENV_SEEDS = range(29_100, 29_122)
 """Env seeds of the ``imazu`` suite's episodes (case ``c`` uses ``29_099 + c``)."""
 
+IMAZU_REPEATS = 5
+"""Radar-noise seeds per case in ``imazu-5seeds``."""
+
+IMAZU_5SEEDS_ENV_SEEDS = range(29_200, 29_200 + 22 * IMAZU_REPEATS)
+"""Env seeds of ``imazu-5seeds``: episode ``k`` (case ``k % 22 + 1``, repeat ``k // 22``) uses ``29_200 + k``."""
+
 EVALUATION_SEED_RANGES: dict[str, range] = {
     "paper": PAPER_ENV_SEEDS,
     "imazu": IMAZU_ENV_SEEDS,
     "random-200": RANDOM_200_SEEDS,
     "dense-traffic": DENSE_TRAFFIC_SEEDS,
+    "imazu-5seeds": IMAZU_5SEEDS_ENV_SEEDS,
 }
 """Seeds used by each suite; all inside :data:`EVALUATION_SEED_BLOCK` and pairwise disjoint."""
 
@@ -133,6 +141,11 @@ def _imazu_episode(k: int) -> tuple[Scenario, int]:
     return imazu_scenario(case), IMAZU_ENV_SEEDS[k]
 
 
+def _imazu_5seeds_episode(k: int) -> tuple[Scenario, int]:
+    cases = imazu_cases()
+    return imazu_scenario(cases[k % len(cases)]), IMAZU_5SEEDS_ENV_SEEDS[k]
+
+
 def _random_200_episode(k: int) -> tuple[Scenario, int]:
     seed = RANDOM_200_SEEDS[k]
     return random_scenario(seed, random_200_params(k), name=f"random-200_{seed}"), seed
@@ -168,6 +181,14 @@ def _build_suites() -> dict[str, Suite]:
             description="50 random scenarios (seeds 20000-20049) with 10-15 vessels per km of path",
             episode_ids=tuple(f"dense-traffic/{s}" for s in DENSE_TRAFFIC_SEEDS),
             make_episode=_dense_episode,
+        ),
+        "imazu-5seeds": Suite(
+            name="imazu-5seeds",
+            description="the 22 Imazu problems, each with 5 radar-noise seeds (the outcome's spread over noise)",
+            episode_ids=tuple(
+                f"imazu-5seeds/{c:02d}/{j}" for j in range(IMAZU_REPEATS) for c in imazu_cases()
+            ),
+            make_episode=_imazu_5seeds_episode,
         ),
     }
 
