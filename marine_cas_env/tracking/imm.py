@@ -153,11 +153,14 @@ class IMMParams:
     ``q_heading = 0.01 rad/sqrt(s)`` and ``q_speed = 0.015 m/s/sqrt(s)`` (a slowly drifting
     speed: 0.15 m/s over 100 s). They are pessimistic on targets that move on
     piecewise-constant legs, as the env's obstacles do: over 200 Monte Carlo runs (1-3 m noise,
-    tests/test_imm_consistency.py) the straight-leg NEES averages 1.95-2.3 against its band
-    [3.62, 4.40], 2.6-2.8 in turns, the NIS 1.92-1.95. :meth:`consistent` gives the parameters
-    tuned for consistency (straight-leg NEES 2.4-3.1, turns 4.2-4.9, the same turn-rate
-    responsiveness); they shrink the CAS's margins and change its outcomes (docs/tracking.md,
-    "Consistency" and "Effect on the CAS"), so they are not the default. With the design page's
+    tests/test_imm_consistency.py) the straight-leg NEES averages 1.9-2.3 against its band
+    [3.62, 4.40], 2.5-2.8 in turns, the NIS 1.91-1.95. :meth:`consistent` gives the parameters
+    tuned for consistency (straight-leg NEES 2.4-3.0, turns 4.1-4.8, the same turn-rate
+    responsiveness). Neither reaches the band: the NIS shows R is right, the position is
+    within 25 % of consistent, and the pessimism is in the heading, whose variance is mostly the
+    spread of the models' headings under the Markov prior (docs/tracking.md, "Why the straight
+    legs are pessimistic"). The tuned set is not the default: with it the CAS collided in
+    Imazu runs the defaults pass (docs/tracking.md, "Effect on the CAS"). With the design page's
     Monte Carlo case (``tests/test_imm.py``) the defaults give a speed RMSE of about 0.09 m/s
     at 30 s and 0.04 m/s at 60 s, an average NIS within 5 % of 2; the turn-rate estimate at
     ``stay_probability = 0.97`` is biased toward 0 (RMSE 0.01 to 0.018 rad/s at 60 s);

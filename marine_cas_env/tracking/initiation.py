@@ -33,8 +33,9 @@ through the polar map exactly, as a Bayesian posterior (docs/tracking.md, "Initi
       cov(p, theta) = g cov(u, theta),   cov(p, v) = g cov(u, v)
 
 With targets drawn from that prior the claimed covariance is calibrated on average; over
-2,000 starts at 0.5 to 5 m/s and 1 to 3 m noise the NEES averages 3.8 to 4.0 with 1.5 to
-2.4 % above the 99 % point (tests/test_imm_consistency.py). It stays overconfident for
+6,000 starts per noise level at 0.5 to 5 m/s the NEES averages 3.86 to 3.96, with 1.7 %
+(1 m), 2.4 % (2 m) and 2.9 % (3 m) above the 99 % point: the posterior's tails are heavier
+than a Gaussian's (docs/tracking.md, "Initiation"). It stays overconfident for
 targets much slower than the velocity noise (below about 0.5 var_u^(1/2)), whose heading is
 uniform while the posterior still expects a moderate speed.
 
