@@ -12,10 +12,10 @@ from marine_cas_env.core.geometry import wrap_angle
 from marine_cas_env.tracking.imm import (
     BatchedIMM,
     IMMParams,
-    _wrap_fast,
     fold_negative_speed,
     least_squares_init,
 )
+from marine_cas_env.tracking.imm_models import wrap_angles_fast
 from tests.test_imm import init_batch, simulate_legs
 
 
@@ -349,7 +349,7 @@ def test_fold_negative_speed_is_the_same_motion() -> None:
 
 def test_fast_wrap_follows_the_wrap_angle_convention() -> None:
     a = np.array([0.0, math.pi, -math.pi, 3 * math.pi, -3 * math.pi, 7.0, -7.0, 1e-17, 100.0, -0.5])
-    fast = _wrap_fast(a)
+    fast = wrap_angles_fast(a)
     np.testing.assert_allclose(fast, wrap_angle(a), rtol=0, atol=1e-13)
     assert fast[1] == math.pi and fast[2] == math.pi  # (-pi, pi]
     assert np.all((fast > -math.pi) & (fast <= math.pi))

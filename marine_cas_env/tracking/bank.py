@@ -27,7 +27,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from marine_cas_env.core.contacts import RadarContact
 from marine_cas_env.tracking.base import TrackEstimate
-from marine_cas_env.tracking.imm import BatchedIMM, IMMParams, _finite_positive
+from marine_cas_env.tracking.imm_filter import BatchedIMM
+from marine_cas_env.tracking.imm_models import IMMParams, finite_positive
 from marine_cas_env.tracking.management import (
     TentativeHistory,
     check_update_inputs,
@@ -68,8 +69,8 @@ class IMMTrackerBank:
         if isinstance(n_craft, bool) or not isinstance(n_craft, (int, np.integer)) or n_craft < 0:
             raise ValueError(f"n_craft must be an integer >= 0, got {n_craft!r}")
         self.n_craft = int(n_craft)
-        self.sensor_range = _finite_positive("sensor_range", sensor_range)
-        sigma = _finite_positive("measurement_sigma", measurement_sigma)
+        self.sensor_range = finite_positive("sensor_range", sensor_range)
+        sigma = finite_positive("measurement_sigma", measurement_sigma)
         self.params = replace(params if params is not None else IMMParams(), measurement_sigma=sigma)
         self.omega_grid = self.params.omegas()
         self._circular = bool(circular_mixing)
