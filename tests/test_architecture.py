@@ -37,11 +37,8 @@ LAYERS: dict[str, int] = {
 }
 """Layer of each package or top-level module (docs/architecture.md): imports go down or sideways."""
 
-KNOWN_CYCLES: tuple[frozenset[str], ...] = (
-    # The field solve and the one-streamline tracer share types both ways; it goes when
-    # cas/potential_field.py is split (docs/architecture.md, "Known debt").
-    frozenset({"marine_cas_env.cas.potential_field", "marine_cas_env.cas.streamline_one"}),
-)
+KNOWN_CYCLES: tuple[frozenset[str], ...] = ()
+"""Import cycles tolerated for now (none): each would be listed with the reason and its way out."""
 
 
 def _modules() -> dict[str, Path]:

@@ -5,13 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from marine_cas_env.cas import harmonic_field
 from marine_cas_env.cas import potential_field as pf
+from marine_cas_env.cas import streamlines as streamlines_module
 from marine_cas_env.cas.panel_kernels import (
     panel_terms,
     panel_terms_reusing,
     panel_terms_rows,
     refined_sources,
 )
+from marine_cas_env.cas.panels import subdivide_panels
 from marine_cas_env.cas.streamline_one import field_velocity_one, streamline_one
 
 
@@ -40,7 +43,7 @@ def test_single_start_matches_the_batch_integrator(fig5_field: pf.HarmonicField)
     reasons = set()
     for start, heading in cases:
         heads = None if heading is None else np.array([heading])
-        batch = pf._streamlines_batch(fig5_field, np.array([start], dtype=float), fig5_field.params, heads)[0]
+        batch = streamlines_module._streamlines_batch(fig5_field, np.array([start], dtype=float), fig5_field.params, heads)[0]
         one = streamline_one(fig5_field, np.asarray(start, dtype=float), fig5_field.params, heading)
         assert _same(batch, one), (start, heading, batch.reason, one.reason)
         assert _same(pf.streamline(fig5_field, start, heading=heading), one)
@@ -54,7 +57,7 @@ def test_single_start_matches_through_stagnation_pushes(heading: float | None) -
     field = pf.HarmonicField([square], np.array([30.0, 0.0]), pf.FieldParams())
     for start in ((-30.0, 0.0), (-12.0, 0.0), (-8.0, 0.0)):
         heads = None if heading is None else np.array([heading])
-        batch = pf._streamlines_batch(field, np.array([start]), field.params, heads)[0]
+        batch = streamlines_module._streamlines_batch(field, np.array([start]), field.params, heads)[0]
         one = streamline_one(field, np.array(start), field.params, heading)
         assert _same(batch, one)
         assert batch.perturbations >= 1  # the dividing streamline stagnates in front of the square
@@ -75,7 +78,7 @@ def test_panel_terms_reuse_after_refinement_is_exact() -> None:
     pts = rng.uniform(-12, 12, (40, 2))
     old = panel_terms_reusing(pts, a, b)
     counts = np.where(rng.uniform(size=40) < 0.2, 2, 1).astype(np.int64)
-    a2, b2, _, _ = pf._subdivide(a, b, np.zeros((40, 2)), np.zeros(40, dtype=np.int64), counts)
+    a2, b2, _, _ = subdivide_panels(a, b, np.zeros((40, 2)), np.zeros(40, dtype=np.int64), counts)
     source = refined_sources(counts)
     # One point per panel: its midpoint (unchanged exactly for unsplit panels).
     pts2 = 0.5 * (a2 + b2)
@@ -93,8 +96,8 @@ def test_panel_terms_reuse_after_refinement_is_exact() -> None:
 def test_field_with_term_reuse_equals_full_recomputation(monkeypatch: pytest.MonkeyPatch) -> None:
     _, inflated, goal, _ = pf.fig5_scene()
     fast = pf.HarmonicField(inflated, goal, pf.FieldParams())
-    original = pf.panel_terms_reusing
-    monkeypatch.setattr(pf, "panel_terms_reusing", lambda p, a, b, *rest: original(p, a, b))
+    original = harmonic_field.panel_terms_reusing
+    monkeypatch.setattr(harmonic_field, "panel_terms_reusing", lambda p, a, b, *rest: original(p, a, b))
     full = pf.HarmonicField(inflated, goal, pf.FieldParams())
     assert fast.panels.count == full.panels.count > 0
     assert np.array_equal(fast.panels.start, full.panels.start)

@@ -8,7 +8,7 @@ For points ``p`` (P, 2) and panels from ``A`` to ``B`` (N, 2 each), the panel me
 
 (squared distances floored at ``1e-300`` m^2 before the log). Every entry depends only on its
 point and its panel, so after a refinement that halves some panels and leaves the others
-exactly as they were (:func:`~marine_cas_env.cas.potential_field._subdivide` keeps the end
+exactly as they were (:func:`~marine_cas_env.cas.panels.subdivide_panels` keeps the end
 points of an unsplit panel bit for bit), the entries of unchanged points against unchanged
 panels are the old ones: :func:`panel_terms_reusing` copies them and computes only the rows of
 new points and the columns of new panels. The result is bit-identical to :func:`panel_terms`

@@ -1,6 +1,6 @@
 """One streamline of a harmonic field in plain floats: the single-start case of ``streamlines``.
 
-:func:`marine_cas_env.cas.potential_field.streamlines` integrates many starts at once with
+:func:`marine_cas_env.cas.streamlines.streamlines` integrates many starts at once with
 array operations; a local re-plan integrates one, and then every array operation of the batch
 code works on one point and costs its call overhead (about a microsecond each, some 60 per
 step besides the field evaluations). :func:`streamline_one` runs the same algorithm (midpoint
@@ -32,9 +32,11 @@ from numpy.typing import NDArray
 
 from marine_cas_env.cas import dense
 from marine_cas_env.cas.panel_kernels import TINY_R2, panel_terms_rows
+from marine_cas_env.cas.streamline_path import Streamline, resample_polyline
 
 if TYPE_CHECKING:
-    from marine_cas_env.cas.potential_field import FieldParams, HarmonicField, Streamline
+    from marine_cas_env.cas.field_params import FieldParams
+    from marine_cas_env.cas.harmonic_field import HarmonicField
 
 FloatArray = NDArray[np.float64]
 
@@ -71,8 +73,6 @@ def streamline_one(
         params: streamline parameters.
         heading: the craft's heading (rad) for the starboard side of a push at the start.
     """
-    from marine_cas_env.cas.potential_field import Streamline, _resample
-
     goal_xy = field.goal
     gx, gy = float(goal_xy[0]), float(goal_xy[1])
     p0 = np.asarray(start, dtype=float).reshape(1, 2).copy()
@@ -203,7 +203,7 @@ def streamline_one(
         total += math.hypot(goal_xy[0] - pts[-1, 0], goal_xy[1] - pts[-1, 1])
         pts = np.vstack([pts, goal_xy[None]])
     return Streamline(
-        points=_resample(pts, params.spacing),
+        points=resample_polyline(pts, params.spacing),
         reached=reached,
         reason=reason,
         length=float(total),
