@@ -10,7 +10,11 @@ between a start and a goal 60 m apart. Rows:
 * field velocity at 1 and at 1000 points;
 * one streamline from the start to the goal (RK2, 0.5 m step, resampled);
 * 100 streamlines integrated as one batch;
-* :func:`plan_local_path`: goal search on the path, field build and streamline.
+* :func:`plan_local_path`: goal search on the path, field build and streamline;
+* polygon operations, hand-written (``cas/polygon_ops.py``) against shapely 2 (GEOS) doing the
+  same job in the same run, with their ratio: inflating a concave polygon, sweeping a disk
+  along a predicted track, the union boundary of overlapping obstacles, a convex hull. Shapely
+  is called as the hot path would call it (from vertex arrays to vertex arrays).
 
 Each figure is the median over ``--repeats`` timings of ``--number`` calls. BLAS runs on one
 thread (``OPENBLAS_NUM_THREADS=1`` etc., set before numpy loads unless already set): the CAS
@@ -37,6 +41,12 @@ from collections.abc import Callable  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from marine_cas_env.cas.polygon_ops import (  # noqa: E402
+    convex_hull_points,
+    inflate_polygon,
+    swept_disk_polygon,
+    union_pieces,
+)
 from marine_cas_env.cas.potential_field import (  # noqa: E402
     FieldParams,
     HarmonicField,
@@ -105,6 +115,74 @@ def main() -> None:
     print("|---|---:|")
     for label, sec in rows:
         print(f"| {label} | {sec * 1e3:.3f} ms |")
+    print()
+    print("| polygon operation | hand-written | shapely 2 | shapely / hand-written |")
+    print("|---|---:|---:|---:|")
+    for label, ours, theirs in polygon_rows(obstacles, r, n):
+        print(f"| {label} | {ours * 1e3:.3f} ms | {theirs * 1e3:.3f} ms | {theirs / ours:.3f} |")
+
+
+def polygon_rows(obstacles: list[np.ndarray], r: int, n: int) -> list[tuple[str, float, float]]:
+    """(operation, hand-written seconds, shapely seconds): each pair does the same job.
+
+    The round joins use the same angular step (pi / 8, ``quad_segs=4``). The hand-written
+    offsets put their chords tangent to the circles, so they contain every point within the
+    margin; GEOS puts its vertices on the circle, so its chords cut up to
+    ``margin (1 - cos(pi / 16))`` (2 % of the margin) inside it (docs/architecture.md §4).
+    """
+    import shapely
+
+    concave = np.array(
+        [
+            [0.0, 0.0],
+            [30.0, 0.0],
+            [30.0, 20.0],
+            [18.0, 20.0],
+            [18.0, 6.0],
+            [12.0, 6.0],
+            [12.0, 20.0],
+            [0.0, 20.0],
+        ]
+    )
+    t = np.linspace(0.0, 60.0, 61)
+    track = np.column_stack([t, 8.0 * np.sin(t / 15.0)])
+    overlapping = [*obstacles, obstacles[1] + np.array([3.0, -2.0])]
+    cloud = np.random.default_rng(1).normal(size=(200, 2)) * 10.0
+
+    def shapely_inflate() -> np.ndarray:
+        return shapely.get_coordinates(shapely.Polygon(concave).buffer(4.0, quad_segs=4).exterior)
+
+    def shapely_swept() -> np.ndarray:
+        return shapely.get_coordinates(shapely.LineString(track).buffer(5.0, quad_segs=4).exterior)
+
+    def shapely_union() -> np.ndarray:
+        return shapely.get_coordinates(shapely.boundary(shapely.union_all(shapely.polygons(overlapping))))
+
+    def shapely_hull() -> np.ndarray:
+        return shapely.get_coordinates(shapely.convex_hull(shapely.multipoints(cloud)))
+
+    return [
+        (
+            "inflate a concave 8-gon by 4 m",
+            median_seconds(lambda: inflate_polygon(concave, 4.0), r, n),
+            median_seconds(shapely_inflate, r, n),
+        ),
+        (
+            "disk of 5 m swept along a 61-point track",
+            median_seconds(lambda: swept_disk_polygon(track, 5.0), r, n),
+            median_seconds(shapely_swept, r, n),
+        ),
+        (
+            f"union boundary of {len(overlapping)} overlapping 16-gons",
+            median_seconds(lambda: union_pieces(overlapping), r, n),
+            median_seconds(shapely_union, r, n),
+        ),
+        (
+            "convex hull of 200 points",
+            median_seconds(lambda: convex_hull_points(cloud), r, n),
+            median_seconds(shapely_hull, r, n),
+        ),
+    ]
 
 
 if __name__ == "__main__":

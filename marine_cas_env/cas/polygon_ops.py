@@ -263,7 +263,7 @@ def _clean_offset(
         return _ccw(curve)
     pa, pb = pa[keep], pb[keep]
     if len(pa) < 3:
-        return _convex_hull(curve)
+        return convex_hull_points(curve)
     tol = 1e-6 * scale
     # Prune dead ends (spurs left by near-tangent contacts): pieces without successor or
     # predecessor cannot be on a closed boundary.
@@ -279,7 +279,7 @@ def _clean_offset(
         alive = ok
     pa, pb = pa[alive], pb[alive]
     if len(pa) < 3:
-        return _convex_hull(curve)
+        return convex_hull_points(curve)
     used = np.zeros(len(pa), dtype=bool)
     loops: list[tuple[FloatArray, bool]] = []
     for first in range(len(pa)):
@@ -306,12 +306,12 @@ def _clean_offset(
             loops.append((np.array(chain), closes))
     closed = [lp for lp, ok in loops if ok]
     if not closed:
-        return _convex_hull(curve)  # degenerate arrangement: fall back to a safe superset
+        return convex_hull_points(curve)  # degenerate arrangement: fall back to a safe superset
     best = max(closed, key=lambda lp: abs(polygon_area(lp)))
     return _ccw(clean_polygon(best))
 
 
-def _convex_hull(points: FloatArray) -> FloatArray:
+def convex_hull_points(points: FloatArray) -> FloatArray:
     """Counter-clockwise convex hull (Andrew's monotone chain) of points (P, 2)."""
     pts = np.unique(points, axis=0)
     if len(pts) < 3:
