@@ -6,6 +6,11 @@ Create the PettingZoo parallel env with :func:`parallel_env`::
     env = marine_cas_env.parallel_env(scenario="paper_fig1", tracker="imm")
     observations, infos = env.reset(seed=0)
 
+and the batched env (B envs, padded to N craft) with :func:`vector_env`::
+
+    venv = marine_cas_env.vector_env("paper_fig1", num_envs=64)
+    obs, infos = venv.reset(seed=0)        # obs: float32 (B, N, obs_dim)
+
 The versioned module :mod:`marine_cas_env.marine_cas_v0` has PettingZoo's conventional
 ``env()`` (AEC), ``raw_env()`` and ``parallel_env()``; ``pettingzoo.make("aec", "marine_cas_v0")``
 and ``pettingzoo.make("parallel", "marine_cas_v0", max_cycles=600)`` give the same envs.
@@ -21,10 +26,19 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from marine_cas_env.env.parallel_env import MarineCASParallelEnv, parallel_env
 from marine_cas_env.scenarios.registry import get_scenario, list_scenarios
+from marine_cas_env.vector import MarineCASVectorEnv, vector_env
 
 __version__ = "0.1.0"
 
-__all__ = ["MarineCASParallelEnv", "__version__", "get_scenario", "list_scenarios", "parallel_env"]
+__all__ = [
+    "MarineCASParallelEnv",
+    "MarineCASVectorEnv",
+    "__version__",
+    "get_scenario",
+    "list_scenarios",
+    "parallel_env",
+    "vector_env",
+]
 
 
 def _register() -> None:

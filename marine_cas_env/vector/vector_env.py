@@ -1,0 +1,344 @@
+"""The vector env: B envs of up to N craft behind one batched API (docs/vector_env.md).
+
+::
+
+    import marine_cas_env
+    venv = marine_cas_env.vector_env("paper_fig1", num_envs=64, tracker="imm")
+    obs, infos = venv.reset(seed=0)                 # obs: float32 (B, N, obs_dim)
+    obs, rew, term, trunc, infos = venv.step(act)   # act: (B, N, 2) in [-1, 1]
+
+Env ``b`` of the batch is, bit for bit, the lone :class:`MarineCASParallelEnv` of its scenario
+reset with seed ``seed + b`` (docs/vector_env.md §3 has the seed scheme of later episodes): each
+env runs on the same simulation code as the lone env, so nothing here re-implements dynamics,
+sensing, tracking, observations or rewards.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from marine_cas_env.env.config import EnvConfig
+from marine_cas_env.env.parallel_env import MarineCASParallelEnv
+from marine_cas_env.env.rewards import REWARD_TERMS
+from marine_cas_env.scenarios.spec import Scenario
+from marine_cas_env.vector.samplers import as_sampler, resolve_scenario
+
+SAMPLER_STREAM = 1
+"""Second entropy word of env b's sampler generator: ``default_rng([seed + b, SAMPLER_STREAM])``."""
+
+AGENT_FLOAT_KEYS: tuple[str, ...] = ("gamma", "gamma_dot", "cross_track", "clearance") + tuple(
+    f"reward_{t}" for t in REWARD_TERMS
+)
+"""Per-craft float entries of the lone env's infos that the vector infos stack to (B, N)."""
+AGENT_BOOL_KEYS: tuple[str, ...] = ("collision", "finished")
+AGENT_INT_KEYS: tuple[str, ...] = ("collision_kind",)
+
+
+def _real_dtype_problem(act: Any) -> str | None:
+    """Why ``act`` is not an array of real numbers (None when it is one)."""
+    if isinstance(act, (str, bytes)):
+        return f"a {type(act).__name__}"
+    try:
+        kind = np.asarray(act).dtype.kind
+    except (ValueError, TypeError) as exc:  # ragged nested lists
+        return f"not a rectangular array ({exc})"
+    if kind not in "iuf":
+        names = {"b": "bool", "c": "complex", "U": "str", "S": "bytes", "O": "object"}
+        return f"an array of dtype {names.get(kind, kind)}"
+    return None
+
+
+class MarineCASVectorEnv:
+    """B copies of the env with a leading batch axis (see docs/vector_env.md for the contract).
+
+    Args:
+        scenario: a registered name, a scenario file path, a :class:`Scenario`, a list of those
+            (env b runs item ``b % len``), or a sampler (``sample(rng)`` method or callable
+            ``rng -> Scenario | (Scenario, seed)``) that draws every episode's scenario.
+        num_envs: B >= 1.
+        max_agents: N, the craft rows per env; default the largest team of the fixed scenarios
+            or the sampler's ``max_team_size``. Must be at least that.
+        **config: :class:`~marine_cas_env.env.config.EnvConfig` fields, shared by every env.
+    """
+
+    metadata = {"autoreset_mode": "same_step"}
+
+    def __init__(
+        self, scenario: Any = "paper_fig1", num_envs: int = 1, max_agents: int | None = None, **config: Any
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        self.num_envs = int(num_envs)
+        self.config = EnvConfig.from_kwargs(**config)
+        self._env_kwargs = dict(config)
+        self._sample = as_sampler(scenario)
+        self._fixed: list[Scenario] | None = None
+        if self._sample is None:
+            items = list(scenario) if isinstance(scenario, (list, tuple)) else [scenario]
+            if not items:
+                raise ValueError("scenario list is empty; give at least one name, file or Scenario")
+            many = isinstance(scenario, (list, tuple))
+            resolved = [resolve_scenario(x, f"scenario[{i}]" if many else "scenario") for i, x in enumerate(items)]
+            self._fixed = [resolved[b % len(resolved)] for b in range(self.num_envs)]
+            largest = max(s.n_vessels for s in resolved)
+        else:
+            largest = getattr(scenario, "max_team_size", None)
+            if largest is None and max_agents is None:
+                raise ValueError(
+                    "a sampler without a max_team_size attribute needs max_agents= (the largest team it draws)"
+                )
+        if max_agents is not None:
+            if isinstance(max_agents, bool) or not isinstance(max_agents, (int, np.integer)) or max_agents < 1:
+                raise ValueError(f"max_agents must be an integer >= 1, got {max_agents!r}")
+            if largest is not None and max_agents < largest:
+                raise ValueError(f"max_agents={max_agents} is below the largest team of the scenarios ({largest})")
+            largest = int(max_agents)
+        self.num_agents = int(largest)
+        self.scenario_source = scenario
+        # Envs of fixed scenarios are built once; sampled ones at every episode.
+        self.envs: list[MarineCASParallelEnv | None] = (
+            [MarineCASParallelEnv(s, **self._env_kwargs) for s in self._fixed]
+            if self._fixed is not None
+            else [None] * self.num_envs
+        )
+        probe = self.envs[0] if self.envs[0] is not None else MarineCASParallelEnv("paper_fig1", **self._env_kwargs)
+        self.observation_space: spaces.Box = probe.observation_space("asc_0")
+        self.action_space: spaces.Box = probe.action_space("asc_0")
+        self.single_observation_space = self.observation_space
+        self.single_action_space = self.action_space
+        self.obs_dim = int(self.observation_space.shape[0])
+        b, n = self.num_envs, self.num_agents
+        self.agent_mask = np.zeros((b, n), dtype=bool)
+        self.team_sizes = np.zeros(b, dtype=np.int64)
+        self.scenario_seeds: list[int | None] = [None] * b
+        self.episode_counts = np.zeros(b, dtype=np.int64)
+        self._sampler_rngs: list[np.random.Generator] = []
+        self._needs_reset = True
+        self.closed = False
+
+    # ------------------------------------------------------------------ episodes
+    def _start(self, b: int, seed: int | None) -> tuple[dict, dict]:
+        """Start env b's next episode: with ``seed`` (a seeded reset) or continuing its generator."""
+        env = self.envs[b]
+        if self._sample is not None:
+            drawn = self._sample(self._sampler_rngs[b])
+            scenario, fixed_seed = drawn if isinstance(drawn, tuple) else (drawn, None)
+            if not isinstance(scenario, Scenario):
+                raise TypeError(f"the sampler returned {type(scenario).__name__}, expected a Scenario")
+            if scenario.n_vessels > self.num_agents:
+                raise ValueError(
+                    f"the sampler drew a team of {scenario.n_vessels} craft, more than max_agents={self.num_agents}"
+                )
+            master = None if env is None else env._master_rng
+            if env is not None:
+                env.close()
+            env = MarineCASParallelEnv(scenario, **self._env_kwargs)
+            self.envs[b] = env
+            if fixed_seed is not None:
+                seed = int(fixed_seed)
+            elif seed is None:
+                # Continue env b's master generator across the rebuilt env (docs/vector_env.md §3).
+                env._master_rng = master
+            self.scenario_seeds[b] = seed if fixed_seed is not None else None
+        assert env is not None
+        obs, infos = env.reset(seed=seed)
+        self.team_sizes[b] = len(env.possible_agents)
+        self.episode_counts[b] += 1
+        return obs, infos
+
+    def reset(
+        self, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """Start a new episode in every env.
+
+        Args:
+            seed: int s: env b is reset with seed ``s + b``; a sequence of B ints: env b with
+                ``seed[b]``; None: a fresh random base seed on the first reset, afterwards each
+                env continues its own generator.
+            options: unused (Gymnasium signature).
+
+        Returns:
+            obs float32 (B, N, obs_dim) and the infos dict (docs/vector_env.md §2).
+        """
+        if self.closed:
+            raise RuntimeError("reset() on a closed vector env")
+        seeds = self._seeds(seed)
+        if seeds is not None and self._sample is not None:
+            self._sampler_rngs = [np.random.default_rng([s, SAMPLER_STREAM]) for s in seeds]
+        self.episode_counts[:] = 0
+        obs = np.zeros((self.num_envs, self.num_agents, self.obs_dim), dtype=np.float32)
+        self.agent_mask[:] = False
+        per_env: list[dict] = []
+        for b in range(self.num_envs):
+            o, inf = self._start(b, None if seeds is None else seeds[b])
+            self._put_obs(obs, self.agent_mask, b, o)
+            per_env.append(inf)
+        self._needs_reset = False
+        return obs, self._stack_infos(per_env, self.agent_mask)
+
+    def _seeds(self, seed: int | Sequence[int] | None) -> list[int] | None:
+        b = self.num_envs
+        if seed is None:
+            if self._sampler_rngs or any(e is not None and e._master_rng is not None for e in self.envs):
+                return None
+            seed = int(np.random.SeedSequence().generate_state(1, np.uint32)[0])
+        if isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
+            if seed < 0:
+                raise ValueError(f"seed must be >= 0, got {seed}")
+            return [int(seed) + k for k in range(b)]
+        if isinstance(seed, (list, tuple, np.ndarray)):
+            values = list(seed)
+            if len(values) != b or not all(
+                isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)) and v >= 0 for v in values
+            ):
+                raise ValueError(f"seed must be an int >= 0 or a list of {b} ints >= 0, got {seed!r}")
+            return [int(v) for v in values]
+        raise TypeError(f"seed must be None, an int >= 0 or a list of {b} ints, got {type(seed).__name__}")
+
+    # ------------------------------------------------------------------ step
+    def _check_actions(self, actions: Any) -> NDArray[np.float64]:
+        problem = _real_dtype_problem(actions)
+        if problem is not None:
+            raise ValueError(f"actions must be real numbers of shape {(self.num_envs, self.num_agents, 2)}, got {problem}")
+        act = np.asarray(actions)
+        expected = (self.num_envs, self.num_agents, 2)
+        if act.shape != expected:
+            raise ValueError(
+                f"actions have shape {act.shape}; expected (num_envs, num_agents, 2) = {expected} "
+                "([surge, yaw-rate] in [-1, 1] per craft; padded rows are ignored)"
+            )
+        if not np.isfinite(act).all():
+            bad = np.argwhere(~np.isfinite(act))[0]
+            raise ValueError(f"actions contain NaN or inf (first at env {bad[0]}, row {bad[1]}); expected finite values in [-1, 1]")
+        if self.config.out_of_bounds == "raise":
+            live = act[self.agent_mask]
+            if live.size and np.abs(live).max() > 1.0 + 1e-6:
+                bad = np.argwhere(self.agent_mask & (np.abs(act) > 1.0 + 1e-6).any(axis=-1))[0]
+                raise ValueError(
+                    f"actions of env {bad[0]}, row {bad[1]} are {act[bad[0], bad[1]].tolist()}, outside [-1, 1]^2 "
+                    "(pass out_of_bounds='clip' to clip instead)"
+                )
+        return act
+
+    def step(
+        self, actions: Any
+    ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
+        """Advance every env one decision period; envs whose episode ended auto-reset (same step).
+
+        Args:
+            actions: (B, N, 2) real numbers in [-1, 1]; rows where ``agent_mask`` is False are
+                ignored.
+
+        Returns:
+            obs float32 (B, N, obs_dim), rewards float64 (B, N), terminated and truncated bool
+            (B, N), and the infos dict with ``final_obs``/``final_info`` for envs that
+            auto-reset (docs/vector_env.md §2).
+        """
+        if self.closed:
+            raise RuntimeError("step() on a closed vector env")
+        if self._needs_reset:
+            raise RuntimeError("step() called before reset(); call venv.reset(seed=...) first")
+        act = self._check_actions(actions)
+        b_count, n = self.num_envs, self.num_agents
+        obs = np.zeros((b_count, n, self.obs_dim), dtype=np.float32)
+        rew = np.zeros((b_count, n))
+        term = np.zeros((b_count, n), dtype=bool)
+        trunc = np.zeros((b_count, n), dtype=bool)
+        acted = self.agent_mask.copy()
+        new_mask = np.zeros((b_count, n), dtype=bool)
+        step_infos: list[dict] = []
+        reset_infos: dict[int, dict] = {}
+        final_obs = np.zeros_like(obs)
+        ended = np.zeros(b_count, dtype=bool)
+        for b, env in enumerate(self.envs):
+            assert env is not None
+            live = env.agents
+            o, r, te, tr, inf = env.step({a: act[b, env._index[a]] for a in live})
+            for a, row in o.items():
+                i = env._index[a]
+                obs[b, i] = row
+                rew[b, i] = r[a]
+                term[b, i] = te[a]
+                trunc[b, i] = tr[a]
+            new_mask[b, [env._index[a] for a in env.agents]] = True
+            step_infos.append(inf)
+            if not env.agents:
+                ended[b] = True
+                final_obs[b] = obs[b]
+                obs[b] = 0.0
+                new_mask[b] = False
+                o, inf0 = self._start(b, None)
+                self._put_obs(obs, new_mask, b, o)
+                reset_infos[b] = inf0
+        self.agent_mask = new_mask
+        step_stack = self._stack_infos(step_infos, acted)
+        if ended.any():
+            infos = self._stack_infos(
+                [reset_infos.get(b, step_infos[b]) for b in range(b_count)],
+                np.where(ended[:, None], new_mask, acted),
+            )
+        else:
+            infos = step_stack
+        infos["acted"] = acted
+        infos["final_obs"] = final_obs
+        infos["_final_obs"] = ended
+        infos["final_info"] = step_stack
+        infos["_final_info"] = ended.copy()
+        infos["final_observation"] = final_obs
+        infos["_final_observation"] = ended.copy()
+        return obs, rew, term, trunc, infos
+
+    # ------------------------------------------------------------------ helpers
+    @staticmethod
+    def _put_obs(obs: NDArray[np.float32], mask: NDArray[np.bool_], b: int, per_agent: dict) -> None:
+        for a, row in per_agent.items():
+            i = int(a.rsplit("_", 1)[1])
+            obs[b, i] = row
+            mask[b, i] = True
+
+    def _stack_infos(self, per_env: list[dict[str, dict[str, Any]]], rows: NDArray[np.bool_]) -> dict[str, Any]:
+        """The lone envs' per-agent infos as arrays with leading (B,) or (B, N) axes.
+
+        Rows outside ``rows`` (padding, craft that already ended) are zero / False.
+        """
+        b_count, n = self.num_envs, self.num_agents
+        out: dict[str, Any] = {k: np.zeros((b_count, n)) for k in AGENT_FLOAT_KEYS}
+        out.update({k: np.zeros((b_count, n), dtype=bool) for k in AGENT_BOOL_KEYS})
+        out.update({k: np.zeros((b_count, n), dtype=np.int64) for k in AGENT_INT_KEYS})
+        out["own_state"] = np.zeros((b_count, n, 6))
+        out["time"] = np.zeros(b_count)
+        out["mission_completed"] = np.zeros(b_count, dtype=bool)
+        keys = AGENT_FLOAT_KEYS + AGENT_BOOL_KEYS + AGENT_INT_KEYS
+        for b, infos in enumerate(per_env):
+            for a, info in infos.items():
+                i = int(a.rsplit("_", 1)[1])
+                if not rows[b, i]:
+                    continue
+                for k in keys:
+                    out[k][b, i] = info[k]
+                out["own_state"][b, i] = info["own_state"]
+                out["time"][b] = info["time"]
+                out["mission_completed"][b] = info["mission_completed"]
+        out["agent_mask"] = self.agent_mask.copy()
+        out["team_size"] = self.team_sizes.copy()
+        return out
+
+    def close(self) -> None:
+        """Release every env (idempotent)."""
+        for env in self.envs:
+            if env is not None:
+                env.close()
+        self.closed = True
+
+    def __repr__(self) -> str:
+        return f"MarineCASVectorEnv(num_envs={self.num_envs}, num_agents={self.num_agents}, obs_dim={self.obs_dim})"
+
+
+def vector_env(scenario: Any = "paper_fig1", num_envs: int = 1, **config: Any) -> MarineCASVectorEnv:
+    """Create the vector env (see :class:`MarineCASVectorEnv` and docs/vector_env.md)."""
+    return MarineCASVectorEnv(scenario, num_envs=num_envs, **config)
