@@ -65,6 +65,8 @@ from marine_cas_env.env.parallel_env import MarineCASParallelEnv, parallel_env
 from marine_cas_env.scenarios.random_gen import RandomScenarioParams, random_scenario
 from marine_cas_env.scenarios.spec import Scenario
 from marine_cas_env.scenarios.suites import check_training_seeds
+from marine_cas_env.vector.slots import AgentSlots
+from marine_cas_env.vector.vector_env import MarineCASVectorEnv
 
 MONITOR_KEYWORDS: tuple[str, ...] = ("is_success", "collision", "agent_steps")
 """Info keys that :class:`AgentVecMonitor` writes to ``monitor.csv`` next to ``r, l, t``."""
@@ -164,8 +166,22 @@ def _evaluation_overlap(seeds: range) -> Iterable[int]:
 # ---------------------------------------------------------------------------------- env groups
 
 
+class _Episodes:
+    """The vector env's sampler for one :class:`EnvGroup`: the group's curriculum stage applies."""
+
+    def __init__(self, group: EnvGroup) -> None:
+        self.group = group
+        self.max_team_size = group.max_agents
+
+    def sample(self, rng: np.random.Generator) -> tuple[Scenario, int]:
+        return self.group.sampler.sample(rng, self.group.progress)
+
+
 class EnvGroup:
     """Several parallel envs and their agent slots, stepped in one process.
+
+    The envs live in one :class:`marine_cas_env.vector.MarineCASVectorEnv`, flattened to slots
+    by :class:`marine_cas_env.vector.slots.AgentSlots` (the module docstring's semantics).
 
     Args:
         sampler: source of the episodes.
@@ -192,59 +208,35 @@ class EnvGroup:
         self.max_agents = max_agents
         self.stream = stream
         self.progress = 0.0
-        self.obs_dim = int(sampler.observation_space().shape[0])
-        n_slots = len(self.env_indices) * max_agents
-        self.n_slots = n_slots
-        self._rngs = [self._rng(seed, i) for i in self.env_indices]
-        self.envs: list[MarineCASParallelEnv | None] = [None] * len(self.env_indices)
-        self._scenario_seeds = [0] * len(self.env_indices)
-        self._obs = np.zeros((n_slots, self.obs_dim), dtype=np.float32)
-        self._live = np.zeros(n_slots, dtype=bool)
+        self.venv = MarineCASVectorEnv(
+            _Episodes(self), num_envs=len(self.env_indices), max_agents=max_agents, **sampler.env_config
+        )
+        self.venv.reseed_samplers([self._rng(seed, i) for i in self.env_indices])
+        self.slots = AgentSlots(self.venv)
+        self.obs_dim = self.slots.obs_dim
+        self.n_slots = self.slots.n_slots
+
+    @property
+    def envs(self) -> list[MarineCASParallelEnv | None]:
+        """The parallel env of each env index (the current episode's)."""
+        return self.venv.envs
 
     def _rng(self, seed: int, env_index: int) -> np.random.Generator:
         return np.random.default_rng(np.random.SeedSequence([int(seed), int(self.stream), int(env_index)]))
 
     def reseed(self, seeds: Sequence[int | None]) -> None:
         """Re-seed each env's generator (``None`` keeps it); takes effect at the next episode."""
-        for k, s in enumerate(seeds):
-            if s is not None:
-                self._rngs[k] = self._rng(int(s), self.env_indices[k])
+        self.venv.reseed_samplers(
+            [None if s is None else self._rng(int(s), self.env_indices[k]) for k, s in enumerate(seeds)]
+        )
 
     def set_progress(self, progress: float) -> None:
         """Training progress in [0, 1] for the curriculum (applies from the next episode)."""
         self.progress = float(progress)
 
-    def _start_episode(self, k: int) -> tuple[dict[str, NDArray[np.float32]], int]:
-        scenario, seed = self.sampler.sample(self._rngs[k], self.progress)
-        env = self.envs[k]
-        if env is not None:
-            env.close()
-        env = parallel_env(scenario, **self.sampler.env_config)
-        self.envs[k] = env
-        self._scenario_seeds[k] = seed
-        obs, _ = env.reset(seed=seed)
-        return obs, seed
-
     def reset(self) -> tuple[NDArray[np.float32], list[dict[str, Any]]]:
         """Start a new episode in every env; returns the slot observations and reset infos."""
-        self._obs[:] = 0.0
-        self._live[:] = False
-        infos: list[dict[str, Any]] = [{"active": False} for _ in range(self.n_slots)]
-        for k in range(len(self.envs)):
-            obs, seed = self._start_episode(k)
-            self._fill(k, obs, infos, seed)
-        return self._obs.copy(), infos
-
-    def _fill(
-        self, k: int, obs: dict[str, NDArray[np.float32]], infos: list[dict[str, Any]], seed: int
-    ) -> None:
-        base = k * self.max_agents
-        for agent, o in obs.items():
-            slot = base + int(agent.rsplit("_", 1)[1])
-            self._obs[slot] = o
-            self._live[slot] = True
-            infos[slot]["active"] = True
-            infos[slot]["scenario_seed"] = seed
+        return self.slots.reset()
 
     def step(
         self, actions: NDArray[np.float32]
@@ -254,59 +246,7 @@ class EnvGroup:
         Returns:
             observations, rewards, dones and infos per slot, and the number of craft that acted.
         """
-        actions = np.asarray(actions, dtype=np.float32).reshape(self.n_slots, -1)
-        rewards = np.zeros(self.n_slots, dtype=np.float32)
-        dones = np.zeros(self.n_slots, dtype=bool)
-        infos: list[dict[str, Any]] = [{} for _ in range(self.n_slots)]
-        acted_total = 0
-        for k, env in enumerate(self.envs):
-            assert env is not None, "step() before reset()"
-            base = k * self.max_agents
-            live = list(env.agents)
-            acted_total += len(live)
-            act = {a: np.clip(actions[base + int(a.rsplit("_", 1)[1])], -1.0, 1.0) for a in live}
-            obs, rew, term, trunc, info = env.step(act)
-            for j in range(self.max_agents):
-                slot = base + j
-                agent = f"asc_{j}"
-                slot_info = infos[slot]
-                if agent in obs:
-                    slot_info["acted"] = True
-                    self._obs[slot] = obs[agent]
-                    rewards[slot] = rew[agent]
-                    if term[agent] or trunc[agent]:
-                        dones[slot] = True
-                        self._live[slot] = False
-                        slot_info["terminal_observation"] = obs[agent].copy()
-                        slot_info["TimeLimit.truncated"] = bool(trunc[agent] and not term[agent])
-                        slot_info["is_success"] = bool(info[agent].get("mission_completed", False))
-                        slot_info["collision"] = bool(info[agent].get("collision", False))
-                        slot_info["agent"] = agent
-                        slot_info["scenario_seed"] = self._scenario_seeds[k]
-                else:
-                    slot_info["acted"] = False
-                    slot_info["padding"] = True
-                    self._obs[slot] = 0.0
-            if not env.agents:
-                new_obs, seed = self._start_episode(k)
-                for j in range(self.max_agents):
-                    slot = base + j
-                    self._obs[slot] = 0.0
-                    if f"asc_{j}" in new_obs and not dones[slot]:
-                        dones[slot] = True
-                        infos[slot].update(
-                            {
-                                "padding_end": True,
-                                "terminal_observation": np.zeros(self.obs_dim, dtype=np.float32),
-                                "TimeLimit.truncated": False,
-                            }
-                        )
-                for j in range(self.max_agents):
-                    infos[base + j].setdefault("active", False)
-                self._fill(k, new_obs, infos, seed)
-            for j in range(self.max_agents):
-                infos[base + j].setdefault("active", bool(self._live[base + j]))
-        return self._obs.copy(), rewards, dones, infos, acted_total
+        return self.slots.step(actions)
 
     def get_attr(self, name: str, slots: Sequence[int]) -> list[Any]:
         """Attribute ``name`` of the parallel env hosting each of ``slots`` (local indices)."""
@@ -323,9 +263,7 @@ class EnvGroup:
 
     def close(self) -> None:
         """Close every env."""
-        for env in self.envs:
-            if env is not None:
-                env.close()
+        self.venv.close()
 
 
 def _worker(conn: Connection, kwargs: dict[str, Any]) -> None:

@@ -200,6 +200,21 @@ class MarineCASVectorEnv:
             return [int(v) for v in values]
         raise TypeError(f"seed must be None, an int >= 0 or a list of {b} ints, got {type(seed).__name__}")
 
+    def reseed_samplers(self, rngs: Sequence[np.random.Generator | None]) -> None:
+        """Replace env b's sampler generator with ``rngs[b]`` (None keeps it); from its next episode.
+
+        For callers with their own seed scheme (training draws its episodes this way); a later
+        ``reset(seed=s)`` replaces them again with the default ``default_rng([s + b, 1])``.
+        """
+        if self._sample is None:
+            raise ValueError("reseed_samplers() needs a sampler scenario source")
+        if len(rngs) != self.num_envs:
+            raise ValueError(f"reseed_samplers() needs {self.num_envs} generators (or None), got {len(rngs)}")
+        current = self._sampler_rngs or [None] * self.num_envs
+        self._sampler_rngs = [r if r is not None else c for r, c in zip(rngs, current, strict=True)]
+        if any(r is None for r in self._sampler_rngs):
+            raise ValueError("reseed_samplers(): an env without a generator needs one")
+
     # ------------------------------------------------------------------ step
     def _check_actions(self, actions: Any) -> NDArray[np.float64]:
         problem = _real_dtype_problem(actions)
