@@ -8,6 +8,7 @@ import pytest
 import marine_cas_env
 from marine_cas_env.scenarios.random_gen import RandomScenarioParams, random_scenario
 from marine_cas_env.vector import RandomScenarioSampler, ScenarioListSampler
+from marine_cas_env.vector.vector_env import AGENT_BOOL_KEYS, AGENT_FLOAT_KEYS, AGENT_INT_KEYS
 
 SMALL = RandomScenarioParams(team_size=(1, 4), path_length=(200, 400))
 
@@ -40,9 +41,17 @@ def _compare(scenarios: list, seed: int, steps: int, **config) -> int:
         act = rng.uniform(-1, 1, (venv.num_envs, venv.num_agents, 2)).astype(np.float32)
         vobs, vrew, vterm, vtrunc, vinfo = venv.step(act)
         for b, env in enumerate(lone):
-            o, r, te, tr, _ = env.step({a: act[b, env._index[a]] for a in env.agents})
+            o, r, te, tr, linfo = env.step({a: act[b, env._index[a]] for a in env.agents})
             ended = not env.agents
             got_obs = vinfo["final_obs"][b] if ended else vobs[b]
+            got_info = vinfo["final_info"] if ended else vinfo
+            for a, info in linfo.items():
+                i = env._index[a]
+                for key in (*AGENT_FLOAT_KEYS, *AGENT_BOOL_KEYS, *AGENT_INT_KEYS):
+                    assert got_info[key][b, i] == info[key], f"step {t}, env {b}, {a}: info {key}"
+                assert np.array_equal(got_info["own_state"][b, i], info["own_state"])
+                assert got_info["time"][b] == info["time"]
+                assert got_info["mission_completed"][b] == info["mission_completed"]
             assert vinfo["_final_obs"][b] == ended, f"step {t}, env {b}: auto-reset flag"
             for a in o:
                 i = env._index[a]

@@ -221,6 +221,10 @@ class MarineCASParallelEnv(ParallelEnv):
         }
         self._world: World | None = None
         self._master_rng: np.random.Generator | None = None
+        # Batched use (marine_cas_env.vector): no EpisodeMetrics, and the step outcome as
+        # per-craft arrays in ``outcome`` instead of per-agent info dicts (docs/vector_env.md §5).
+        self._lean = False
+        self.outcome: dict[str, Any] = {}
         self.agents: list[str] = []
         self._overlays: dict[str, object] = {}
         self._renderer: Any = None
@@ -310,18 +314,19 @@ class MarineCASParallelEnv(ParallelEnv):
         )
         for tracker, rng in zip(self._trackers, tracker_rngs[: len(self._trackers)], strict=True):
             tracker.reset(rng)
-        self.metrics = EpisodeMetrics(agents=tuple(self.possible_agents), dt=world.dt)
         self._schedule_start = float(np.mean(self._gamma))
-        self.metrics.start(
-            self._gamma,
-            world=world,
-            paths=self.vessel_paths,
-            mission_speed=self.scenario.mission_speed,
-            nominal_time=float(
-                (self.nominal_path.length - self.scenario.goal_tolerance - self._schedule_start)
-                / self.scenario.mission_speed
-            ),
-        )
+        if not self._lean:
+            self.metrics = EpisodeMetrics(agents=tuple(self.possible_agents), dt=world.dt)
+            self.metrics.start(
+                self._gamma,
+                world=world,
+                paths=self.vessel_paths,
+                mission_speed=self.scenario.mission_speed,
+                nominal_time=float(
+                    (self.nominal_path.length - self.scenario.goal_tolerance - self._schedule_start)
+                    / self.scenario.mission_speed
+                ),
+            )
         self._mission_completed = False
         self._static_vertices, self._static_counts = padded_polygons(
             [o.vertices for o in world.static_obstacles]
@@ -331,7 +336,7 @@ class MarineCASParallelEnv(ParallelEnv):
         self._gamma_dot = np.full(n, self.scenario.mission_speed)
         self._sense_and_communicate()
         observations = self._observations(self.agents)
-        infos = self._infos(self.agents, report=None)
+        infos = self._infos(self.agents, report=None) if not self._lean else self._outcome(None)
         if self.render_mode == "human":
             self.render()
         return observations, infos
@@ -349,7 +354,8 @@ class MarineCASParallelEnv(ParallelEnv):
                 )
             return {}, {}, {}, {}, {}
         world = self._world
-        self._validate_actions(actions)
+        if not self._lean:  # the vector env has checked the whole batch already
+            self._validate_actions(actions)
         for a in self.agents:
             if a in actions:
                 # Saturated to [-1, 1] (np.minimum/maximum: np.clip's values, less call overhead).
@@ -368,23 +374,24 @@ class MarineCASParallelEnv(ParallelEnv):
             np.minimum(report.clearance_obstacle, report.clearance_static), report.clearance_vessel
         )
         cross_track = self._cross_track
-        self.metrics.record_step(
-            collided,
-            report.clearance_obstacle,
-            report.clearance_static,
-            report.clearance_vessel,
-            report.distance_travelled,
-            self._gamma,
-            cross_track,
-            self._alive,
-            kinds=(report.collided_obstacle, report.collided_static, report.collided_vessel),
-            hit_ids=(
-                _ids(report.nearest_obstacle, world.n),
-                _ids(report.nearest_static, world.n),
-                _ids(report.nearest_vessel, world.n),
-            ),
-            time=world.time,
-        )
+        if not self._lean:
+            self.metrics.record_step(
+                collided,
+                report.clearance_obstacle,
+                report.clearance_static,
+                report.clearance_vessel,
+                report.distance_travelled,
+                self._gamma,
+                cross_track,
+                self._alive,
+                kinds=(report.collided_obstacle, report.collided_static, report.collided_vessel),
+                hit_ids=(
+                    _ids(report.nearest_obstacle, world.n),
+                    _ids(report.nearest_static, world.n),
+                    _ids(report.nearest_vessel, world.n),
+                ),
+                time=world.time,
+            )
         terms = weighted_terms(
             reward_terms(
                 gamma_before,
@@ -415,7 +422,8 @@ class MarineCASParallelEnv(ParallelEnv):
         survivors = self._alive & ~terminated
         if survivors.any() and finished[survivors].all():
             self._mission_completed = True
-            self.metrics.complete(world.time)
+            if not self._lean:
+                self.metrics.complete(world.time)
             terminated[:] = True
         truncated = self._steps >= self.max_steps
         self._sense_and_communicate()
@@ -423,7 +431,10 @@ class MarineCASParallelEnv(ParallelEnv):
         rewards = {a: float(total[self._index[a]]) for a in acting}
         terminations = {a: bool(terminated[self._index[a]]) for a in acting}
         truncations = {a: bool(truncated and not terminated[self._index[a]]) for a in acting}
-        infos = self._infos(acting, report=report, terms=terms, clearance=clearance, finished=finished)
+        if self._lean:
+            infos = self._outcome(report, terms, clearance, finished)
+        else:
+            infos = self._infos(acting, report=report, terms=terms, clearance=clearance, finished=finished)
         gone = np.array([terminations[a] or truncations[a] for a in acting])
         if self.config.collision_ends == "agent":
             world.deactivate(collided)
@@ -583,6 +594,54 @@ class MarineCASParallelEnv(ParallelEnv):
         obs = np.clip(obs, layout.low, layout.high).astype(np.float32)
         return {a: obs[self._index[a]] for a in agents}
 
+    def _outcome_basics(
+        self, report: StepReport | None, clearance: FloatArray | None, finished: NDArray[np.bool_] | None
+    ) -> tuple[NDArray[np.int64], FloatArray, NDArray[np.bool_]]:
+        """Collision kind (0 none, 1 obstacle, 2 static, 3 vessel), clearance and finished per craft."""
+        n = self.world.n
+        if report is None:
+            kind = np.zeros(n, dtype=np.int64)
+            clearance = np.full(n, np.inf)
+            finished = self._gamma >= self._path_length - self.scenario.goal_tolerance
+        else:
+            kind = np.where(
+                report.collided_obstacle, 1, np.where(report.collided_static, 2, np.where(report.collided_vessel, 3, 0))
+            )
+        assert clearance is not None and finished is not None
+        return kind, clearance, finished
+
+    def _outcome(
+        self,
+        report: StepReport | None,
+        terms: dict[str, FloatArray] | None = None,
+        clearance: FloatArray | None = None,
+        finished: NDArray[np.bool_] | None = None,
+    ) -> dict[str, dict[str, Any]]:
+        """Lean mode: the scalar entries of the infos as per-craft arrays in ``self.outcome``.
+
+        The values are those of :meth:`_infos` (docs/infos.md), row i for craft ``asc_i``;
+        returns an empty infos dict.
+        """
+        world = self.world
+        kind, clearance, finished = self._outcome_basics(report, clearance, finished)
+        out: dict[str, Any] = {
+            "time": float(world.time),
+            "own_state": np.concatenate([world.eta, world.nu], axis=1),
+            "gamma": self._gamma.copy(),
+            "gamma_dot": self._gamma_dot.copy(),
+            "cross_track": self._cross_track.copy(),
+            "mission_completed": bool(self._mission_completed),
+            "collision": kind > 0,
+            "collision_kind": kind,
+            "clearance": np.asarray(clearance, dtype=float).copy(),
+            "finished": np.asarray(finished, dtype=bool).copy(),
+        }
+        n = world.n
+        for name in REWARD_TERMS:
+            out[f"reward_{name}"] = np.zeros(n) if terms is None else np.asarray(terms[name], dtype=float)
+        self.outcome = out
+        return {}
+
     def _infos(
         self,
         agents: list[str],
@@ -599,15 +658,7 @@ class MarineCASParallelEnv(ParallelEnv):
         assert world is not None
         n = world.n
         capacity = len(self.scenario.dynamic_obstacles)
-        if report is None:
-            kind = np.zeros(n, dtype=np.int64)
-            clearance = np.full(n, np.inf)
-            finished = self._gamma >= self._path_length - self.scenario.goal_tolerance
-        else:
-            kind = np.where(
-                report.collided_obstacle, 1, np.where(report.collided_static, 2, np.where(report.collided_vessel, 3, 0))
-            )
-        assert clearance is not None and finished is not None
+        kind, clearance, finished = self._outcome_basics(report, clearance, finished)
         out: dict[str, dict[str, Any]] = {}
         for a in agents:
             i = self._index[a]

@@ -102,7 +102,7 @@ class MarineCASVectorEnv:
         self.scenario_source = scenario
         # Envs of fixed scenarios are built once; sampled ones at every episode.
         self.envs: list[MarineCASParallelEnv | None] = (
-            [MarineCASParallelEnv(s, **self._env_kwargs) for s in self._fixed]
+            [self._make_env(s) for s in self._fixed]
             if self._fixed is not None
             else [None] * self.num_envs
         )
@@ -122,6 +122,12 @@ class MarineCASVectorEnv:
         self.closed = False
 
     # ------------------------------------------------------------------ episodes
+    def _make_env(self, scenario: Scenario) -> MarineCASParallelEnv:
+        """A lone env in lean mode (no EpisodeMetrics; outcome arrays instead of info dicts)."""
+        env = MarineCASParallelEnv(scenario, **self._env_kwargs)
+        env._lean = True
+        return env
+
     def _start(self, b: int, seed: int | None) -> tuple[dict, dict]:
         """Start env b's next episode: with ``seed`` (a seeded reset) or continuing its generator."""
         env = self.envs[b]
@@ -137,7 +143,7 @@ class MarineCASVectorEnv:
             master = None if env is None else env._master_rng
             if env is not None:
                 env.close()
-            env = MarineCASParallelEnv(scenario, **self._env_kwargs)
+            env = self._make_env(scenario)
             self.envs[b] = env
             if fixed_seed is not None:
                 seed = int(fixed_seed)
@@ -175,9 +181,9 @@ class MarineCASVectorEnv:
         self.agent_mask[:] = False
         per_env: list[dict] = []
         for b in range(self.num_envs):
-            o, inf = self._start(b, None if seeds is None else seeds[b])
+            o, _ = self._start(b, None if seeds is None else seeds[b])
             self._put_obs(obs, self.agent_mask, b, o)
-            per_env.append(inf)
+            per_env.append(self._env(b).outcome)
         self._needs_reset = False
         return obs, self._stack_infos(per_env, self.agent_mask)
 
@@ -273,7 +279,8 @@ class MarineCASVectorEnv:
         for b, env in enumerate(self.envs):
             assert env is not None
             live = env.agents
-            o, r, te, tr, inf = env.step({a: act[b, env._index[a]] for a in live})
+            o, r, te, tr, _ = env.step({a: act[b, env._index[a]] for a in live})
+            inf = env.outcome
             for a, row in o.items():
                 i = env._index[a]
                 obs[b, i] = row
@@ -287,9 +294,9 @@ class MarineCASVectorEnv:
                 final_obs[b] = obs[b]
                 obs[b] = 0.0
                 new_mask[b] = False
-                o, inf0 = self._start(b, None)
+                o, _ = self._start(b, None)
                 self._put_obs(obs, new_mask, b, o)
-                reset_infos[b] = inf0
+                reset_infos[b] = self._env(b).outcome
         self.agent_mask = new_mask
         step_stack = self._stack_infos(step_infos, acted)
         if ended.any():
@@ -316,8 +323,13 @@ class MarineCASVectorEnv:
             obs[b, i] = row
             mask[b, i] = True
 
-    def _stack_infos(self, per_env: list[dict[str, dict[str, Any]]], rows: NDArray[np.bool_]) -> dict[str, Any]:
-        """The lone envs' per-agent infos as arrays with leading (B,) or (B, N) axes.
+    def _env(self, b: int) -> MarineCASParallelEnv:
+        env = self.envs[b]
+        assert env is not None
+        return env
+
+    def _stack_infos(self, per_env: list[dict[str, Any]], rows: NDArray[np.bool_]) -> dict[str, Any]:
+        """The lone envs' outcome arrays (their infos' scalar entries) with (B,) or (B, N) axes.
 
         Rows outside ``rows`` (padding, craft that already ended) are zero / False.
         """
@@ -328,17 +340,13 @@ class MarineCASVectorEnv:
         out["own_state"] = np.zeros((b_count, n, 6))
         out["time"] = np.zeros(b_count)
         out["mission_completed"] = np.zeros(b_count, dtype=bool)
-        keys = AGENT_FLOAT_KEYS + AGENT_BOOL_KEYS + AGENT_INT_KEYS
-        for b, infos in enumerate(per_env):
-            for a, info in infos.items():
-                i = int(a.rsplit("_", 1)[1])
-                if not rows[b, i]:
-                    continue
-                for k in keys:
-                    out[k][b, i] = info[k]
-                out["own_state"][b, i] = info["own_state"]
-                out["time"][b] = info["time"]
-                out["mission_completed"][b] = info["mission_completed"]
+        keys = (*AGENT_FLOAT_KEYS, *AGENT_BOOL_KEYS, *AGENT_INT_KEYS, "own_state")
+        for b, outcome in enumerate(per_env):
+            m = rows[b, : len(outcome["gamma"])]
+            for k in keys:
+                out[k][b, : len(m)][m] = outcome[k][m]
+            out["time"][b] = outcome["time"]
+            out["mission_completed"][b] = outcome["mission_completed"]
         out["agent_mask"] = self.agent_mask.copy()
         out["team_size"] = self.team_sizes.copy()
         return out
