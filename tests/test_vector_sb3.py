@@ -47,35 +47,75 @@ def test_slots_truncation_padding_and_terminal_observation() -> None:
     sb3.close()
 
 
-def test_agent_end_turns_slot_into_padding_then_padding_end() -> None:
-    """collision_ends='agent': an ended craft's slot is padding until its env's next episode."""
-    venv = marine_cas_env.vector_env("paper_fig1", num_envs=1, tracker="kf", max_steps=40, collision_ends="agent")
+def test_padding_end_when_a_larger_team_takes_the_slots() -> None:
+    """Episode 1 has one craft (slots 1, 2 padded), episode 2 three: their first step is padding_end."""
+    small = random_scenario(5, ONE)
+
+    class Alternate:
+        max_team_size = 3
+
+        def __init__(self) -> None:
+            self.calls = 0
+
+        def sample(self, rng):
+            self.calls += 1
+            return small if self.calls % 2 else marine_cas_env.get_scenario("paper_fig1")
+
+    venv = marine_cas_env.vector_env(Alternate(), num_envs=1, tracker="kf", max_steps=2)
     sb3 = SB3VecEnv(venv)
     sb3.reset()
-    env = venv.envs[0]
-    # Drive craft 0 hard to port into its teammate, others straight, until one craft ends.
-    act = np.zeros((3, 2), dtype=np.float32)
-    act[0] = (1.0, 1.0)
-    seen_padding = False
-    for _ in range(40):
-        obs, rew, dones, infos = sb3.step(act)
-        if any(i.get("padding") for i in infos):
-            seen_padding = True
-            s = next(k for k, i in enumerate(infos) if i.get("padding"))
-            assert not dones[s] or infos[s].get("padding_end")
-            assert not obs[s].any() or infos[s].get("padding_end") is not None
-        if venv.episode_counts[0] > 1:
-            break
-    assert env is not None
-    assert seen_padding or venv.episode_counts[0] > 1
+    assert [i["active"] for i in sb3.reset_infos] == [True, False, False]
+    zeros = np.zeros((3, 2), dtype=np.float32)
+    obs, rew, dones, infos = sb3.step(zeros)
+    assert not dones.any() and infos[1]["padding"] and not obs[1:].any()
+    obs, rew, dones, infos = sb3.step(zeros)
+    assert dones.all()
+    assert infos[0]["TimeLimit.truncated"] is True and "padding_end" not in infos[0]
+    for s in (1, 2):
+        assert infos[s]["padding_end"] and infos[s]["TimeLimit.truncated"] is False
+        assert not infos[s]["terminal_observation"].any() and rew[s] == 0.0
+        assert infos[s]["active"] and obs[s].any(), "the new craft's first observation"
+    assert sb3.agent_steps == 2
+    sb3.close()
+
+
+def test_agent_end_while_team_goes_on() -> None:
+    """collision_ends='agent': the ended craft's slot is done once, then padding."""
+    import dataclasses
+    import math
+
+    from marine_cas_env.core.obstacles import ObstacleLeg
+    from marine_cas_env.scenarios.spec import DynamicObstacleSpec
+
+    base = marine_cas_env.get_scenario("paper_fig1_no_obstacles")
+    probe = marine_cas_env.parallel_env(base)
+    probe.reset(seed=0)
+    x, y, psi = probe.world.eta[0, :3]
+    # A moored obstacle 0.5 m ahead of craft 0: it collides at the first step, the others go on.
+    ahead = base.vessels[0].params.radius + 2.0 + 0.5
+    centre = (float(x + ahead * math.cos(psi)), float(y + ahead * math.sin(psi)))
+    obstacle = DynamicObstacleSpec(centre, 0.0, 2.0, (ObstacleLeg(math.inf, 0.0),))
+    scenario = dataclasses.replace(base, dynamic_obstacles=(obstacle,))
+    venv = marine_cas_env.vector_env(scenario, num_envs=1, tracker="truth", collision_ends="agent")
+    sb3 = SB3VecEnv(venv)
+    sb3.reset()
+    zeros = np.zeros((3, 2), dtype=np.float32)
+    obs, rew, dones, infos = sb3.step(zeros)
+    assert dones[0] and infos[0]["collision"] and infos[0]["TimeLimit.truncated"] is False
+    assert not dones[1:].any() and not venv.agent_mask[0, 0] and venv.agent_mask[0, 1:].all()
+    obs, rew, dones, infos = sb3.step(zeros)
+    assert infos[0]["padding"] and not dones[0] and not obs[0].any() and rew[0] == 0.0
+    sb3.close()
 
 
 def test_short_ppo_learn() -> None:
     from stable_baselines3 import PPO
 
     venv = marine_cas_env.vector_env(["paper_fig1", random_scenario(2, ONE)], num_envs=2, tracker="kf", max_steps=10)
+    from stable_baselines3.common.vec_env import VecCheckNan
+
     sb3 = SB3VecEnv(venv)
-    model = PPO("MlpPolicy", sb3, n_steps=16, batch_size=32, n_epochs=1, seed=0, device="cpu",
+    model = PPO("MlpPolicy", VecCheckNan(sb3, raise_exception=True), n_steps=16, batch_size=32, n_epochs=1, seed=0, device="cpu",
                 policy_kwargs={"net_arch": [16]})
     model.learn(total_timesteps=200)
     assert sb3.agent_steps > 0 and model.num_timesteps >= 200

@@ -28,6 +28,13 @@ from marine_cas_env.env.rewards import REWARD_TERMS
 from marine_cas_env.scenarios.spec import Scenario
 from marine_cas_env.vector.samplers import as_sampler, resolve_scenario
 
+try:  # Gymnasium >= 1.1 names the auto-reset modes
+    from gymnasium.vector import AutoresetMode
+
+    _SAME_STEP: Any = AutoresetMode.SAME_STEP
+except ImportError:  # pragma: no cover - older Gymnasium
+    _SAME_STEP = "same_step"
+
 SAMPLER_STREAM = 1
 """Second entropy word of env b's sampler generator: ``default_rng([seed + b, SAMPLER_STREAM])``."""
 
@@ -66,7 +73,7 @@ class MarineCASVectorEnv:
         **config: :class:`~marine_cas_env.env.config.EnvConfig` fields, shared by every env.
     """
 
-    metadata = {"autoreset_mode": "same_step"}
+    metadata: dict[str, Any] = {"autoreset_mode": _SAME_STEP}
 
     def __init__(
         self, scenario: Any = "paper_fig1", num_envs: int = 1, max_agents: int | None = None, **config: Any
