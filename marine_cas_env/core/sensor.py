@@ -124,15 +124,24 @@ class Radar:
 
 
 def static_in_range(
-    vessel_xy: FloatArray, obstacles: Sequence[StaticObstacle], max_range: float
+    vessel_xy: FloatArray,
+    obstacles: Sequence[StaticObstacle],
+    max_range: float,
+    known: NDArray[np.bool_] | None = None,
 ) -> NDArray[np.bool_]:
     """(N, S) mask: is static obstacle s within ``max_range`` of craft n (exact polygon distance)?
 
     A bounding-circle test rules out far obstacles before the exact distance is computed.
+    ``known`` (N, S), optional: pairs already known to be seen; they are not tested again and
+    come back False (the caller ORs the result into ``known``, so the union is unchanged).
     """
     mask = np.zeros((vessel_xy.shape[0], len(obstacles)), dtype=bool)
     for s, obstacle in enumerate(obstacles):
+        if known is not None and known[:, s].all():
+            continue
         near = np.linalg.norm(vessel_xy - obstacle.centroid, axis=1) - obstacle.bounding_radius <= max_range
+        if known is not None:
+            near &= ~known[:, s]
         if np.any(near):
             idx = np.flatnonzero(near)
             mask[idx, s] = polygon_distance(vessel_xy[idx], obstacle.vertices) <= max_range

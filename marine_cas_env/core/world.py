@@ -328,7 +328,9 @@ class World:
         """
         xy = self.eta[:, :2]
         if self.static_obstacles and not self.static_seen.all():
-            self.static_seen |= static_in_range(xy, self.static_obstacles, self.radar.params.max_range)
+            self.static_seen |= static_in_range(
+                xy, self.static_obstacles, self.radar.params.max_range, known=self.static_seen
+            )
         obstacles = self.obstacle_states()
         contacts = self.radar.scan(self.time, xy, obstacles[:, :2], self.fleet.radii, rng)
         return [c if self.active[i] else [] for i, c in enumerate(contacts)]
