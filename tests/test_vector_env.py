@@ -151,13 +151,30 @@ def test_list_sampler_and_files(tmp_path) -> None:
         ({"scenario": []}, "empty"),
         ({"tracker": "nope"}, "tracker"),
         ({"max_agents": 1}, "max_agents"),
-        ({"scenario": lambda rng: None}, "max_agents"),
+        ({"scenario": ScenarioListSampler(["paper_fig1"]), "max_agents": 2}, "max_agents"),
     ],
 )
 def test_bad_construction(kwargs, match) -> None:
     kwargs = {"scenario": "paper_fig1", "num_envs": 2, **kwargs}
     with pytest.raises((ValueError, TypeError), match=match):
         marine_cas_env.vector_env(**kwargs)
+
+
+def test_plain_callable_sampler() -> None:
+    """A callable rng -> Scenario works; N defaults to 6; a larger team is a clear error."""
+    venv = marine_cas_env.vector_env(lambda rng: random_scenario(int(rng.integers(0, 1000)), SMALL), num_envs=2, tracker="kf")
+    assert venv.num_agents == 6
+    obs, _ = venv.reset(seed=0)
+    assert obs.shape == (2, 6, venv.obs_dim)
+    big = RandomScenarioParams(team_size=(3, 3))
+    venv = marine_cas_env.vector_env(lambda rng: random_scenario(1, big), num_envs=1, max_agents=2)
+    with pytest.raises(ValueError, match="max_agents"):
+        venv.reset(seed=0)
+    named = marine_cas_env.vector_env(lambda rng: "imazu_03", num_envs=1, tracker="kf")
+    assert named.reset(seed=0)[0].shape[0] == 1
+    bad = marine_cas_env.vector_env(lambda rng: 42, num_envs=1)
+    with pytest.raises(TypeError, match="Scenario"):
+        bad.reset(seed=0)
 
 
 def test_bad_actions_and_calls() -> None:

@@ -3,9 +3,9 @@
 A *sampler* draws the scenario of each new episode from a :class:`numpy.random.Generator` that
 the vector env owns per env (seeded as docs/vector_env.md §3 says), so a batch is reproducible.
 Anything with a ``sample(rng)`` method, or a plain callable ``f(rng)``, is a sampler; it returns
-a :class:`~marine_cas_env.scenarios.spec.Scenario`, or ``(scenario, seed)`` to also fix the
+a :class:`~marine_cas_env.scenarios.spec.Scenario` (or a name or file path), or ``(scenario, seed)`` to also fix the
 episode's env seed. A sampler tells the largest team it can draw through ``max_team_size``
-(otherwise pass ``max_agents`` to :func:`marine_cas_env.vector_env`).
+(otherwise ``max_agents`` of :func:`marine_cas_env.vector_env`, default 6).
 """
 
 from __future__ import annotations

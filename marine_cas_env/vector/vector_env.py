@@ -15,6 +15,7 @@ sensing, tracking, observations or rewards.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from typing import Any
 
@@ -25,6 +26,7 @@ from numpy.typing import NDArray
 from marine_cas_env.env.config import EnvConfig
 from marine_cas_env.env.parallel_env import MarineCASParallelEnv
 from marine_cas_env.env.rewards import REWARD_TERMS
+from marine_cas_env.scenarios.random_gen import RandomScenarioParams
 from marine_cas_env.scenarios.spec import Scenario
 from marine_cas_env.vector.samplers import as_sampler, resolve_scenario
 
@@ -34,6 +36,9 @@ try:  # Gymnasium >= 1.1 names the auto-reset modes
     _SAME_STEP: Any = AutoresetMode.SAME_STEP
 except ImportError:  # pragma: no cover - older Gymnasium
     _SAME_STEP = "same_step"
+
+DEFAULT_MAX_AGENTS = RandomScenarioParams().team_size[1]
+"""N for a sampler that states no ``max_team_size`` when ``max_agents`` is not given (6)."""
 
 SAMPLER_STREAM = 1
 """Second entropy word of env b's sampler generator: ``default_rng([seed + b, SAMPLER_STREAM])``."""
@@ -68,8 +73,9 @@ class MarineCASVectorEnv:
             (env b runs item ``b % len``), or a sampler (``sample(rng)`` method or callable
             ``rng -> Scenario | (Scenario, seed)``) that draws every episode's scenario.
         num_envs: B >= 1.
-        max_agents: N, the craft rows per env; default the largest team of the fixed scenarios
-            or the sampler's ``max_team_size``. Must be at least that.
+        max_agents: N, the craft rows per env; default the largest team of the fixed scenarios,
+            the sampler's ``max_team_size``, or 6 (the generator's largest team) for a sampler
+            without one. Must be at least the largest team.
         **config: :class:`~marine_cas_env.env.config.EnvConfig` fields, shared by every env.
     """
 
@@ -96,9 +102,7 @@ class MarineCASVectorEnv:
         else:
             largest = getattr(scenario, "max_team_size", None)
             if largest is None and max_agents is None:
-                raise ValueError(
-                    "a sampler without a max_team_size attribute needs max_agents= (the largest team it draws)"
-                )
+                largest = DEFAULT_MAX_AGENTS
         if max_agents is not None:
             if isinstance(max_agents, bool) or not isinstance(max_agents, (int, np.integer)) or max_agents < 1:
                 raise ValueError(f"max_agents must be an integer >= 1, got {max_agents!r}")
@@ -141,11 +145,17 @@ class MarineCASVectorEnv:
         if self._sample is not None:
             drawn = self._sample(self._sampler_rngs[b])
             scenario, fixed_seed = drawn if isinstance(drawn, tuple) else (drawn, None)
+            if isinstance(scenario, (str, os.PathLike)):
+                scenario = resolve_scenario(scenario, "the sampler's scenario")
             if not isinstance(scenario, Scenario):
-                raise TypeError(f"the sampler returned {type(scenario).__name__}, expected a Scenario")
+                raise TypeError(
+                    f"the sampler returned {type(scenario).__name__}, expected a Scenario, a scenario name or "
+                    "file path, or (scenario, seed)"
+                )
             if scenario.n_vessels > self.num_agents:
                 raise ValueError(
-                    f"the sampler drew a team of {scenario.n_vessels} craft, more than max_agents={self.num_agents}"
+                    f"the sampler drew a team of {scenario.n_vessels} craft, more than num_agents={self.num_agents}: "
+                    "pass max_agents= (or give the sampler a max_team_size attribute)"
                 )
             master = None if env is None else env._master_rng
             if env is not None:
