@@ -192,6 +192,14 @@ def test_bad_actions_and_calls() -> None:
     ]:
         with pytest.raises(ValueError, match=match):
             venv.step(bad)
+    mixed = marine_cas_env.vector_env(["paper_fig1", random_scenario(3, RandomScenarioParams(team_size=(1, 1)))], num_envs=2, tracker="kf")
+    mixed.reset(seed=0)
+    act = np.zeros((2, 3, 2))
+    act[1, 1:] = np.nan  # padded rows are ignored
+    mixed.step(act)
+    act[1, 0] = np.nan
+    with pytest.raises(ValueError, match="env 1, row 0"):
+        mixed.step(act)
     with pytest.raises(ValueError, match="seed"):
         venv.reset(seed=-1)
     with pytest.raises(ValueError, match="seed"):

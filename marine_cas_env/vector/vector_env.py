@@ -250,8 +250,9 @@ class MarineCASVectorEnv:
                 f"actions have shape {act.shape}; expected (num_envs, num_agents, 2) = {expected} "
                 "([surge, yaw-rate] in [-1, 1] per craft; padded rows are ignored)"
             )
-        if not np.isfinite(act).all():
-            bad = np.argwhere(~np.isfinite(act))[0]
+        finite = np.isfinite(act).all(axis=-1) | ~self.agent_mask
+        if not finite.all():
+            bad = np.argwhere(~finite)[0]
             raise ValueError(f"actions contain NaN or inf (first at env {bad[0]}, row {bad[1]}); expected finite values in [-1, 1]")
         if self.config.out_of_bounds == "raise":
             live = act[self.agent_mask]
