@@ -14,8 +14,8 @@ CPU time is far less disturbed by other processes than wall time; at least 2 ste
 reset that is not timed, and counts agent-steps as live craft actions. ``--repeats`` rounds
 interleave every configuration of a batch size (and the references), and the table shows
 medians. ``--main-ref`` also times the lone env of another checkout (a subprocess with that
-checkout first on ``PYTHONPATH``), so "the lone env is not slower than main" is a same-run
-ratio. Peak memory: the process's peak resident set (``ru_maxrss``) after each B, largest B
+checkout first on ``PYTHONPATH``, right after this branch's lone env in every round), so "the
+lone env is not slower than main" is a same-run ratio. Peak memory: the process's peak resident set (``ru_maxrss``) after each B, largest B
 last. The leak check steps B=16 for ``--leak-steps`` vector steps twice and reports the
 resident-set change over each half. One process, one core (single-threaded BLAS).
 """
@@ -160,12 +160,15 @@ def main() -> None:
         env.reset(seed=0)
         lone_envs[name] = (env, _draws(env, np.random.default_rng(0)))
     lone_runs: dict[str, list[float]] = {name: [] for name in makers}
-    for _ in range(reps):  # interleaved, so drift hits every case alike
+    main_runs: dict[str, list[float]] = {t: [] for t in trackers}
+    for _ in range(reps):  # interleaved (main's lone env too), so drift hits every case alike
         for name, (env, draws) in lone_envs.items():
             lone_runs[name].append(time_lone(env, draws, args.seconds))
+            if args.main_ref and name in main_runs:
+                main_runs[name].append(main_ref_rate(args.main_ref, name, args.seconds, 1))
     spread_rate = statistics.median(lone_runs.pop("spread"))
     lone = {t: statistics.median(v) for t, v in lone_runs.items()}
-    main_lone = {t: main_ref_rate(args.main_ref, t, args.seconds, reps) for t in trackers} if args.main_ref else {}
+    main_lone = {t: statistics.median(v) for t, v in main_runs.items()} if args.main_ref else {}
     rows: list[tuple[str, int, float, float]] = []
     for b in batches:
         venvs = {}
