@@ -163,8 +163,15 @@ class MarineCASParallelEnv(ParallelEnv):
     }
 
     def __init__(
-        self, scenario: str | Scenario = "paper_fig1", render_mode: str | None = None, **config: Any
+        self,
+        scenario: str | Scenario = "paper_fig1",
+        render_mode: str | None = None,
+        *,
+        _paths: tuple[Path, tuple[Path, ...]] | None = None,
+        **config: Any,
     ) -> None:
+        # ``_paths`` (internal): the scenario's built paths, shared read-only between the envs of
+        # one scenario in a vector env (they depend only on the path and the formation offsets).
         if isinstance(scenario, str):
             scenario = get_scenario(scenario)
         elif not isinstance(scenario, Scenario):
@@ -192,7 +199,7 @@ class MarineCASParallelEnv(ParallelEnv):
         act_space = action_space()
         self.observation_spaces = {a: obs_space for a in self.possible_agents}
         self.action_spaces = {a: act_space for a in self.possible_agents}
-        self._paths = build_paths(self.scenario)
+        self._paths = build_paths(self.scenario) if _paths is None else _paths
         self.nominal_path: Path = self._paths[0]
         self.vessel_paths: tuple[Path, ...] = self._paths[1]
         d = len(self.scenario.dynamic_obstacles)

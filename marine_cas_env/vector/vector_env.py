@@ -113,10 +113,13 @@ class MarineCASVectorEnv:
         self.scenario_source = scenario
         # Envs of fixed scenarios are built once; sampled ones at every episode.
         self.envs: list[MarineCASParallelEnv | None] = (
-            [self._make_env(s) for s in self._fixed]
+            [self._make_env(s) for s in self._fixed[: len(resolved)]]
             if self._fixed is not None
             else [None] * self.num_envs
         )
+        if self._fixed is not None:  # envs of the same scenario share its (read-only) paths
+            for b in range(len(self.envs), self.num_envs):
+                self.envs.append(self._make_env(self._fixed[b], paths=self.envs[b % len(resolved)]._paths))
         probe = self.envs[0] if self.envs[0] is not None else MarineCASParallelEnv("paper_fig1", **self._env_kwargs)
         self.observation_space: spaces.Box = probe.observation_space("asc_0")
         self.action_space: spaces.Box = probe.action_space("asc_0")
@@ -133,9 +136,9 @@ class MarineCASVectorEnv:
         self.closed = False
 
     # ------------------------------------------------------------------ episodes
-    def _make_env(self, scenario: Scenario) -> MarineCASParallelEnv:
+    def _make_env(self, scenario: Scenario, paths: Any = None) -> MarineCASParallelEnv:
         """A lone env in lean mode (no EpisodeMetrics; outcome arrays instead of info dicts)."""
-        env = MarineCASParallelEnv(scenario, **self._env_kwargs)
+        env = MarineCASParallelEnv(scenario, _paths=paths, **self._env_kwargs)
         env._lean = True
         return env
 
