@@ -29,6 +29,7 @@ LAYERS: dict[str, int] = {
     "marine_cas_env.scenarios": 3,
     "marine_cas_env.env": 4,
     "marine_cas_env.marine_cas_v0": 4,
+    "marine_cas_env.vector": 4,
     "marine_cas_env": 4,
     "baselines": 5,
     "training": 6,
