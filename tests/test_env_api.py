@@ -80,6 +80,9 @@ def test_infos_expose_what_a_policy_needs() -> None:
         "reward_collision",
         "reward_near_miss",
         "reward_control_effort",
+        "reward_clearance_polygon",
+        "reward_clearance_vessel",
+        "reward_clearance_teammate",
     }
 
 

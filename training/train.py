@@ -90,6 +90,26 @@ PPO_DEFAULTS: dict[str, Any] = {
 """PPO hyper-parameters used where the config's ``ppo`` section is silent."""
 
 
+def _curriculum_stage(raw: Any) -> CurriculumStage:
+    """One ``scenarios.curriculum`` entry: ``{until, traffic_density, generator?}``."""
+    if not isinstance(raw, Mapping):
+        raise ValueError(f"a curriculum stage must be a mapping, got {raw!r}")
+    bad = sorted(set(raw) - {"until", "traffic_density", "generator"})
+    if bad or "until" not in raw or "traffic_density" not in raw:
+        raise ValueError(
+            f"curriculum stage {dict(raw)!r}: needs 'until' and 'traffic_density', may have "
+            f"'generator'; unknown key(s) {bad}"
+        )
+    generator = raw.get("generator") or {}
+    if not isinstance(generator, Mapping):
+        raise ValueError(f"curriculum stage 'generator' must be a mapping, got {generator!r}")
+    return CurriculumStage(
+        until=float(raw["until"]),
+        traffic_density=tuple(float(x) for x in raw["traffic_density"]),
+        generator=dict(generator),
+    )
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """A parsed and checked training config (see the module docstring for the YAML)."""
@@ -152,12 +172,7 @@ class TrainConfig:
         seed_range = tuple(int(s) for s in scen.get("seed_range", (1_000_000, 2_000_000)))
         if len(seed_range) != 2:
             raise ValueError(f"scenarios.seed_range must be [start, stop], got {scen.get('seed_range')!r}")
-        curriculum = tuple(
-            CurriculumStage(
-                until=float(s["until"]), traffic_density=tuple(float(x) for x in s["traffic_density"])
-            )
-            for s in scen.get("curriculum") or ()
-        )
+        curriculum = tuple(_curriculum_stage(s) for s in scen.get("curriculum") or ())
         sampler = ScenarioSampler(
             seed_range=(seed_range[0], seed_range[1]),
             generator=dict(scen.get("generator") or {}),

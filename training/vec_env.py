@@ -74,16 +74,20 @@ MONITOR_KEYWORDS: tuple[str, ...] = ("is_success", "collision", "agent_steps")
 
 @dataclass(frozen=True)
 class CurriculumStage:
-    """One stage of the traffic-density curriculum.
+    """One stage of the curriculum (traffic density, and optionally any generator range).
 
     Attributes:
         until: the stage applies while training progress (agent-steps done / budget) is below
             this fraction; the last stage also applies beyond it.
         traffic_density: (min, max) dynamic obstacles per km of path in this stage.
+        generator: further :class:`RandomScenarioParams` overrides for this stage (e.g.
+            ``static_count``, ``team_size``, ``static_lateral_extent``), applied over the
+            sampler's own ``generator`` overrides; empty = none.
     """
 
     until: float
     traffic_density: tuple[float, float]
+    generator: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         lo, hi = self.traffic_density
@@ -123,7 +127,9 @@ class ScenarioSampler:
         untils = [s.until for s in self.curriculum]
         if untils != sorted(untils):
             raise ValueError(f"curriculum stages must be sorted by 'until', got {untils}")
-        self.params_at(0.0)  # validates the generator overrides
+        for stage in self.curriculum:  # validates the generator and every stage's overrides
+            self.params_at(max(stage.until - 1e-9, 0.0))
+        self.params_at(0.0)
 
     def params_at(self, progress: float) -> RandomScenarioParams:
         """Generator ranges at training ``progress`` (fraction of the budget done)."""
@@ -135,13 +141,20 @@ class ScenarioSampler:
         params = replace(RandomScenarioParams(), **overrides)
         for stage in self.curriculum:
             if progress < stage.until or stage is self.curriculum[-1]:
-                return replace(params, traffic_density=tuple(float(x) for x in stage.traffic_density))
+                staged = {k: tuple(v) if isinstance(v, list) else v for k, v in stage.generator.items()}
+                unknown = sorted(set(staged) - set(valid))
+                if unknown:
+                    raise ValueError(f"unknown curriculum generator option(s) {unknown}; valid: {valid}")
+                return replace(
+                    params, **staged, traffic_density=tuple(float(x) for x in stage.traffic_density)
+                )
         return params
 
     @property
     def max_team_size(self) -> int:
-        """Largest team the generator can draw."""
-        return int(self.params_at(0.0).team_size[1])
+        """Largest team the generator can draw, over every curriculum stage."""
+        progress = [0.0] + [max(s.until - 1e-9, 0.0) for s in self.curriculum]
+        return max(int(self.params_at(p).team_size[1]) for p in progress)
 
     def sample(self, rng: np.random.Generator, progress: float) -> tuple[Scenario, int]:
         """A training scenario and its env seed, drawn with ``rng`` at training ``progress``."""

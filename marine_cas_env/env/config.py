@@ -37,6 +37,9 @@ class RewardWeights:
         collision: ``-1`` on a step with a collision.
         near_miss: ``-(1 - clearance / d_nm)`` when the clearance to anything is below ``d_nm``.
         control_effort: ``-|a_t - a_{t-1}|^2 / 8`` (action change, in normalised units).
+        clearance_polygon, clearance_vessel, clearance_teammate: ``-(1 - c / d_c)^2`` for the
+            clearance ``c`` to the nearest polygon / non-team vessel / teammate below
+            ``d_c = EnvConfig.clearance_distance``; shaping terms, 0 by default (docs/rewards.md).
     """
 
     progress: float = 1.0
@@ -46,6 +49,9 @@ class RewardWeights:
     collision: float = 50.0
     near_miss: float = 1.0
     control_effort: float = 0.05
+    clearance_polygon: float = 0.0
+    clearance_vessel: float = 0.0
+    clearance_teammate: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -79,6 +85,7 @@ class EnvConfig:
             rate) or ``"raise"``.
         out_of_bounds: finite actions outside [-1, 1]: ``"raise"`` (default) or ``"clip"``.
         near_miss_distance: clearance below which the near-miss penalty applies (m).
+        clearance_distance: clearance below which the ``clearance_*`` shaping terms apply (m).
         max_steps: truncation limit; None = the scenario's.
         dynamics: force every craft's dynamics model (``"kinematic"`` or ``"otter"``); None
             keeps the scenario's.
@@ -96,6 +103,7 @@ class EnvConfig:
     missing_action: str = "hold"
     out_of_bounds: str = "raise"
     near_miss_distance: float = 10.0
+    clearance_distance: float = 30.0
     max_steps: int | None = None
     dynamics: str | None = None
     radar_noise_sigma: float | None = None
@@ -136,6 +144,7 @@ class EnvConfig:
         choice("missing_action", MISSING_ACTION_MODES)
         choice("out_of_bounds", OUT_OF_BOUNDS_MODES)
         number("near_miss_distance", lambda x: x > 0, "a number > 0 (m)")
+        number("clearance_distance", lambda x: x > 0, "a number > 0 (m)")
         if self.max_steps is not None and not (_is_int(self.max_steps) and self.max_steps >= 1):
             fail("max_steps", "None or an integer >= 1")
         choice("dynamics", DYNAMICS_MODELS, optional=True)

@@ -400,6 +400,10 @@ class MarineCASParallelEnv(ParallelEnv):
                 self.config.near_miss_distance,
                 schedule_before,
                 self._schedule(world.time),
+                clearance_polygon=report.clearance_static,
+                clearance_vessel=report.clearance_obstacle,
+                clearance_teammate=report.clearance_vessel,
+                clearance_distance=self.config.clearance_distance,
             ),
             self.config.reward_weights,
         )

@@ -14,6 +14,13 @@ For craft i over one step of length dt (s):
 * ``near_miss = -(1 - c / d_nm)`` for clearance ``c`` to anything (obstacle, polygon,
   teammate) below ``d_nm``, clipped to [-1, 0].
 * ``control_effort = -|a_t - a_{t-1}|^2 / 8`` in normalised action units (in [-1, 0]).
+* ``clearance_polygon = -(1 - c_p / d_c)^2``, ``clearance_vessel = -(1 - c_v / d_c)^2`` and
+  ``clearance_teammate = -(1 - c_t / d_c)^2`` for the clearance ``c_p`` to the nearest static
+  polygon, ``c_v`` to the nearest non-team vessel and ``c_t`` to the nearest teammate (m, the
+  smallest over the step) below the shaping distance ``d_c`` (``EnvConfig.clearance_distance``,
+  30 m by default), else 0; each in [-1, 0]. Unlike ``near_miss`` (one zone for everything,
+  linear) these start far enough out to reward keeping room before a near miss, and each kind
+  has its own weight (all 0 by default: docs/rewards.md).
 
 The reward is ``sum_k w_k term_k`` with the weights of
 :class:`~marine_cas_env.env.config.RewardWeights`; ``infos[agent]["reward_<term>"]`` holds
@@ -37,6 +44,9 @@ REWARD_TERMS = (
     "collision",
     "near_miss",
     "control_effort",
+    "clearance_polygon",
+    "clearance_vessel",
+    "clearance_teammate",
 )
 
 
@@ -54,11 +64,17 @@ def reward_terms(
     near_miss_distance: float,
     schedule_before: FloatArray,
     schedule_after: FloatArray,
+    clearance_polygon: FloatArray | None = None,
+    clearance_vessel: FloatArray | None = None,
+    clearance_teammate: FloatArray | None = None,
+    clearance_distance: float = 30.0,
 ) -> dict[str, FloatArray]:
     """Unweighted terms, each (N,). ``active`` selects the craft counted in the formation spread.
 
     ``schedule_before`` / ``schedule_after``: the coordinated schedule ``gamma_s`` at the start
-    and end of the step (m), ``gamma_s(t) = gamma_s(0) + v_L t``.
+    and end of the step (m), ``gamma_s(t) = gamma_s(0) + v_L t``. ``clearance_polygon``,
+    ``clearance_vessel``, ``clearance_teammate``: (N,) clearance to each kind over the step (m,
+    inf where there is none; None = none at all), shaped below ``clearance_distance`` (m).
     """
     n = gamma_after.shape[0]
     progress = (np.minimum(gamma_after, schedule_after) - np.minimum(gamma_before, schedule_before)) / (
@@ -75,6 +91,12 @@ def reward_terms(
     collision = -collided.astype(float)
     near = -np.clip(1.0 - clearance / near_miss_distance, 0.0, 1.0)
     effort = -np.sum((action - previous_action) ** 2, axis=1) / 8.0
+    by_kind = {
+        "clearance_polygon": clearance_polygon,
+        "clearance_vessel": clearance_vessel,
+        "clearance_teammate": clearance_teammate,
+    }
+    shaped = {name: clearance_shaping(c, clearance_distance, n) for name, c in by_kind.items()}
     return {
         "progress": progress,
         "cross_track": cross,
@@ -83,7 +105,19 @@ def reward_terms(
         "collision": collision,
         "near_miss": near,
         "control_effort": effort,
+        **shaped,
     }
+
+
+def clearance_shaping(clearance: FloatArray | None, distance: float, n: int) -> FloatArray:
+    """``-(1 - c / d)^2`` for clearance ``c < d`` (m), else 0; (n,) zeros when ``clearance`` is None.
+
+    A collision (``c <= 0``) gives -1, the floor; ``inf`` (nothing of that kind) gives 0.
+    """
+    if clearance is None:
+        return np.zeros(n)
+    gap = np.clip(1.0 - np.asarray(clearance, dtype=float) / distance, 0.0, 1.0)
+    return -(gap**2)
 
 
 def weighted_terms(terms: dict[str, FloatArray], weights: RewardWeights) -> dict[str, FloatArray]:
