@@ -22,6 +22,7 @@ said otherwise; defaults in :class:`TrainConfig`)::
     ppo: {learning_rate: 3.0e-4, n_steps: 256, batch_size: 512, ..., policy_kwargs: {net_arch: [64, 64]}}
     checkpoint: {every_agent_steps: 100000, keep: 3}
     evaluation: {every_agent_steps: 200000, seeds: [900000, 900001], env: {}}
+    init_from: {checkpoint: ppo_small, log_std: -1.0}   # optional warm start (training/warm_start.py)
 
 Training seeds (``scenarios.seed_range``) and the held-out evaluation seeds
 (``evaluation.seeds``, used by the periodic evaluation callback) are checked with
@@ -70,6 +71,7 @@ from training.vec_env import (
     ScenarioSampler,
     unwrap_multi_agent,
 )
+from training.warm_start import WarmStart, apply_warm_start
 
 CHECKPOINT_PREFIX = "step_"
 STATE_FILE = "state.json"
@@ -130,6 +132,7 @@ class TrainConfig:
     eval_every: int = 0
     eval_seeds: tuple[int, ...] = ()
     eval_env: dict[str, Any] = field(default_factory=dict)
+    init_from: WarmStart | None = None
     raw: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
@@ -154,6 +157,7 @@ class TrainConfig:
             "ppo",
             "checkpoint",
             "evaluation",
+            "init_from",
         }
         unknown = sorted(set(raw) - known)
         if unknown:
@@ -203,6 +207,7 @@ class TrainConfig:
             eval_every=int(ev.get("every_agent_steps", 0)),
             eval_seeds=eval_seeds,
             eval_env=dict(ev.get("env") or {}),
+            init_from=None if raw.get("init_from") is None else WarmStart.from_raw(raw["init_from"]),
             raw=dict(raw),
         )
         cfg.check()
@@ -581,6 +586,7 @@ def train(
         return {**summary, "resumed_from": str(latest), "note": "budget already reached"}
 
     venv = _make_venv(cfg, out, segment, start_agent_steps, latest / "vecnormalize.pkl" if latest else None)
+    warm_record: dict[str, Any] | None = None
     try:
         if latest is not None:
             model = PPO.load(
@@ -597,6 +603,8 @@ def train(
                 tensorboard_log=str(out / "tb"),
                 **cfg.ppo,
             )
+            if cfg.init_from is not None:
+                warm_record = apply_warm_start(cfg.init_from, model, venv)
         model.set_logger(agent_step_logger(out / "tb" / f"{cfg.name}_{segment}", lambda: unwrap_multi_agent(venv).agent_steps))
         t0 = time.time()
         callback = make_training_callback(
@@ -633,6 +641,7 @@ def train(
     summary = {
         "name": cfg.name,
         "agent_steps": agent_steps,
+        "init_from": warm_record,
         "segment": segment,
         "segment_agent_steps": done,
         "segment_learn_wall_s": learn_s,
