@@ -83,6 +83,7 @@ def test_infos_expose_what_a_policy_needs() -> None:
         "reward_clearance_polygon",
         "reward_clearance_vessel",
         "reward_clearance_teammate",
+        "reward_speed",
     }
 
 

@@ -88,3 +88,11 @@ def test_bad_clearance_distance(bad: object) -> None:
 def test_bad_clearance_weight() -> None:
     with pytest.raises(ValueError, match="clearance_vessel"):
         parallel_env("paper_fig1", reward_weights={"clearance_vessel": -1.0})
+
+
+def test_speed_term_values() -> None:
+    # v_L = 1.5 m/s, dt = 1 s: on speed 0, twice the speed or stopped -1, half speed -0.5.
+    t = _terms(gamma_before=np.zeros(3), gamma_after=np.array([1.5, 3.0, 0.75]))
+    np.testing.assert_allclose(t["speed"], [0.0, -1.0, -0.5])
+    t = _terms(gamma_before=np.zeros(3), gamma_after=np.array([0.0, 6.0, -1.0]))
+    np.testing.assert_allclose(t["speed"], [-1.0, -1.0, -1.0])

@@ -320,17 +320,20 @@ def test_ppo_policy_rejects_mismatched_observations(tmp_path: Path) -> None:
 # --------------------------------------------------------------------------- shipped policy
 
 
-def test_shipped_checkpoint_reproduces_recorded_metrics() -> None:
-    from training.ppo_policy import METRICS_FILE, run_checkpoint_episode
+@pytest.mark.parametrize("name", ["ppo_small", "ppo_team"])
+def test_shipped_checkpoint_reproduces_recorded_metrics(name: str) -> None:
+    from training.ppo_policy import METRICS_FILE, run_checkpoint_episode, shipped_checkpoints
 
-    recorded = json.loads((SHIPPED / METRICS_FILE).read_text())
+    shipped = REPO / "training" / "checkpoints" / name
+    assert shipped_checkpoints()[name] == shipped  # registered: ppo:NAME works from a wheel too
+    recorded = json.loads((shipped / METRICS_FILE).read_text())
     assert len(recorded["episodes"]) == 2
-    assert (SHIPPED / "training_curve.png").is_file() and (SHIPPED / "normalizer.json").is_file()
-    assert not (SHIPPED / "vecnormalize.pkl").exists()  # nothing shipped is a pickle
-    shipped_config = yaml.safe_load((SHIPPED / "config.yaml").read_text())
-    assert shipped_config == yaml.safe_load((REPO / "training" / "configs" / "ppo_small.yaml").read_text())
+    assert (shipped / "training_curve.png").is_file() and (shipped / "normalizer.json").is_file()
+    assert not (shipped / "vecnormalize.pkl").exists()  # nothing shipped is a pickle
+    shipped_config = yaml.safe_load((shipped / "config.yaml").read_text())
+    assert shipped_config == yaml.safe_load((REPO / "training" / "configs" / f"{name}.yaml").read_text())
     for episode in recorded["episodes"]:
-        replay = run_checkpoint_episode(SHIPPED, episode["suite"], episode["episode_id"])  # the safe format
+        replay = run_checkpoint_episode(shipped, episode["suite"], episode["episode_id"])  # the safe format
         assert replay["env_seed"] == episode["env_seed"]
         got, want = replay["metrics"], episode["metrics"]
         for key in ("collisions", "collided_agents", "mission_completed", "steps"):

@@ -40,6 +40,8 @@ class RewardWeights:
         clearance_polygon, clearance_vessel, clearance_teammate: ``-(1 - c / d_c)^2`` for the
             clearance ``c`` to the nearest polygon / non-team vessel / teammate below
             ``d_c = EnvConfig.clearance_distance``; shaping terms, 0 by default (docs/rewards.md).
+        speed: ``-min(|dgamma/dt - v_L| / v_L, 1)``: speed along the path against the mission
+            speed; a shaping term, 0 by default (docs/rewards.md).
     """
 
     progress: float = 1.0
@@ -52,6 +54,7 @@ class RewardWeights:
     clearance_polygon: float = 0.0
     clearance_vessel: float = 0.0
     clearance_teammate: float = 0.0
+    speed: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):

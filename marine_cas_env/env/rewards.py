@@ -21,6 +21,9 @@ For craft i over one step of length dt (s):
   30 m by default), else 0; each in [-1, 0]. Unlike ``near_miss`` (one zone for everything,
   linear) these start far enough out to reward keeping room before a near miss, and each kind
   has its own weight (all 0 by default: docs/rewards.md).
+* ``speed = -min(|dgamma_i/dt - v_L| / v_L, 1)``: the craft's speed along the path against the
+  mission speed, in [-1, 0] (0 by default: docs/rewards.md). Unlike ``schedule``, which stops
+  growing 50 m from the schedule, it tells a craft far ahead or behind which way to change speed.
 
 The reward is ``sum_k w_k term_k`` with the weights of
 :class:`~marine_cas_env.env.config.RewardWeights`; ``infos[agent]["reward_<term>"]`` holds
@@ -47,6 +50,7 @@ REWARD_TERMS = (
     "clearance_polygon",
     "clearance_vessel",
     "clearance_teammate",
+    "speed",
 )
 
 
@@ -97,6 +101,8 @@ def reward_terms(
         "clearance_teammate": clearance_teammate,
     }
     shaped = {name: clearance_shaping(c, clearance_distance, n) for name, c in by_kind.items()}
+    gamma_rate = (gamma_after - gamma_before) / dt
+    speed = -np.minimum(np.abs(gamma_rate - mission_speed) / mission_speed, 1.0)
     return {
         "progress": progress,
         "cross_track": cross,
@@ -106,6 +112,7 @@ def reward_terms(
         "near_miss": near,
         "control_effort": effort,
         **shaped,
+        "speed": speed,
     }
 
 

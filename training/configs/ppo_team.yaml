@@ -7,16 +7,16 @@
 name: ppo_team
 algorithm: PPO
 seed: 12
-budget_agent_steps: 400000
+budget_agent_steps: 330000
 n_envs: 8
 n_processes: 1
 max_agents: 6
 torch_threads: 1
 init_from:
   checkpoint: ppo_small
-  # ppo_small's learned log std (-1.9 / -2.1) leaves PPO's clipped steps too small to move its
-  # mean speed within this budget; a wider Gaussian lets the mean move faster.
-  log_std: -0.7
+  # ppo_small's learned log std (-1.9 / -2.1) leaves PPO's clipped steps small; a wider
+  # Gaussian lets its mean speed move within this budget.
+  log_std: -1.0
 scenarios:
   # Generator and env seeds: disjoint from ppo_small's [1,000,000, 2,000,000), from the held-out
   # seeds (2,900,000 and up) and from the evaluation block range(10000, 30000).
@@ -40,8 +40,10 @@ env:
     progress: 1.0
     cross_track: 0.2
     formation: 0.2
-    # Stronger than the default 0.2: the inherited policy sails at twice the mission speed.
+    # Stronger than the default 0.2: the inherited policy sails at twice the mission speed, and
+    # the speed term tells it which way to change even when it is more than 50 m off the schedule.
     schedule: 0.5
+    speed: 0.5
     collision: 100.0
     near_miss: 1.0
     control_effort: 0.05
@@ -60,7 +62,7 @@ ppo:
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
-  policy_kwargs: {net_arch: [64, 64], log_std_init: -0.7}
+  policy_kwargs: {net_arch: [64, 64], log_std_init: -1.0}
 checkpoint: {every_agent_steps: 50000, keep: 20}
 evaluation:
   # Held-out generator seeds: outside the training range and the evaluation block.
