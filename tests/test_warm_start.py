@@ -66,6 +66,8 @@ def test_architecture_mismatch_is_named() -> None:
         ({"checkpoint": "ppo_small", "log_std": "big"}, "log_std"),
         ({"checkpoint": "ppo_small", "obs_count": 0}, "obs_count"),
         (3, "checkpoint name/folder or a mapping"),
+        ({"checkpoint": "ppo_small", "reset_action_rows": [-1]}, "reset_action_rows"),
+        ({"checkpoint": "ppo_small", "reset_action_rows": "0"}, "reset_action_rows"),
     ],
 )
 def test_bad_init_from(raw: object, match: str) -> None:
@@ -76,3 +78,17 @@ def test_bad_init_from(raw: object, match: str) -> None:
 def test_unknown_checkpoint_lists_the_shipped_ones(tmp_path: object) -> None:
     with pytest.raises(FileNotFoundError, match="shipped: .*ppo_small"):
         WarmStart("no_such_policy").folder()
+
+
+def test_reset_action_rows_zero_that_mean_only() -> None:
+    model, venv = _model([64, 64])
+    apply_warm_start(WarmStart("ppo_small", reset_action_rows=(0,)), model, venv)
+    reference, _ = _model([64, 64])
+    apply_warm_start(WarmStart("ppo_small"), reference, venv)
+    obs = np.random.default_rng(1).normal(size=(4, 92)).astype(np.float32)
+    ours, _ = model.predict(obs, deterministic=True)
+    theirs, _ = reference.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(ours[:, 0], 0.0)  # surge mean 0 everywhere: half the speed limit
+    np.testing.assert_array_equal(ours[:, 1], theirs[:, 1])  # yaw unchanged
+    with pytest.raises(ValueError, match="has 2 components"):
+        apply_warm_start(WarmStart("ppo_small", reset_action_rows=(2,)), model, venv)

@@ -5,6 +5,7 @@ A config may name a checkpoint to start from instead of random weights::
     init_from:
       checkpoint: ppo_small        # a shipped name (training/checkpoints/NAME) or a folder
       log_std: -1.0                # optional: reset the Gaussian's log std (more exploration)
+      reset_action_rows: [0]       # optional: zero these rows of action_net (0 = surge, 1 = yaw)
       obs_count: 100000            # optional: weight of the loaded observation statistics
 
 What is loaded, and how (nothing is unpickled; ``docs/checkpoints.md``):
@@ -17,6 +18,12 @@ What is loaded, and how (nothing is unpickled; ``docs/checkpoints.md``):
 * the observation normaliser from ``normalizer.json`` (mean and variance), given the running
   count ``obs_count`` (default 1e5 observations) so that new observations move it gradually.
   The reward normaliser starts fresh: the run's reward may differ from the checkpoint's.
+
+``reset_action_rows`` zeroes the chosen output rows of the actor (weights and bias of
+``action_net``), so those action means start at 0 for every state while the hidden layers keep
+what they learnt. Use it when the checkpoint saturates an action: a mean far beyond the action
+bound gives clipped, identical actions for every sample, hence no learning signal. (ppo_small's
+surge mean lies beyond +1, full speed; 0 is half the speed limit, near the mission speed.)
 
 The optimiser state is not loaded (Adam starts fresh with the run's learning rate). A resumed
 run (``--resume``) ignores ``init_from``: it continues from its own newest checkpoint.
@@ -44,12 +51,14 @@ class WarmStart:
     Attributes:
         checkpoint: a shipped checkpoint name or a checkpoint folder (holding ``model.zip``).
         log_std: if set, every entry of the policy's ``log_std`` is reset to this value.
+        reset_action_rows: rows of ``action_net`` (action components) set to zero.
         obs_count: running count given to the loaded observation statistics (> 0).
     """
 
     checkpoint: str
     log_std: float | None = None
     obs_count: float = 1.0e5
+    reset_action_rows: tuple[int, ...] = ()
 
     @classmethod
     def from_raw(cls, raw: Any) -> WarmStart:
@@ -62,11 +71,18 @@ class WarmStart:
             raw = {"checkpoint": raw}
         if not isinstance(raw, Mapping):
             raise ValueError(f"init_from must be a checkpoint name/folder or a mapping, got {raw!r}")
-        bad = sorted(set(raw) - {"checkpoint", "log_std", "obs_count"})
+        bad = sorted(set(raw) - {"checkpoint", "log_std", "obs_count", "reset_action_rows"})
         if bad or "checkpoint" not in raw:
             raise ValueError(
-                f"init_from {dict(raw)!r}: needs 'checkpoint', may have 'log_std', 'obs_count'; unknown {bad}"
+                f"init_from {dict(raw)!r}: needs 'checkpoint', may have 'log_std', 'obs_count', "
+                f"'reset_action_rows'; unknown {bad}"
             )
+        rows = raw.get("reset_action_rows") or []
+        if not (
+            isinstance(rows, (list, tuple))
+            and all(isinstance(r, int) and not isinstance(r, bool) and r >= 0 for r in rows)
+        ):
+            raise ValueError(f"init_from.reset_action_rows must be a list of action indices >= 0, got {rows!r}")
         log_std = raw.get("log_std")
         if log_std is not None and not (isinstance(log_std, (int, float)) and -10.0 <= float(log_std) <= 2.0):
             raise ValueError(f"init_from.log_std must be a number in [-10, 2], got {log_std!r}")
@@ -77,6 +93,7 @@ class WarmStart:
             checkpoint=str(raw["checkpoint"]),
             log_std=None if log_std is None else float(log_std),
             obs_count=float(count),
+            reset_action_rows=tuple(sorted(set(rows))),
         )
 
     def folder(self) -> Path:
@@ -147,10 +164,24 @@ def apply_warm_start(warm: WarmStart, model: Any, venv: Any) -> dict[str, Any]:
             f"missing {missing}, unexpected {extra}, shapes {shapes}"
         )
     model.policy.load_state_dict(tensors, strict=True)
+    n_actions = int(model.policy.action_net.weight.shape[0])
+    if any(r >= n_actions for r in warm.reset_action_rows):
+        raise ValueError(
+            f"init_from.reset_action_rows {list(warm.reset_action_rows)}: the action has {n_actions} components"
+        )
+    with torch.no_grad():
+        for r in warm.reset_action_rows:
+            model.policy.action_net.weight[r].zero_()
+            model.policy.action_net.bias[r].zero_()
     if warm.log_std is not None:
         with torch.no_grad():
             model.policy.log_std.fill_(warm.log_std)
-    record: dict[str, Any] = {"checkpoint": str(folder), "log_std": warm.log_std, "normalizer": None}
+    record: dict[str, Any] = {
+        "checkpoint": str(folder),
+        "log_std": warm.log_std,
+        "reset_action_rows": list(warm.reset_action_rows),
+        "normalizer": None,
+    }
     norm_file = folder / NORMALIZER_JSON
     if isinstance(venv, MaskedVecNormalize) and venv.norm_obs and norm_file.is_file():
         normalizer = ObservationNormalizer.from_json(norm_file)

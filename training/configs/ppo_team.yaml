@@ -7,15 +7,20 @@
 name: ppo_team
 algorithm: PPO
 seed: 12
-budget_agent_steps: 330000
+budget_agent_steps: 300000
 n_envs: 8
 n_processes: 1
 max_agents: 6
 torch_threads: 1
 init_from:
   checkpoint: ppo_small
+  # ppo_small's surge mean lies beyond +1 (full speed, twice the mission speed): every sample is
+  # clipped to the same action, so PPO gets no signal to slow down. Zeroing the surge output row
+  # starts it at half the speed limit (near the mission speed) for every state; the hidden layers
+  # and the yaw output keep what ppo_small learnt.
+  reset_action_rows: [0]
   # ppo_small's learned log std (-1.9 / -2.1) leaves PPO's clipped steps small; a wider
-  # Gaussian lets its mean speed move within this budget.
+  # Gaussian lets the surge output be learnt again within this budget.
   log_std: -1.0
 scenarios:
   # Generator and env seeds: disjoint from ppo_small's [1,000,000, 2,000,000), from the held-out
