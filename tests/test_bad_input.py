@@ -117,7 +117,7 @@ def test_unknown_config_key_and_scenario() -> None:
     with pytest.raises(TypeError, match="unknown env config option"):
         parallel_env("paper_fig1", trackr="kf")
     with pytest.raises(TypeError, match="unknown reward weight"):
-        parallel_env("paper_fig1", reward_weights={"speed": 1.0})
+        parallel_env("paper_fig1", reward_weights={"sped": 1.0})
     with pytest.raises(ValueError, match="unknown scenario 'nowhere'; expected one of"):
         parallel_env("nowhere")
     with pytest.raises(ValueError, match="render_mode"):
