@@ -1,9 +1,15 @@
-# The shipped ppo_team run: ppo_small's policy (MLP 64x64, shared by every craft) fine-tuned on
-# the mission as the benchmark now scores it: progress only up to the coordinated schedule, a
-# schedule term, and clearance shaping per kind (docs/rewards.md). It starts from the shipped
-# ppo_small checkpoint (init_from; training/configs/ppo_small.yaml reproduces that one in about
-# 30 minutes), so the two runs together stay within 90 minutes on 2 CPU cores.
+# ppo_team: ppo_small's policy (MLP 64x64, shared by every craft) fine-tuned on the mission as
+# the benchmark now scores it: progress only up to the coordinated schedule, a stronger
+# schedule term, a speed term and clearance shaping per kind (docs/rewards.md), with a
+# clutter / team-size / traffic curriculum. It starts from the shipped ppo_small checkpoint
+# (init_from; training/configs/ppo_small.yaml reproduces that one in about 30 minutes), so the
+# two runs together stay within 90 minutes on 2 CPU cores (this one: 300k agent-steps, 16.5 min).
 # One env process, torch on one thread (the machine is shared).
+#
+# NOT SHIPPED. It sails at the mission speed (speed ratio 1.04, time ratio 0.99 on the 48-episode
+# held-out dev set, generator seeds 2900100-2900147), but collides in 71 % of those episodes
+# against ppo_small's 35 % (ppo_small at twice the mission speed meets 2.1 risk encounters per
+# episode, this one 3.4). Avoidance is not learnt within this budget.
 name: ppo_team
 algorithm: PPO
 seed: 12
