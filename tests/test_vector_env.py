@@ -8,6 +8,7 @@ import pytest
 import marine_cas_env
 from marine_cas_env.scenarios.random_gen import RandomScenarioParams, random_scenario
 from marine_cas_env.vector import RandomScenarioSampler, ScenarioListSampler
+from marine_cas_env.vector.vector_env import AGENT_BOOL_KEYS, AGENT_FLOAT_KEYS, AGENT_INT_KEYS
 
 SMALL = RandomScenarioParams(team_size=(1, 4), path_length=(200, 400))
 
@@ -40,9 +41,17 @@ def _compare(scenarios: list, seed: int, steps: int, **config) -> int:
         act = rng.uniform(-1, 1, (venv.num_envs, venv.num_agents, 2)).astype(np.float32)
         vobs, vrew, vterm, vtrunc, vinfo = venv.step(act)
         for b, env in enumerate(lone):
-            o, r, te, tr, _ = env.step({a: act[b, env._index[a]] for a in env.agents})
+            o, r, te, tr, linfo = env.step({a: act[b, env._index[a]] for a in env.agents})
             ended = not env.agents
             got_obs = vinfo["final_obs"][b] if ended else vobs[b]
+            got_info = vinfo["final_info"] if ended else vinfo
+            for a, info in linfo.items():
+                i = env._index[a]
+                for key in (*AGENT_FLOAT_KEYS, *AGENT_BOOL_KEYS, *AGENT_INT_KEYS):
+                    assert got_info[key][b, i] == info[key], f"step {t}, env {b}, {a}: info {key}"
+                assert np.array_equal(got_info["own_state"][b, i], info["own_state"])
+                assert got_info["time"][b] == info["time"]
+                assert got_info["mission_completed"][b] == info["mission_completed"]
             assert vinfo["_final_obs"][b] == ended, f"step {t}, env {b}: auto-reset flag"
             for a in o:
                 i = env._index[a]
@@ -142,13 +151,30 @@ def test_list_sampler_and_files(tmp_path) -> None:
         ({"scenario": []}, "empty"),
         ({"tracker": "nope"}, "tracker"),
         ({"max_agents": 1}, "max_agents"),
-        ({"scenario": lambda rng: None}, "max_agents"),
+        ({"scenario": ScenarioListSampler(["paper_fig1"]), "max_agents": 2}, "max_agents"),
     ],
 )
 def test_bad_construction(kwargs, match) -> None:
     kwargs = {"scenario": "paper_fig1", "num_envs": 2, **kwargs}
     with pytest.raises((ValueError, TypeError), match=match):
         marine_cas_env.vector_env(**kwargs)
+
+
+def test_plain_callable_sampler() -> None:
+    """A callable rng -> Scenario works; N defaults to 6; a larger team is a clear error."""
+    venv = marine_cas_env.vector_env(lambda rng: random_scenario(int(rng.integers(0, 1000)), SMALL), num_envs=2, tracker="kf")
+    assert venv.num_agents == 6
+    obs, _ = venv.reset(seed=0)
+    assert obs.shape == (2, 6, venv.obs_dim)
+    big = RandomScenarioParams(team_size=(3, 3))
+    venv = marine_cas_env.vector_env(lambda rng: random_scenario(1, big), num_envs=1, max_agents=2)
+    with pytest.raises(ValueError, match="max_agents"):
+        venv.reset(seed=0)
+    named = marine_cas_env.vector_env(lambda rng: "imazu_03", num_envs=1, tracker="kf")
+    assert named.reset(seed=0)[0].shape[0] == 1
+    bad = marine_cas_env.vector_env(lambda rng: 42, num_envs=1)
+    with pytest.raises(TypeError, match="Scenario"):
+        bad.reset(seed=0)
 
 
 def test_bad_actions_and_calls() -> None:
@@ -166,6 +192,14 @@ def test_bad_actions_and_calls() -> None:
     ]:
         with pytest.raises(ValueError, match=match):
             venv.step(bad)
+    mixed = marine_cas_env.vector_env(["paper_fig1", random_scenario(3, RandomScenarioParams(team_size=(1, 1)))], num_envs=2, tracker="kf")
+    mixed.reset(seed=0)
+    act = np.zeros((2, 3, 2))
+    act[1, 1:] = np.nan  # padded rows are ignored
+    mixed.step(act)
+    act[1, 0] = np.nan
+    with pytest.raises(ValueError, match="env 1, row 0"):
+        mixed.step(act)
     with pytest.raises(ValueError, match="seed"):
         venv.reset(seed=-1)
     with pytest.raises(ValueError, match="seed"):

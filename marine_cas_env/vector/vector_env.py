@@ -15,6 +15,7 @@ sensing, tracking, observations or rewards.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from typing import Any
 
@@ -25,8 +26,19 @@ from numpy.typing import NDArray
 from marine_cas_env.env.config import EnvConfig
 from marine_cas_env.env.parallel_env import MarineCASParallelEnv
 from marine_cas_env.env.rewards import REWARD_TERMS
+from marine_cas_env.scenarios.random_gen import RandomScenarioParams
 from marine_cas_env.scenarios.spec import Scenario
 from marine_cas_env.vector.samplers import as_sampler, resolve_scenario
+
+try:  # Gymnasium >= 1.1 names the auto-reset modes
+    from gymnasium.vector import AutoresetMode
+
+    _SAME_STEP: Any = AutoresetMode.SAME_STEP
+except ImportError:  # pragma: no cover - older Gymnasium
+    _SAME_STEP = "same_step"
+
+DEFAULT_MAX_AGENTS = RandomScenarioParams().team_size[1]
+"""N for a sampler that states no ``max_team_size`` when ``max_agents`` is not given (6)."""
 
 SAMPLER_STREAM = 1
 """Second entropy word of env b's sampler generator: ``default_rng([seed + b, SAMPLER_STREAM])``."""
@@ -61,12 +73,13 @@ class MarineCASVectorEnv:
             (env b runs item ``b % len``), or a sampler (``sample(rng)`` method or callable
             ``rng -> Scenario | (Scenario, seed)``) that draws every episode's scenario.
         num_envs: B >= 1.
-        max_agents: N, the craft rows per env; default the largest team of the fixed scenarios
-            or the sampler's ``max_team_size``. Must be at least that.
+        max_agents: N, the craft rows per env; default the largest team of the fixed scenarios,
+            the sampler's ``max_team_size``, or 6 (the generator's largest team) for a sampler
+            without one. Must be at least the largest team.
         **config: :class:`~marine_cas_env.env.config.EnvConfig` fields, shared by every env.
     """
 
-    metadata = {"autoreset_mode": "same_step"}
+    metadata: dict[str, Any] = {"autoreset_mode": _SAME_STEP}
 
     def __init__(
         self, scenario: Any = "paper_fig1", num_envs: int = 1, max_agents: int | None = None, **config: Any
@@ -89,9 +102,7 @@ class MarineCASVectorEnv:
         else:
             largest = getattr(scenario, "max_team_size", None)
             if largest is None and max_agents is None:
-                raise ValueError(
-                    "a sampler without a max_team_size attribute needs max_agents= (the largest team it draws)"
-                )
+                largest = DEFAULT_MAX_AGENTS
         if max_agents is not None:
             if isinstance(max_agents, bool) or not isinstance(max_agents, (int, np.integer)) or max_agents < 1:
                 raise ValueError(f"max_agents must be an integer >= 1, got {max_agents!r}")
@@ -102,10 +113,13 @@ class MarineCASVectorEnv:
         self.scenario_source = scenario
         # Envs of fixed scenarios are built once; sampled ones at every episode.
         self.envs: list[MarineCASParallelEnv | None] = (
-            [MarineCASParallelEnv(s, **self._env_kwargs) for s in self._fixed]
+            [self._make_env(s) for s in self._fixed[: len(resolved)]]
             if self._fixed is not None
             else [None] * self.num_envs
         )
+        if self._fixed is not None:  # envs of the same scenario share its (read-only) paths
+            for b in range(len(self.envs), self.num_envs):
+                self.envs.append(self._make_env(self._fixed[b], paths=self.envs[b % len(resolved)]._paths))
         probe = self.envs[0] if self.envs[0] is not None else MarineCASParallelEnv("paper_fig1", **self._env_kwargs)
         self.observation_space: spaces.Box = probe.observation_space("asc_0")
         self.action_space: spaces.Box = probe.action_space("asc_0")
@@ -122,22 +136,34 @@ class MarineCASVectorEnv:
         self.closed = False
 
     # ------------------------------------------------------------------ episodes
+    def _make_env(self, scenario: Scenario, paths: Any = None) -> MarineCASParallelEnv:
+        """A lone env in lean mode (no EpisodeMetrics; outcome arrays instead of info dicts)."""
+        env = MarineCASParallelEnv(scenario, _paths=paths, **self._env_kwargs)
+        env._lean = True
+        return env
+
     def _start(self, b: int, seed: int | None) -> tuple[dict, dict]:
         """Start env b's next episode: with ``seed`` (a seeded reset) or continuing its generator."""
         env = self.envs[b]
         if self._sample is not None:
             drawn = self._sample(self._sampler_rngs[b])
             scenario, fixed_seed = drawn if isinstance(drawn, tuple) else (drawn, None)
+            if isinstance(scenario, (str, os.PathLike)):
+                scenario = resolve_scenario(scenario, "the sampler's scenario")
             if not isinstance(scenario, Scenario):
-                raise TypeError(f"the sampler returned {type(scenario).__name__}, expected a Scenario")
+                raise TypeError(
+                    f"the sampler returned {type(scenario).__name__}, expected a Scenario, a scenario name or "
+                    "file path, or (scenario, seed)"
+                )
             if scenario.n_vessels > self.num_agents:
                 raise ValueError(
-                    f"the sampler drew a team of {scenario.n_vessels} craft, more than max_agents={self.num_agents}"
+                    f"the sampler drew a team of {scenario.n_vessels} craft, more than num_agents={self.num_agents}: "
+                    "pass max_agents= (or give the sampler a max_team_size attribute)"
                 )
             master = None if env is None else env._master_rng
             if env is not None:
                 env.close()
-            env = MarineCASParallelEnv(scenario, **self._env_kwargs)
+            env = self._make_env(scenario)
             self.envs[b] = env
             if fixed_seed is not None:
                 seed = int(fixed_seed)
@@ -175,9 +201,9 @@ class MarineCASVectorEnv:
         self.agent_mask[:] = False
         per_env: list[dict] = []
         for b in range(self.num_envs):
-            o, inf = self._start(b, None if seeds is None else seeds[b])
+            o, _ = self._start(b, None if seeds is None else seeds[b])
             self._put_obs(obs, self.agent_mask, b, o)
-            per_env.append(inf)
+            per_env.append(self._env(b).outcome)
         self._needs_reset = False
         return obs, self._stack_infos(per_env, self.agent_mask)
 
@@ -227,8 +253,9 @@ class MarineCASVectorEnv:
                 f"actions have shape {act.shape}; expected (num_envs, num_agents, 2) = {expected} "
                 "([surge, yaw-rate] in [-1, 1] per craft; padded rows are ignored)"
             )
-        if not np.isfinite(act).all():
-            bad = np.argwhere(~np.isfinite(act))[0]
+        finite = np.isfinite(act).all(axis=-1) | ~self.agent_mask
+        if not finite.all():
+            bad = np.argwhere(~finite)[0]
             raise ValueError(f"actions contain NaN or inf (first at env {bad[0]}, row {bad[1]}); expected finite values in [-1, 1]")
         if self.config.out_of_bounds == "raise":
             live = act[self.agent_mask]
@@ -273,7 +300,8 @@ class MarineCASVectorEnv:
         for b, env in enumerate(self.envs):
             assert env is not None
             live = env.agents
-            o, r, te, tr, inf = env.step({a: act[b, env._index[a]] for a in live})
+            o, r, te, tr, _ = env.step({a: act[b, env._index[a]] for a in live})
+            inf = env.outcome
             for a, row in o.items():
                 i = env._index[a]
                 obs[b, i] = row
@@ -287,9 +315,9 @@ class MarineCASVectorEnv:
                 final_obs[b] = obs[b]
                 obs[b] = 0.0
                 new_mask[b] = False
-                o, inf0 = self._start(b, None)
+                o, _ = self._start(b, None)
                 self._put_obs(obs, new_mask, b, o)
-                reset_infos[b] = inf0
+                reset_infos[b] = self._env(b).outcome
         self.agent_mask = new_mask
         step_stack = self._stack_infos(step_infos, acted)
         if ended.any():
@@ -316,8 +344,13 @@ class MarineCASVectorEnv:
             obs[b, i] = row
             mask[b, i] = True
 
-    def _stack_infos(self, per_env: list[dict[str, dict[str, Any]]], rows: NDArray[np.bool_]) -> dict[str, Any]:
-        """The lone envs' per-agent infos as arrays with leading (B,) or (B, N) axes.
+    def _env(self, b: int) -> MarineCASParallelEnv:
+        env = self.envs[b]
+        assert env is not None
+        return env
+
+    def _stack_infos(self, per_env: list[dict[str, Any]], rows: NDArray[np.bool_]) -> dict[str, Any]:
+        """The lone envs' outcome arrays (their infos' scalar entries) with (B,) or (B, N) axes.
 
         Rows outside ``rows`` (padding, craft that already ended) are zero / False.
         """
@@ -328,17 +361,13 @@ class MarineCASVectorEnv:
         out["own_state"] = np.zeros((b_count, n, 6))
         out["time"] = np.zeros(b_count)
         out["mission_completed"] = np.zeros(b_count, dtype=bool)
-        keys = AGENT_FLOAT_KEYS + AGENT_BOOL_KEYS + AGENT_INT_KEYS
-        for b, infos in enumerate(per_env):
-            for a, info in infos.items():
-                i = int(a.rsplit("_", 1)[1])
-                if not rows[b, i]:
-                    continue
-                for k in keys:
-                    out[k][b, i] = info[k]
-                out["own_state"][b, i] = info["own_state"]
-                out["time"][b] = info["time"]
-                out["mission_completed"][b] = info["mission_completed"]
+        keys = (*AGENT_FLOAT_KEYS, *AGENT_BOOL_KEYS, *AGENT_INT_KEYS, "own_state")
+        for b, outcome in enumerate(per_env):
+            m = rows[b, : len(outcome["gamma"])]
+            for k in keys:
+                out[k][b, : len(m)][m] = outcome[k][m]
+            out["time"][b] = outcome["time"]
+            out["mission_completed"][b] = outcome["mission_completed"]
         out["agent_mask"] = self.agent_mask.copy()
         out["team_size"] = self.team_sizes.copy()
         return out
