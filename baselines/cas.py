@@ -144,6 +144,12 @@ class CASParams:
         tangential_rejoin: the local path rejoins the mission path ahead of the conflict with a
             lead-in of at most ``rejoin_max_angle`` to the path
             (:func:`~marine_cas_env.cas.plan_check.tangential_rejoin`).
+        team_replan: a re-planned local path keeps clear of every teammate, not only of those
+            this craft yields to: the new path is checked against all teammates' predicted
+            tracks (with ``team_clearance``), and while it is followed a collision predicted on
+            it with any teammate within ``imminent`` seconds triggers a new re-plan. The craft
+            that leaves its lane is the one that knows it does; its teammates predict it along
+            its broadcast velocity and cannot see the turn coming.
         emergency: when contact is predicted within ``emergency_horizon`` on the plan being
             executed (after any new decision of this step), the velocity-space escape of
             :mod:`baselines.cas_emergency` is commanded instead, for at least ``emergency_hold``.
@@ -184,6 +190,7 @@ class CASParams:
     static_safety: bool = True
     overtake: bool = True
     tangential_rejoin: bool = True
+    team_replan: bool = True
     emergency: bool = True
     replan_iterations: int = 2
     team_clearance: float = 4.0
@@ -231,6 +238,7 @@ PAPER_SWITCHES_OFF: dict[str, Any] = {
     "static_safety": False,
     "overtake": False,
     "tangential_rejoin": False,
+    "team_replan": False,
     "emergency": False,
     "close_quarters_closing": 0.0,
 }
@@ -318,6 +326,8 @@ class CASController:
         self.decision_times: list[float] = []
         self._tracks_now: list[TrackEstimate] = []
         self._mates_now: list[TrackEstimate] = []
+        self._all_mates_now: list[TrackEstimate] = []
+        self._team_on_local: list[ConflictPrediction] = []
         self._rate_now = 0.0
         self._escape = (
             EmergencyEscape(mission, horizon=2.0 * self.params.emergency_horizon)
@@ -347,6 +357,8 @@ class CASController:
         self.decision_times = []
         self._tracks_now = []
         self._mates_now = []
+        self._all_mates_now = []
+        self._team_on_local = []
         self._rate_now = 0.0
         self._emergency_until = -math.inf
         self.in_emergency = False
@@ -376,10 +388,17 @@ class CASController:
                 self._inflated[oid] = _inflate_cached(vertices, margin)
         return self._inflated
 
-    def _teammate_tracks(self, broadcasts: Mapping[str, Any], own_state: FloatArray) -> list[TrackEstimate]:
+    def _teammate_tracks(
+        self, broadcasts: Mapping[str, Any], own_state: FloatArray, yield_only: bool = True
+    ) -> list[TrackEstimate]:
+        """Teammates as tracks (constant velocity from their broadcasts, no uncertainty): those
+        this craft yields to (:func:`~marine_cas_env.cas.right_of_way.team_priority`), or all of
+        them with ``yield_only=False``."""
         out = []
         for agent, msg in broadcasts.items():
-            if not team_priority(own_state[:2], float(own_state[2]), np.array(msg.position), msg.heading):
+            if yield_only and not team_priority(
+                own_state[:2], float(own_state[2]), np.array(msg.position), msg.heading
+            ):
                 continue
             index = int(agent.rsplit("_", 1)[-1])
             out.append(
@@ -491,10 +510,14 @@ class CASController:
             self.params.prediction,
         )
         covered: set[int] = set()
+        # Teammates met on the local path being left (team_replan): their sweeps from the start;
+        # their conflict parameters are on that local path, not on the mission path.
+        team_first = [replace(p, gamma_i=None, gamma_f=None) for p in self._team_on_local if p.collision]
         rejoin = self._add_virtual(
-            blocking + self.last_predictions, own_state, gamma, virtual, covered, rejoin, kinds
+            blocking + self.last_predictions + team_first, own_state, gamma, virtual, covered, rejoin, kinds
         )
-        iterations = self.params.replan_iterations if self.params.multi_vessel else 0
+        validate = self.params.multi_vessel or self.params.team_replan
+        iterations = self.params.replan_iterations if validate else 0
         accepted: tuple[FloatArray, float, FloatArray] | None = None
         reason = ""
         for _ in range(iterations + 1):
@@ -520,12 +543,20 @@ class CASController:
                     accepted = None
                     break
             accepted = (points, rejoin_gamma, np.asarray(plan.goal))
-            if not self.params.multi_vessel:
+            if not validate:
                 break
-            # Validate the new path against every track: vessels it meets get a virtual obstacle too.
+            # Validate the new path against every track: what it meets gets a virtual obstacle too
+            # (multi_vessel: the vessels and the teammates it yields to; team_replan: all teammates).
             candidate = OwnPlan(SampledPath(points), 0.0, max(self._rate_now, 0.0))
-            mates = [replace(m, radius=m.radius + self.params.team_clearance) for m in self._mates_now]
-            preds, team = self._predict(candidate, t, max(float(own_state[3]), 0.0), self._tracks_now, mates)
+            mates = [
+                replace(m, radius=m.radius + self.params.team_clearance)
+                for m in (self._all_mates_now if self.params.team_replan else self._mates_now)
+            ]
+            vessels = self._tracks_now if self.params.multi_vessel else []
+            preds, team = self._predict(candidate, t, max(float(own_state[3]), 0.0), vessels, mates)
+            if not self.params.multi_vessel:
+                preds = []
+            team = [replace(p, gamma_i=None, gamma_f=None) for p in team]
             missed = [
                 p for p in preds + team if p.collision and p.track_id >= 0 and p.track_id not in covered
             ]
@@ -704,6 +735,9 @@ class CASController:
         speed = max(float(own[3]), 0.0)
         mate_tracks = self._teammate_tracks(inputs.broadcasts, own)
         self._mates_now = mate_tracks
+        self._all_mates_now = (
+            self._teammate_tracks(inputs.broadcasts, own, yield_only=False) if self.params.team_replan else []
+        )
         if math.isinf(cap):
             predictions, team = self._predict(plan, t, speed, tracks, mate_tracks)
         else:
@@ -723,6 +757,7 @@ class CASController:
             sid = static_track_id(oid)
             harmless[sid] = sid not in by_id
         transition = self.supervisor.update(t, by_id, harmless, self._maneuver_complete(t, position))
+        self._team_on_local = self._team_on_local_path(plan, t, speed)
         if transition is None:
             if self.params.plan_validation:
                 transition = self._revalidate(t, by_id)
@@ -770,6 +805,24 @@ class CASController:
         self.decision_times.append(time.perf_counter() - started)
         return encode_action(vessel, surge, cmd.yaw_rate)
 
+    def _team_on_local_path(self, plan: OwnPlan, t: float, speed: float) -> list[ConflictPrediction]:
+        """Collisions predicted within ``imminent`` seconds between the local path being followed
+        and any teammate (``team_replan``; empty off a local path)."""
+        m = self.maneuver
+        if (
+            not self.params.team_replan
+            or not self._all_mates_now
+            or m is None
+            or m.kind != "replan"
+            or m.local_path is None
+            or m.local_done
+            or self.supervisor.state is not SupervisorState.AVOID_REPLAN
+        ):
+            return []
+        _, team = self._predict(plan, t, speed, [], self._all_mates_now, statics=False)
+        soon = self.params.imminent
+        return [p for p in team if p.collision and p.t_collision is not None and p.t_collision - t <= soon]
+
     def _revalidate(self, t: float, conflicts: Mapping[int, ConflictPrediction]) -> Transition | None:
         """A new decision when the plan being executed is no longer clear (plan validation).
 
@@ -790,6 +843,11 @@ class CASController:
             for p in conflicts.values()
             if p.collision and p.t_collision is not None and (p.track_id < 0 or p.t_collision - t <= soon)
         ]
+        if self._team_on_local:
+            # A teammate met on the local path (team_replan): re-plan around it.
+            if not active:
+                first = min(self._team_on_local, key=lambda p: (p.t_collision, p.track_id))
+                return self.supervisor.switch(t, "replan", "local path meets a teammate", first)
         if not active:
             return None
         first = min(active, key=lambda p: (p.t_collision, p.track_id))
