@@ -510,11 +510,11 @@ class CASController:
             self.params.prediction,
         )
         covered: set[int] = set()
-        # Teammates met on the local path being left (team_replan): their sweeps from the start;
-        # their conflict parameters are on that local path, not on the mission path.
-        team_first = [replace(p, gamma_i=None, gamma_f=None) for p in self._team_on_local if p.collision]
+        # Teammates (team_replan) get virtual obstacles only in the validation below: the first
+        # path avoids the vessels and polygons alone, and is kept when no path also clears the
+        # teammates (a teammate abreast sweeps the whole path and can leave no rejoin point).
         rejoin = self._add_virtual(
-            blocking + self.last_predictions + team_first, own_state, gamma, virtual, covered, rejoin, kinds
+            blocking + self.last_predictions, own_state, gamma, virtual, covered, rejoin, kinds
         )
         validate = self.params.multi_vessel or self.params.team_replan
         iterations = self.params.replan_iterations if validate else 0
