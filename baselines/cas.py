@@ -47,6 +47,7 @@ from numpy.typing import NDArray
 from baselines.base import Action, Policy, mission_follower
 from baselines.cas_emergency import EmergencyEscape
 from marine_cas_env.cas.colreg_barrier import BarrierParams, port_barrier
+from marine_cas_env.cas.overtake import overtaking_lane
 from marine_cas_env.cas.plan_check import static_clearance, tangential_rejoin
 from marine_cas_env.cas.potential_field import (
     FieldParams,
@@ -141,6 +142,16 @@ class CASParams:
             ``R_vh + static_clearance`` is rejected (a leaking streamline).
         overtake: a conflict that does not clear within the window (a slower vessel ahead on the
             same course) is resolved by re-planning, never by waiting behind it.
+        overtake_reach: the virtual obstacle of a slower vessel ahead on the mission path
+            reaches beyond the dynamic window to where the craft is clear ahead of it, and the
+            local path rejoins there (:meth:`CASController._overtake_reach`): the craft passes it
+            in one maneuver instead of rejoining beside it and re-planning again. That virtual
+            obstacle is ``overtake_clearance`` (m) wider than ``eps``.
+        overtake_lane: a slower vessel ahead on the mission path is passed in a lane parallel to
+            the path (:func:`~marine_cas_env.cas.overtake.overtaking_lane`; COLREG rule 13, on
+            the side the craft is already on), back on the path once ``eps + rejoin_margin``
+            ahead of it, when that lane is clear of the polygons and of every other track; else
+            the field's re-plan.
         tangential_rejoin: the local path rejoins the mission path ahead of the conflict with a
             lead-in of at most ``rejoin_max_angle`` to the path
             (:func:`~marine_cas_env.cas.plan_check.tangential_rejoin`).
@@ -191,6 +202,9 @@ class CASParams:
     overtake: bool = True
     tangential_rejoin: bool = True
     team_replan: bool = True
+    overtake_reach: bool = True
+    overtake_lane: bool = True
+    overtake_clearance: float = 5.0
     emergency: bool = True
     replan_iterations: int = 2
     team_clearance: float = 4.0
@@ -218,6 +232,7 @@ class CASParams:
             "emergency_hold",
             "replan_interval",
             "team_clearance",
+            "overtake_clearance",
             "close_quarters_closing",
         ):
             value = getattr(self, name)
@@ -239,6 +254,8 @@ PAPER_SWITCHES_OFF: dict[str, Any] = {
     "overtake": False,
     "tangential_rejoin": False,
     "team_replan": False,
+    "overtake_reach": False,
+    "overtake_lane": False,
     "emergency": False,
     "close_quarters_closing": 0.0,
 }
@@ -281,6 +298,8 @@ class _Maneuver:
     projection_memo: tuple[tuple[float, float, float], float] | None = None
     local_done: bool = False
     covered: frozenset[int] = frozenset()
+    #: The vessel an overtaking lane passes (``overtake_lane``), or None.
+    lane_track: int | None = None
 
 
 def _thin(points: FloatArray, spacing: float) -> FloatArray:
@@ -328,6 +347,9 @@ class CASController:
         self._mates_now: list[TrackEstimate] = []
         self._all_mates_now: list[TrackEstimate] = []
         self._team_on_local: list[ConflictPrediction] = []
+        self._detour = 1.0
+        self._overtook = False
+        self._lane_track = -1
         self._rate_now = 0.0
         self._escape = (
             EmergencyEscape(mission, horizon=2.0 * self.params.emergency_horizon)
@@ -493,6 +515,101 @@ class CASController:
         if transition.action != "replan":
             self.maneuver = None
             return
+        lane = self._overtake_lane(t, gamma, own_state) if self.params.overtake_lane else None
+        if lane is not None:
+            accepted, virtual, kinds, covered, reason = lane, [], [], {self._lane_track}, ""
+        else:
+            accepted, virtual, kinds, covered, reason = self._plan_around(t, gamma, own_state, 1.0)
+        if lane is None and accepted is not None and self._overtook:
+            # Overtaking: the detour makes the craft progress along the path slower than its
+            # rate; plan once more with the measured ratio (path length over path progress).
+            length = float(np.sum(np.linalg.norm(np.diff(accepted[0], axis=0), axis=1)))
+            progress = accepted[1] - gamma
+            detour = length / progress if progress > 1.0 else 1.0
+            if detour > 1.02:
+                again = self._plan_around(t, gamma, own_state, detour)
+                if again[0] is not None:
+                    accepted, virtual, kinds, covered, reason = again
+        if accepted is None:
+            self._fallback(t, gamma, pred, reason or "no path")
+            return
+        points, rejoin_gamma, goal = accepted
+        self._last_replan = t
+        self.maneuver = _Maneuver(
+            "replan",
+            local_path=SampledPath(points),
+            rejoin_gamma=rejoin_gamma,
+            virtual_obstacles=virtual,
+            virtual_kinds=kinds,
+            goal=goal,
+            covered=frozenset(covered),
+            lane_track=None if lane is None else self._lane_track,
+        )
+
+    def _overtake_lane(
+        self, t: float, gamma: float, own_state: FloatArray
+    ) -> tuple[FloatArray, float, FloatArray] | None:
+        """The overtaking lane (``overtake_lane``) past the most urgent vessel conflict, when that
+        is a slower vessel ahead on the path whose conflict lasts to the end of the window
+        (:func:`~marine_cas_env.cas.overtake.overtaking_lane`), and the lane is clear: of the
+        known polygons by ``R_vh + static_margin``, of every other track's prediction (vessels,
+        and teammates with ``team_clearance``). ``(vertices, rejoin parameter, goal)`` or None
+        (the field's re-plan is used instead)."""
+        step = self.params.prediction.time_step
+        long_ = [
+            p
+            for p in self.last_predictions
+            if p.collision
+            and p.track_id >= 0
+            and not p.nearly_static
+            and p.t_f is not None
+            and p.t_f >= p.t0 + p.delta - step
+        ]
+        if not long_:
+            return None
+        p = min(long_, key=lambda q: (q.t_collision if q.t_collision is not None else math.inf, q.track_id))
+        tr = next((tr for tr in self._tracks_now if tr.track_id == p.track_id), None)
+        speed = max(self._rate_now, 0.5 * self.mission.mission_speed)
+        if tr is None or speed <= 0.0:
+            return None
+        lane = overtaking_lane(
+            self.mission.path,
+            gamma,
+            own_state[:2],
+            tr.position,
+            tr.velocity,
+            speed,
+            p.eps,
+            self.params.overtake_clearance,
+            p.eps + self.params.rejoin_margin,
+            self.params.rejoin_max_angle,
+            self.params.rejoin_lead,
+        )
+        if lane is None:
+            return None
+        points, rejoin_gamma = lane
+        vessel = self.mission.vessel
+        if static_clearance(points, self._raw_polygons.values()) < vessel.radius + self.params.static_margin:
+            return None
+        others = [tr for tr in self._tracks_now if tr.track_id != p.track_id]
+        mates = [replace(m, radius=m.radius + self.params.team_clearance) for m in self._all_mates_now or self._mates_now]
+        candidate = OwnPlan(SampledPath(points), 0.0, speed)
+        held = replace(tr, turn_rate=0.0)  # it stands on (see _held_course)
+        preds, team = self._predict(candidate, t, max(float(own_state[3]), 0.0), others + [held], mates)
+        if any(q.collision for q in preds + team):
+            return None
+        self._lane_track = p.track_id
+        return points, rejoin_gamma, points[-1]
+
+    def _plan_around(
+        self, t: float, gamma: float, own_state: FloatArray, detour: float
+    ) -> tuple[tuple[FloatArray, float, FloatArray] | None, list[FloatArray], list[str], set[int], str]:
+        """A local path around the conflicts: ``(accepted, virtual, kinds, covered, reason)``,
+        ``accepted`` = (vertices, rejoin parameter, goal) or None (``reason`` says why).
+        ``detour`` (>= 1): path length per unit of path progress assumed for an overtaking
+        maneuver (:meth:`_overtake_reach`)."""
+        self._detour = detour
+        self._overtook = False
         obstacles = list(self._inflated.values())
         virtual: list[FloatArray] = []
         kinds: list[str] = []
@@ -563,20 +680,7 @@ class CASController:
             if not missed:
                 break
             rejoin = self._add_virtual(missed, own_state, gamma, virtual, covered, rejoin, kinds)
-        if accepted is None:
-            self._fallback(t, gamma, pred, reason or "no path")
-            return
-        points, rejoin_gamma, goal = accepted
-        self._last_replan = t
-        self.maneuver = _Maneuver(
-            "replan",
-            local_path=SampledPath(points),
-            rejoin_gamma=rejoin_gamma,
-            virtual_obstacles=virtual,
-            virtual_kinds=kinds,
-            goal=goal,
-            covered=frozenset(covered),
-        )
+        return accepted, virtual, kinds, covered, reason
 
     def _add_virtual(
         self,
@@ -599,9 +703,18 @@ class CASController:
                 margin = self.params.sweep_margin
                 sel = (p.times >= p.t_i - margin) & (p.times <= p.t_f + margin)
                 sweep = np.asarray(p.obstacle_positions)[sel]
+                ahead = self._overtake_reach(p, gamma)
+                if ahead is not None:
+                    # A slower vessel ahead on the path: the sweep and the rejoin reach beyond
+                    # the window, to where the craft is clear ahead of it.
+                    sweep = np.vstack([sweep, ahead[0]]) if sweep.shape[0] else ahead[0]
+                    rejoin = max(rejoin, ahead[1])
                 if sweep.shape[0] >= 1:
                     covered.add(p.track_id)
-                    virtual.append(swept_disk_polygon(_thin(sweep, 0.5 * p.eps), p.eps))
+                    # Beside a vessel it overtakes the craft runs for a long time: a path along
+                    # the sweep's edge (where the streamline runs) would be at eps all along.
+                    width = p.eps + (self.params.overtake_clearance if ahead is not None else 0.0)
+                    virtual.append(swept_disk_polygon(_thin(sweep, 0.5 * p.eps), width))
                     kinds.append("sweep")
                     barrier = self._colreg_barrier(p, own_state, gamma, virtual[-1])
                     if barrier is not None:
@@ -610,6 +723,56 @@ class CASController:
             if p.gamma_f is not None:
                 rejoin = max(rejoin, p.gamma_f + self.params.rejoin_margin)
         return rejoin
+
+    def _overtake_reach(self, p: ConflictPrediction, gamma: float) -> tuple[FloatArray, float] | None:
+        """Where an overtaking maneuver ends (``overtake_reach``; None when it does not apply).
+
+        The conflict must last to the end of the window with a vessel ahead on the mission path
+        (its projection ``s_v0 > gamma``) that moves along it (``v_a = v . T(s_v0) > 0``) slower
+        than the craft's progress ``u`` along it (the mission speed over the detour ratio, path
+        length per path progress, of the maneuver: :meth:`_build` measures it on a first local
+        path and plans again). The craft is clear ahead of it by
+        ``lead = eps + rejoin_margin`` after ``t_p = (s_v0 - gamma + lead) / (u - v_a)``, at
+        ``gamma_p = gamma + u t_p`` (docs/cas_additions.md, "Overtaking a slower vessel"). The
+        window (``v0 / a + zeta``) is far shorter than ``t_p`` at small speed differences, so
+        the paper's virtual obstacle ends, and the local path rejoins, beside the vessel; the
+        next decision then sees it again and re-plans, often to the other side.
+
+        Returns:
+            the vessel's positions at constant velocity from the end of the window to
+            ``t_p + sweep_margin`` (every ``eps / 2`` m, (M, 2)), and ``gamma_p``; None if the
+            vessel is not such a vessel or ``gamma_p`` lies beyond the path's end (no rejoin
+            point past it: the paper's maneuver is kept).
+        """
+        if not self.params.overtake_reach or p.nearly_static or p.t_f is None:
+            return None
+        if p.t_f < p.t0 + p.delta - self.params.prediction.time_step:
+            return None
+        tr = next((tr for tr in self._tracks_now if tr.track_id == p.track_id), None)
+        if tr is None:
+            return None
+        path = self.mission.path
+        pos, vel = np.asarray(tr.position, dtype=float), np.asarray(tr.velocity, dtype=float)
+        s_v0 = float(path.project(pos).s)
+        v_a = float(np.dot(vel, np.asarray(path.tangent(s_v0), dtype=float).reshape(2)))
+        u = float(self.mission.mission_speed) / max(self._detour, 1.0)
+        if s_v0 <= gamma or v_a <= 0.0 or u - v_a < 0.05 * u:
+            return None
+        lead = p.eps + self.params.rejoin_margin
+        t_pass = (s_v0 - gamma + lead) / (u - v_a)
+        gamma_pass = gamma + u * t_pass
+        if gamma_pass >= path.length:
+            return None
+        t_end = p.t0 + p.delta
+        t_stop = p.t0 + t_pass + self.params.sweep_margin
+        if t_stop <= t_end:
+            return None
+        speed = max(float(np.hypot(*vel)), 1e-6)
+        n = int(math.ceil((t_stop - t_end) * speed / (0.5 * p.eps))) + 1
+        times = np.linspace(t_end, t_stop, n)
+        points = pos[None, :] + (times - float(tr.time))[:, None] * vel[None, :]
+        self._overtook = True
+        return points, gamma_pass
 
     def _local_points(
         self, streamline: FloatArray, rejoin_gamma: float, conflict_end: float, obstacles: list[FloatArray]
@@ -739,10 +902,10 @@ class CASController:
             self._teammate_tracks(inputs.broadcasts, own, yield_only=False) if self.params.team_replan else []
         )
         if math.isinf(cap):
-            predictions, team = self._predict(plan, t, speed, tracks, mate_tracks)
+            predictions, team = self._predict(plan, t, speed, self._held_course(tracks), mate_tracks)
         else:
             # The teammate yield is decided on the plan without the yield's own slow-down.
-            predictions, _ = self._predict(plan, t, speed, tracks, [])
+            predictions, _ = self._predict(plan, t, speed, self._held_course(tracks), [])
             _, team = self._predict(
                 self._plan(gamma, rate, position), t, speed, [], mate_tracks, statics=False
             )
@@ -771,7 +934,7 @@ class CASController:
             if self.params.emergency:
                 # The emergency test below needs the predictions against the new plan.
                 plan = self._plan(gamma, rate, position, self._rate_cap(t, gamma, too_close))
-                now_vs, now_team = self._predict(plan, t, speed, tracks, mate_tracks)
+                now_vs, now_team = self._predict(plan, t, speed, self._held_course(tracks), mate_tracks)
         if self.params.emergency:
             now_vs = now_vs + self._motion_conflicts(t, own, tracks)
         if self.params.emergency and self._emergency_needed(t, now_vs, now_team, too_close):
@@ -804,6 +967,17 @@ class CASController:
             surge = min(surge, h * self.team_yield.rate(t, gamma))
         self.decision_times.append(time.perf_counter() - started)
         return encode_action(vessel, surge, cmd.yaw_rate)
+
+    def _held_course(self, tracks: list[TrackEstimate]) -> list[TrackEstimate]:
+        """``tracks`` with the vessel being overtaken in a lane (``overtake_lane``) predicted on a
+        straight course (turn rate 0): the overtaken vessel stands on (COLREG rule 17, course and
+        speed kept), and the IMM's small turn-rate estimates of a vessel on a straight course,
+        of either sign, swing its prediction across the lane a minute ahead. A real turn shows
+        in its velocity within seconds, and in the craft's actual-motion check."""
+        m = self.maneuver
+        if m is None or m.lane_track is None or m.local_done:
+            return tracks
+        return [replace(tr, turn_rate=0.0) if tr.track_id == m.lane_track else tr for tr in tracks]
 
     def _team_on_local_path(self, plan: OwnPlan, t: float, speed: float) -> list[ConflictPrediction]:
         """Collisions predicted within ``imminent`` seconds between the local path being followed
