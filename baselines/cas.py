@@ -152,6 +152,8 @@ class CASParams:
             the side the craft is already on), back on the path once ``eps + rejoin_margin``
             ahead of it, when that lane is clear of the polygons and of every other track; else
             the field's re-plan.
+        continue_length: with ``plan_validation``, the prediction of a plan on a local path
+            continues along the mission path this far (m) past the local path's end.
         tangential_rejoin: the local path rejoins the mission path ahead of the conflict with a
             lead-in of at most ``rejoin_max_angle`` to the path
             (:func:`~marine_cas_env.cas.plan_check.tangential_rejoin`).
@@ -205,6 +207,7 @@ class CASParams:
     overtake_reach: bool = True
     overtake_lane: bool = True
     overtake_clearance: float = 5.0
+    continue_length: float = 300.0
     emergency: bool = True
     replan_iterations: int = 2
     team_clearance: float = 4.0
@@ -233,6 +236,7 @@ class CASParams:
             "replan_interval",
             "team_clearance",
             "overtake_clearance",
+            "continue_length",
             "close_quarters_closing",
         ):
             value = getattr(self, name)
@@ -288,6 +292,9 @@ class _Maneuver:
     kind: str  # "speed" or "replan"
     speed: SpeedCorrection | None = None
     local_path: SampledPath | None = None
+    #: The local path continued along the mission path (plan validation): what the craft
+    #: follows after the local path's end, for the prediction (same parameter on the local part).
+    plan_path: SampledPath | None = None
     local_hint: float = 0.0
     rejoin_gamma: float = 0.0
     virtual_obstacles: list[FloatArray] = field(default_factory=list)
@@ -298,8 +305,10 @@ class _Maneuver:
     projection_memo: tuple[tuple[float, float, float], float] | None = None
     local_done: bool = False
     covered: frozenset[int] = frozenset()
-    #: The vessel an overtaking lane passes (``overtake_lane``), or None.
+    #: The vessel an overtaking lane passes (``overtake_lane``), or None, and its velocity
+    #: when the lane was planned (m/s).
     lane_track: int | None = None
+    lane_velocity: FloatArray | None = None
 
 
 def _thin(points: FloatArray, spacing: float) -> FloatArray:
@@ -350,6 +359,7 @@ class CASController:
         self._detour = 1.0
         self._overtook = False
         self._lane_track = -1
+        self._lane_velocity = np.zeros(2)
         self._rate_now = 0.0
         self._escape = (
             EmergencyEscape(mission, horizon=2.0 * self.params.emergency_horizon)
@@ -455,7 +465,7 @@ class CASController:
         m = self.maneuver
         path, g0 = self.mission.path, gamma
         if m is not None and m.kind == "replan" and m.local_path is not None and not m.local_done:
-            path, g0 = m.local_path, self._local_s(m, position)
+            path, g0 = m.plan_path or m.local_path, self._local_s(m, position)
         elif m is not None and m.kind == "speed" and m.speed is not None:
             rate = m.speed.v_d
         rate = min(max(rate, 0.0), cap)
@@ -538,13 +548,25 @@ class CASController:
         self.maneuver = _Maneuver(
             "replan",
             local_path=SampledPath(points),
+            plan_path=self._continued(points, rejoin_gamma) if self.params.plan_validation else None,
             rejoin_gamma=rejoin_gamma,
             virtual_obstacles=virtual,
             virtual_kinds=kinds,
             goal=goal,
             covered=frozenset(covered),
             lane_track=None if lane is None else self._lane_track,
+            lane_velocity=None if lane is None else self._lane_velocity,
         )
+
+    def _continued(self, points: FloatArray, rejoin_gamma: float) -> SampledPath:
+        """The local path ``points`` followed by the mission path from its end's projection
+        (hint ``rejoin_gamma``) on for ``continue_length`` metres: the prediction of a plan on a
+        local path otherwise keeps the craft at the local path's end once there, and a vessel
+        coming up from astern (one it has just overtaken) meets it there."""
+        path = self.mission.path
+        g_end = float(path.project(points[-1], s_hint=rejoin_gamma, window=50.0).s)
+        sel = (self._path_gammas > g_end + 0.5) & (self._path_gammas <= g_end + self.params.continue_length)
+        return SampledPath(np.vstack([points, self._path_points[sel]]))
 
     def _overtake_lane(
         self, t: float, gamma: float, own_state: FloatArray
@@ -599,6 +621,7 @@ class CASController:
         if any(q.collision for q in preds + team):
             return None
         self._lane_track = p.track_id
+        self._lane_velocity = np.array(tr.velocity, dtype=float)
         return points, rejoin_gamma, points[-1]
 
     def _plan_around(
@@ -969,15 +992,24 @@ class CASController:
         return encode_action(vessel, surge, cmd.yaw_rate)
 
     def _held_course(self, tracks: list[TrackEstimate]) -> list[TrackEstimate]:
-        """``tracks`` with the vessel being overtaken in a lane (``overtake_lane``) predicted on a
-        straight course (turn rate 0): the overtaken vessel stands on (COLREG rule 17, course and
-        speed kept), and the IMM's small turn-rate estimates of a vessel on a straight course,
-        of either sign, swing its prediction across the lane a minute ahead. A real turn shows
-        in its velocity within seconds, and in the craft's actual-motion check."""
+        """``tracks`` with the vessel being overtaken in a lane (``overtake_lane``) predicted on
+        the course and speed it had when the lane was planned (turn rate 0): the overtaken
+        vessel stands on (COLREG rule 17, course and speed kept), while the IMM's estimates of
+        a vessel on a straight course a few metres abeam swing by tens of degrees and a few
+        hundredths of rad/s, of either sign, which carries its prediction across the lane a
+        minute ahead. Its position stays the tracked one, so a vessel that really turns
+        towards the lane shows in the prediction as it closes, and in the craft's
+        actual-motion check."""
         m = self.maneuver
         if m is None or m.lane_track is None or m.local_done:
             return tracks
-        return [replace(tr, turn_rate=0.0) if tr.track_id == m.lane_track else tr for tr in tracks]
+        out = []
+        for tr in tracks:
+            if tr.track_id == m.lane_track:
+                velocity = tr.velocity if m.lane_velocity is None else m.lane_velocity
+                tr = replace(tr, turn_rate=0.0, velocity=np.array(velocity, dtype=float))
+            out.append(tr)
+        return out
 
     def _team_on_local_path(self, plan: OwnPlan, t: float, speed: float) -> list[ConflictPrediction]:
         """Collisions predicted within ``imminent`` seconds between the local path being followed

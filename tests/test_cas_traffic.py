@@ -190,3 +190,30 @@ def test_cas_without_switches_resolves_and_rejects_unknown_names() -> None:
     paper = make_policy("cas_paper", env)
     paper_params = paper.params
     assert all(getattr(paper_params, k) == v for k, v in PAPER_SWITCHES_OFF.items())
+
+
+def test_single_craft_passes_a_slower_vessel_in_one_lane() -> None:
+    """A 1.0 m/s vessel 150 m ahead on the course of a 1.5 m/s craft: the craft passes it in an
+    overtaking lane (COLREG 13), without weaving from side to side, and finishes in time."""
+    sc = _scenario("overtake_one", 900.0, (VesselSpec(),), [_vessel(150.0, 0.0, 0.0, 1.0, radius=3.0)], max_steps=900)
+    env = parallel_env(sc)
+    policy = make_policy("cas", env)
+    obs, infos = env.reset(seed=5)
+    policy.reset(5)
+    lanes, sides = 0, set()
+    while env.agents:
+        actions = policy.act(obs, infos)
+        ctrl = policy.controller("asc_0")
+        if ctrl.maneuver is not None and ctrl.maneuver.lane_track is not None:
+            lanes += 1
+        y = float(infos["asc_0"]["own_state"][1])
+        if abs(y) > 8.0:
+            sides.add(math.copysign(1.0, y))
+        obs, _, _, _, infos = env.step(actions)
+    m = env.metrics.summary()
+    assert m["collisions"] == 0, m["contacts"]
+    assert m["mission_completed"]
+    assert lanes > 0
+    assert len(sides) == 1  # one side only
+    assert m["completion_time_s"] < 1.2 * 900.0 / 1.5
+    assert env.world.obstacle_states()[0, 0] < 900.0 - 20.0  # really passed
