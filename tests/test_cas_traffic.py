@@ -217,3 +217,25 @@ def test_single_craft_passes_a_slower_vessel_in_one_lane() -> None:
     assert len(sides) == 1  # one side only
     assert m["completion_time_s"] < 1.2 * 900.0 / 1.5
     assert env.world.obstacle_states()[0, 0] < 900.0 - 20.0  # really passed
+
+
+def test_replanning_craft_keeps_clear_of_its_teammate() -> None:
+    """A vessel crossing from port: the starboard craft (which has priority over its teammate and
+    does not yield to it) re-plans towards the port craft's lane. With ``team_replan`` its new
+    path keeps clear of the teammate; without it the two pass within 0.4 m (the mechanism of most
+    teammate collisions in traffic, docs/cas_additions.md "Teammates in a re-plan")."""
+    from baselines.cas import cas_without
+
+    team = (VesselSpec(lateral_offset=7.0), VesselSpec(lateral_offset=-7.0))
+    sc = _scenario("team_replan", 450.0, team, [_vessel(190.0, 120.0, -math.pi / 2, 1.5, radius=3.0)], max_steps=450)
+    _, _, m, _ = _run(sc)
+    assert m["collisions"] == 0, m["contacts"]
+    assert m["mission_completed"]
+    assert m["min_separation_teammate_m"] > 2.0
+    env = parallel_env(sc)
+    policy = cas_without("team_replan", env)
+    obs, infos = env.reset(seed=3)
+    policy.reset(3)
+    while env.agents:
+        obs, _, _, _, infos = env.step(policy.act(obs, infos))
+    assert env.metrics.summary()["min_separation_teammate_m"] < m["min_separation_teammate_m"]
