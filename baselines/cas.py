@@ -159,8 +159,7 @@ class CASParams:
             (:func:`~marine_cas_env.cas.plan_check.tangential_rejoin`).
         team_replan: a re-planned local path keeps clear of every teammate, not only of those
             this craft yields to: the new path is checked against all teammates' predicted
-            tracks (with ``team_clearance``), and while it is followed a collision predicted on
-            it with any teammate within ``imminent`` seconds triggers a new re-plan. The craft
+            tracks (with ``team_clearance``) and planned again around those it meets. The craft
             that leaves its lane is the one that knows it does; its teammates predict it along
             its broadcast velocity and cannot see the turn coming.
         emergency: when contact is predicted within ``emergency_horizon`` on the plan being
@@ -355,7 +354,6 @@ class CASController:
         self._tracks_now: list[TrackEstimate] = []
         self._mates_now: list[TrackEstimate] = []
         self._all_mates_now: list[TrackEstimate] = []
-        self._team_on_local: list[ConflictPrediction] = []
         self._detour = 1.0
         self._overtook = False
         self._lane_track = -1
@@ -390,7 +388,6 @@ class CASController:
         self._tracks_now = []
         self._mates_now = []
         self._all_mates_now = []
-        self._team_on_local = []
         self._rate_now = 0.0
         self._emergency_until = -math.inf
         self.in_emergency = False
@@ -884,6 +881,11 @@ class CASController:
         predictions = [p for p in predictions if p.track_id < TEAMMATE_TRACK_OFFSET]
         if not statics:
             return predictions, team
+        m = self.maneuver
+        if m is not None and m.plan_path is not None and plan.path is m.plan_path:
+            # Polygons are checked on the local path itself: the mission path beyond it may
+            # cross a polygon that a later decision re-plans around (docs/cas_additions.md).
+            plan = replace(plan, path=m.local_path)
         predictions += predict_static_conflicts(
             self._raw_polygons,
             plan,
@@ -943,7 +945,6 @@ class CASController:
             sid = static_track_id(oid)
             harmless[sid] = sid not in by_id
         transition = self.supervisor.update(t, by_id, harmless, self._maneuver_complete(t, position))
-        self._team_on_local = self._team_on_local_path(plan, t, speed)
         if transition is None:
             if self.params.plan_validation:
                 transition = self._revalidate(t, by_id)
@@ -1011,24 +1012,6 @@ class CASController:
             out.append(tr)
         return out
 
-    def _team_on_local_path(self, plan: OwnPlan, t: float, speed: float) -> list[ConflictPrediction]:
-        """Collisions predicted within ``imminent`` seconds between the local path being followed
-        and any teammate (``team_replan``; empty off a local path)."""
-        m = self.maneuver
-        if (
-            not self.params.team_replan
-            or not self._all_mates_now
-            or m is None
-            or m.kind != "replan"
-            or m.local_path is None
-            or m.local_done
-            or self.supervisor.state is not SupervisorState.AVOID_REPLAN
-        ):
-            return []
-        _, team = self._predict(plan, t, speed, [], self._all_mates_now, statics=False)
-        soon = self.params.imminent
-        return [p for p in team if p.collision and p.t_collision is not None and p.t_collision - t <= soon]
-
     def _revalidate(self, t: float, conflicts: Mapping[int, ConflictPrediction]) -> Transition | None:
         """A new decision when the plan being executed is no longer clear (plan validation).
 
@@ -1049,11 +1032,7 @@ class CASController:
             for p in conflicts.values()
             if p.collision and p.t_collision is not None and (p.track_id < 0 or p.t_collision - t <= soon)
         ]
-        if self._team_on_local:
-            # A teammate met on the local path (team_replan): re-plan around it.
-            if not active:
-                first = min(self._team_on_local, key=lambda p: (p.t_collision, p.track_id))
-                return self.supervisor.switch(t, "replan", "local path meets a teammate", first)
+
         if not active:
             return None
         first = min(active, key=lambda p: (p.t_collision, p.track_id))

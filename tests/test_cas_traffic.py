@@ -219,23 +219,47 @@ def test_single_craft_passes_a_slower_vessel_in_one_lane() -> None:
     assert env.world.obstacle_states()[0, 0] < 900.0 - 20.0  # really passed
 
 
-def test_replanning_craft_keeps_clear_of_its_teammate() -> None:
-    """A vessel crossing from port: the starboard craft (which has priority over its teammate and
-    does not yield to it) re-plans towards the port craft's lane. With ``team_replan`` its new
-    path keeps clear of the teammate; without it the two pass within 0.4 m (the mechanism of most
-    teammate collisions in traffic, docs/cas_additions.md "Teammates in a re-plan")."""
-    from baselines.cas import cas_without
+def test_replan_keeps_clear_of_a_teammate_it_does_not_yield_to() -> None:
+    """``team_replan``: a new local path is checked against every teammate, not only those the
+    craft yields to (none here). A head-on vessel on the craft's path and a teammate crossing
+    where the re-plan passes it: the re-plan gives the teammate a virtual obstacle and the path
+    keeps clear of its predicted track; without the switch the teammate is not looked at."""
+    import numpy as np
 
-    team = (VesselSpec(lateral_offset=7.0), VesselSpec(lateral_offset=-7.0))
-    sc = _scenario("team_replan", 450.0, team, [_vessel(190.0, 120.0, -math.pi / 2, 1.5, radius=3.0)], max_steps=450)
-    _, _, m, _ = _run(sc)
-    assert m["collisions"] == 0, m["contacts"]
-    assert m["mission_completed"]
-    assert m["min_separation_teammate_m"] > 2.0
-    env = parallel_env(sc)
-    policy = cas_without("team_replan", env)
-    obs, infos = env.reset(seed=3)
-    policy.reset(3)
-    while env.agents:
-        obs, _, _, _, infos = env.step(policy.act(obs, infos))
-    assert env.metrics.summary()["min_separation_teammate_m"] < m["min_separation_teammate_m"]
+    from baselines.cas import cas_without
+    from marine_cas_env.cas.prediction import OwnPlan
+    from marine_cas_env.tracking.base import TrackEstimate
+
+    def build(policy):
+        env = parallel_env(_scenario("unit", 400.0, (VesselSpec(),), [], max_steps=10))
+        obs, infos = env.reset(seed=1)
+        policy = policy(env)
+        policy.reset(1)
+        policy.act(obs, infos)
+        ctrl = policy.controller("asc_0")
+        own = np.asarray(infos["asc_0"]["own_state"], dtype=float)
+        vessel = TrackEstimate(7, 0.0, own[:2] + np.array([150.0, 0.0]), np.array([-1.5, 0.0]), np.eye(2), 3.0)
+        # A teammate 90 m to starboard, heading north: it crosses the starboard side of the vessel
+        # (where the re-plan passes it) about 60 s from now.
+        mate = TrackEstimate(
+            1_000_001, 0.0, own[:2] + np.array([66.0, -90.0]), np.array([0.0, 1.0]), np.zeros((2, 2)), 1.0
+        )
+        ctrl._tracks_now = [vessel]
+        ctrl._all_mates_now = [mate]
+        ctrl._mates_now = []
+        ctrl._rate_now = 1.5
+        plan = OwnPlan(ctrl.mission.path, 0.0, 1.5)
+        preds, _ = ctrl._predict(plan, 0.0, 1.5, [vessel], [])
+        ctrl.last_predictions = preds
+        pred = next(p for p in preds if p.collision)
+        ctrl._build(ctrl.supervisor.switch(0.0, "replan", "test", pred), 0.0, 0.0, own)
+        m = ctrl.maneuver
+        check = OwnPlan(m.local_path, 0.0, 1.5)
+        _, team = ctrl._predict(check, 0.0, 1.5, [], [mate], statics=False)
+        return m, team[0]
+
+    m, team = build(lambda env: make_policy("cas", env))
+    assert 1_000_001 in m.covered
+    assert not team.collision
+    m_off, _ = build(lambda env: cas_without("team_replan", env))
+    assert 1_000_001 not in m_off.covered
