@@ -247,14 +247,3 @@ class IMMTracker(IMMTrackerBase):
 
     def _backend_estimates(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         return self.imm.estimates()
-
-
-__all__ = [
-    "BatchedIMM",
-    "IMMParams",
-    "IMMTracker",
-    "IMMTrackerBase",
-    "arc_positions",
-    "fold_negative_speed",
-    "least_squares_init",
-]
