@@ -9,6 +9,8 @@ space as learned ones.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
@@ -37,3 +39,30 @@ def encode_action(params: VesselParams, u_ref: float, r_ref: float) -> NDArray[n
     a_r = float(r_ref) / params.max_yaw_rate
     # Saturate to [-1, 1] then round to float32 (= rounding then clipping: +-1 are exact in float32).
     return np.array([min(max(a_u, -1.0), 1.0), min(max(a_r, -1.0), 1.0)], dtype=np.float32)
+
+
+def non_real_problem(value: Any) -> str | None:
+    """What makes ``value`` (an action, or a batch of them) not an array of real numbers; None when it is one.
+
+    numpy would silently turn ``True`` into 1.0, ``"0.5"`` into 0.5 and drop the imaginary part
+    of a complex, so these are refused before any conversion (docs/reliability.md). Nested
+    lists and tuples are searched to any depth; a ragged nesting is reported as such.
+    """
+    if isinstance(value, (str, bytes)):
+        return f"a {type(value).__name__} ({value!r})"
+    if isinstance(value, (list, tuple)):
+        stack = list(reversed(value))  # depth first, in reading order: the first bad item is named
+        while stack:
+            v = stack.pop()
+            if isinstance(v, (list, tuple)):
+                stack.extend(reversed(v))
+            elif isinstance(v, (bool, np.bool_, str, bytes, complex, np.complexfloating)) or v is None:
+                return f"the {type(v).__name__} {v!r}"
+    try:
+        kind = np.asarray(value).dtype.kind
+    except (ValueError, TypeError) as exc:  # ragged nested lists
+        return f"not a rectangular array ({exc})"
+    if kind not in "iuf":
+        names = {"b": "bool", "c": "complex", "U": "str", "S": "bytes", "O": "object"}
+        return f"an array of dtype {names.get(kind, kind)}"
+    return None

@@ -14,7 +14,7 @@ from pettingzoo import ParallelEnv
 from marine_cas_env.core.contacts import RadarContact
 from marine_cas_env.core.sensor import RadarParams
 from marine_cas_env.core.world import StepReport, World
-from marine_cas_env.env.actions import action_space, decode_actions, encode_action
+from marine_cas_env.env.actions import action_space, decode_actions, encode_action, non_real_problem
 from marine_cas_env.env.config import EnvConfig
 from marine_cas_env.env.info import (
     broadcasts_array,
@@ -49,27 +49,6 @@ def _ids(nearest: NDArray[np.int64] | None, n: int) -> NDArray[np.int64]:
 
 PROJECTION_WINDOW = 60.0
 """Half-width (m of gamma) of the window searched when projecting a craft on its path."""
-
-
-def _non_real_action_type(action: Any) -> str | None:
-    """What makes ``action`` not an array of real numbers (None when it is one).
-
-    numpy would silently turn ``True`` into 1.0, ``"0.5"`` into 0.5 and drop the imaginary part
-    of a complex, so these are refused before any conversion (docs/reliability.md).
-    """
-    if isinstance(action, (str, bytes)):
-        return f"a {type(action).__name__} ({action!r})"
-    if isinstance(action, (list, tuple)):
-        items = [v for row in action for v in (row if isinstance(row, (list, tuple)) else [row])]
-        for v in items:
-            if isinstance(v, (bool, np.bool_, str, bytes, complex, np.complexfloating)) or v is None:
-                return f"the {type(v).__name__} {v!r}"
-        return None
-    kind = np.asarray(action).dtype.kind
-    if kind not in "iuf":
-        names = {"b": "bool", "c": "complex", "U": "str", "S": "bytes", "O": "object"}
-        return f"an array of dtype {names.get(kind, kind)}"
-    return None
 
 
 class MarineCASParallelEnv(ParallelEnv):
@@ -478,7 +457,7 @@ class MarineCASParallelEnv(ParallelEnv):
                 raise ValueError(
                     f"action for agent {agent!r}, which is no longer live; live agents are {self.agents}"
                 )
-            bad_type = _non_real_action_type(action)
+            bad_type = non_real_problem(action)
             if bad_type is not None:
                 raise ValueError(
                     f"action for {agent!r} holds {bad_type}; expected shape (2,) of real numbers "

@@ -23,6 +23,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from marine_cas_env.env.actions import non_real_problem
 from marine_cas_env.env.config import EnvConfig
 from marine_cas_env.env.parallel_env import MarineCASParallelEnv
 from marine_cas_env.env.rewards import REWARD_TERMS
@@ -49,20 +50,6 @@ AGENT_FLOAT_KEYS: tuple[str, ...] = ("gamma", "gamma_dot", "cross_track", "clear
 """Per-craft float entries of the lone env's infos that the vector infos stack to (B, N)."""
 AGENT_BOOL_KEYS: tuple[str, ...] = ("collision", "finished")
 AGENT_INT_KEYS: tuple[str, ...] = ("collision_kind",)
-
-
-def _real_dtype_problem(act: Any) -> str | None:
-    """Why ``act`` is not an array of real numbers (None when it is one)."""
-    if isinstance(act, (str, bytes)):
-        return f"a {type(act).__name__}"
-    try:
-        kind = np.asarray(act).dtype.kind
-    except (ValueError, TypeError) as exc:  # ragged nested lists
-        return f"not a rectangular array ({exc})"
-    if kind not in "iuf":
-        names = {"b": "bool", "c": "complex", "U": "str", "S": "bytes", "O": "object"}
-        return f"an array of dtype {names.get(kind, kind)}"
-    return None
 
 
 class MarineCASVectorEnv:
@@ -243,7 +230,7 @@ class MarineCASVectorEnv:
 
     # ------------------------------------------------------------------ step
     def _check_actions(self, actions: Any) -> NDArray[np.float64]:
-        problem = _real_dtype_problem(actions)
+        problem = non_real_problem(actions)
         if problem is not None:
             raise ValueError(f"actions must be real numbers of shape {(self.num_envs, self.num_agents, 2)}, got {problem}")
         act = np.asarray(actions)
