@@ -13,11 +13,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from marine_cas_env.cas import dense
 from marine_cas_env.cas.field_params import FieldParams
-from marine_cas_env.cas.panel_kernels import PanelTerms, panel_terms_reusing, refined_sources
-from marine_cas_env.cas.panel_kernels import panel_terms as _panel_terms
-from marine_cas_env.cas.panels import (
+from marine_cas_env.cas.panel_kernels import (
     INV_2PI,
     TINY_R2,
+    PanelTerms,
+    panel_terms_reusing,
+    refined_sources,
+)
+from marine_cas_env.cas.panel_kernels import panel_terms as _panel_terms
+from marine_cas_env.cas.panels import (
     Panels,
     build_panels,
     panel_potential_terms,

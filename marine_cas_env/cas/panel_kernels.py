@@ -18,6 +18,7 @@ cost: the log and atan2 of the full (P, N) table dominate the leak refinement of
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,6 +29,9 @@ IntArray = NDArray[np.int64]
 
 TINY_R2 = 1e-300
 """Floor on squared distances (m^2) before logs and divisions."""
+
+INV_2PI = 1.0 / (2.0 * math.pi)
+"""``1 / (2 pi)``, the factor of every 2-D source and sink term."""
 
 
 def panel_terms(points: FloatArray, a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:

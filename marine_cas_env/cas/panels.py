@@ -5,7 +5,6 @@ rule) is in the docstring of :mod:`marine_cas_env.cas.potential_field`.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -13,6 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from marine_cas_env.cas.field_params import FieldParams
+from marine_cas_env.cas.panel_kernels import INV_2PI, TINY_R2
 from marine_cas_env.cas.panel_kernels import panel_terms as _panel_terms
 from marine_cas_env.cas.polygon_ops import (
     clean_polygon,
@@ -24,8 +24,6 @@ from marine_cas_env.cas.polygon_ops import (
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-INV_2PI = 1.0 / (2.0 * math.pi)
-TINY_R2 = 1e-300  # floor on squared distances before logs and divisions
 
 
 def panel_velocity(points: ArrayLike, a: ArrayLike, b: ArrayLike) -> FloatArray:

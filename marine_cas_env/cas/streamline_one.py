@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from marine_cas_env.cas import dense
-from marine_cas_env.cas.panel_kernels import TINY_R2, panel_terms_rows
+from marine_cas_env.cas.panel_kernels import INV_2PI, TINY_R2, panel_terms_rows
 from marine_cas_env.cas.streamline_path import Streamline, resample_polyline
 
 if TYPE_CHECKING:
@@ -39,8 +39,6 @@ if TYPE_CHECKING:
     from marine_cas_env.cas.harmonic_field import HarmonicField
 
 FloatArray = NDArray[np.float64]
-
-INV_2PI = 1.0 / (2.0 * math.pi)
 
 
 def field_velocity_one(field: HarmonicField, px: float, py: float) -> tuple[float, float]:
