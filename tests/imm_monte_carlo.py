@@ -35,7 +35,8 @@ import numpy as np
 from scipy.stats import chi2
 
 from marine_cas_env.core.geometry import wrap_angle
-from marine_cas_env.tracking.imm import BatchedIMM, IMMParams, arc_positions
+from marine_cas_env.tracking.imm import IMMParams, arc_positions
+from marine_cas_env.tracking.imm_ct import make_imm
 from marine_cas_env.tracking.initiation import least_squares_init
 
 LEGS = ((60, 0.0), (40, 1.0), (60, 0.0), (40, -1.0), (40, 0.0))
@@ -102,7 +103,7 @@ def manoeuvre_monte_carlo(
     params = dataclasses.replace(params if params is not None else IMMParams(), measurement_sigma=sigma)
     k0 = params.init_fixes
     inits = [least_squares_init(np.arange(k0, dtype=float), fixes[r, :k0], sigma) for r in range(n)]
-    imm = BatchedIMM(params)
+    imm = make_imm(params)
     imm.add_tracks(np.array([x for x, _ in inits]), np.array([p for _, p in inits]))
     mid = int(np.flatnonzero(imm.omega == 0.0)[0])
     k_total = pos.shape[1]
@@ -124,9 +125,9 @@ def manoeuvre_monte_carlo(
         e[:, 2] = wrap_angle(e[:, 2])
         nees[:, k] = np.einsum("ta,tab,tb->t", e, np.linalg.inv(pc), e)
         comp[:, k] = e**2 / np.einsum("taa->ta", pc)
-        e0 = imm.x[:, mid] - true_state
+        e0 = imm.x[:, mid, :4] - true_state
         e0[:, 2] = wrap_angle(e0[:, 2])
-        cv_nees[:, k] = np.einsum("ta,tab,tb->t", e0, np.linalg.inv(imm.P[:, mid]), e0)
+        cv_nees[:, k] = np.einsum("ta,tab,tb->t", e0, np.linalg.inv(imm.P[:, mid, :4, :4]), e0)
         mu0[:, k] = mu[:, mid]
         share[:, k] = 1.0 - np.einsum("tm,tm->t", mu, imm.P[:, :, 2, 2]) / pc[:, 2, 2]
         ratio[:, k] = np.where(omega[:, k] != 0.0, omega_hat / np.where(omega[:, k] == 0.0, 1.0, omega[:, k]), np.nan)

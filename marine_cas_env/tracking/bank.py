@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from marine_cas_env.core.contacts import RadarContact
 from marine_cas_env.tracking.base import TrackEstimate
-from marine_cas_env.tracking.imm_filter import BatchedIMM
+from marine_cas_env.tracking.imm_ct import make_imm
 from marine_cas_env.tracking.imm_models import IMMParams, finite_positive
 from marine_cas_env.tracking.management import (
     TentativeHistory,
@@ -79,7 +79,7 @@ class IMMTrackerBank:
     def reset(self) -> None:
         """Clear all tracks of all craft."""
         n = self.n_craft
-        self.imm = BatchedIMM(self.params, circular=self._circular)
+        self.imm = make_imm(self.params, circular=self._circular)
         self._time: list[float | None] = [None] * n
         self._tentative: list[dict[int, TentativeHistory]] = [{} for _ in range(n)]
         # One entry per row of the bank (confirmed track).
@@ -249,7 +249,7 @@ class IMMTrackerBank:
         self, rows: NDArray[np.intp], dt: float | FloatArray, z: FloatArray, has_fix: NDArray[np.bool_] | None
     ) -> NDArray[np.bool_]:
         """:meth:`BatchedIMM.step` of some rows only (the others keep their state)."""
-        sub = BatchedIMM(self.params, circular=self._circular)
+        sub = make_imm(self.params, circular=self._circular)
         sub.x, sub.P, sub.log_mu = self.imm.x[rows], self.imm.P[rows], self.imm.log_mu[rows]
         sub.groups = None if self.imm.groups is None else self.imm.groups[rows]
         accepted = sub.step(dt, z, has_fix)

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from marine_cas_env.core.contacts import RadarContact
 from marine_cas_env.tracking.base import TrackEstimate
+from marine_cas_env.tracking.imm_ct import make_imm
 from marine_cas_env.tracking.imm_filter import LOG_MU_FLOOR, BatchedIMM
 from marine_cas_env.tracking.imm_models import IMMParams, arc_positions, finite_positive, fold_negative_speed
 from marine_cas_env.tracking.initiation import least_squares_init
@@ -231,10 +232,10 @@ class IMMTracker(IMMTrackerBase):
     ) -> None:
         super().__init__(sensor_range, measurement_sigma, params)
         self._circular = circular_mixing
-        self.imm = BatchedIMM(self.params, circular=circular_mixing)
+        self.imm = make_imm(self.params, circular=circular_mixing)
 
     def _backend_reset(self) -> None:
-        self.imm = BatchedIMM(self.params, circular=self._circular)
+        self.imm = make_imm(self.params, circular=self._circular)
 
     def _backend_step(self, dt: float, z: FloatArray, has_fix: BoolArray) -> BoolArray:
         return self.imm.step(dt, z, has_fix)

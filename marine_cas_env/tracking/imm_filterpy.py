@@ -139,6 +139,16 @@ def _rebuild_ekf(state: dict[str, Any]) -> Any:
     return ekf
 
 
+def require_turn_grid(params: IMMParams) -> None:
+    """Raise ``ValueError`` unless ``params.model_set`` is ``"turn_grid"``: the filterpy backend
+    implements the fixed turn-rate grid only, not the CT sets (docs/tracking.md, "Model sets")."""
+    if params.model_set != "turn_grid":
+        raise ValueError(
+            f"the filterpy backend supports only IMMParams.model_set='turn_grid', got {params.model_set!r}; "
+            "use IMMTracker (numpy) for the CT model sets"
+        )
+
+
 class FilterpyIMM:
     """One track's IMM on filterpy's ``IMMEstimator``, the same cycle as :class:`BatchedIMM`.
 
@@ -155,6 +165,7 @@ class FilterpyIMM:
     """
 
     def __init__(self, params: IMMParams, x0: ArrayLike, P0: ArrayLike, mu0: ArrayLike | None = None) -> None:
+        require_turn_grid(params)
         fk = _import_filterpy()
         ekf = turn_rate_ekf_class()
         self.params = params
@@ -273,6 +284,8 @@ class FilterpyIMMTracker(IMMTrackerBase):
         self, sensor_range: float, measurement_sigma: float, params: IMMParams | None = None
     ) -> None:
         _import_filterpy()
+        if params is not None:
+            require_turn_grid(params)
         super().__init__(sensor_range, measurement_sigma, params)
         self._filters: list[FilterpyIMM] = []
 

@@ -38,6 +38,9 @@ BoolArray = NDArray[np.bool_]
 
 TWO_PI = 2.0 * math.pi
 
+#: The IMM model sets (:attr:`IMMParams.model_set`, docs/tracking.md "Model sets").
+MODEL_SETS = ("turn_grid", "cv_ct", "cv_ct_manoeuvre")
+
 
 def wrap_angles(a: FloatArray) -> FloatArray:
     """Wrap an array of angles to (-pi, pi] with :func:`wrap_angle` (array in, array out)."""
@@ -106,6 +109,27 @@ class IMMParams:
         init_fixes: number of fixes of a contact (>= 2) fitted by least squares to start a track.
         max_unseen: a track (or tentative track) without an accepted fix for longer than this
             (s) is deleted.
+        model_set: which models the IMM runs (docs/tracking.md, "Model sets"):
+
+            * ``"turn_grid"``: one EKF on ``[x, y, theta, v]`` per fixed turn rate ``omega_j``
+              of the grid (``n_models``, ``w_max`` or ``omega_grid``);
+            * ``"cv_ct"``: two EKFs on ``[x, y, theta, v, omega]``, a constant-velocity model
+              (``omega = 0``) and a coordinated turn whose turn rate ``omega`` is a state
+              (:mod:`marine_cas_env.tracking.imm_ct`);
+            * ``"cv_ct_manoeuvre"``: those two and a second coordinated turn whose process
+              noise is ``manoeuvre_noise_factor`` times larger (the start and end of turns).
+
+            With a CT set, ``n_models``, ``w_max`` and ``omega_grid`` are ignored and ``markov``
+            (if given) is 2 x 2 or 3 x 3, models in the order listed.
+        q_turn_rate: CT sets only: turn-rate process-noise density ``q_omega``
+            (rad/s/sqrt(s)) of the coordinated-turn model: ``omega`` is a random walk whose
+            variance grows by ``q_omega^2 dt`` per step.
+        turn_rate_sigma: CT sets only: the standard deviation (rad/s) of the turn rate the
+            constant-velocity model stands for (its ``omega`` is 0 with this variance and no
+            correlation) and of the turn rate a new track starts with. It is what a
+            coordinated-turn model receives from the CV model in the IMM's mixing.
+        manoeuvre_noise_factor: ``"cv_ct_manoeuvre"`` only: the factor (> 1) on ``q_heading``,
+            ``q_speed`` and ``q_turn_rate`` of the third model.
 
     Defaults: 7 models over +-0.1 rad/s, ``stay_probability = 0.97``,
     ``q_heading = 0.01 rad/sqrt(s)`` and ``q_speed = 0.015 m/s/sqrt(s)`` (a slowly drifting
@@ -136,16 +160,28 @@ class IMMParams:
     gate_threshold: float = 13.8
     init_fixes: int = 3
     max_unseen: float = 10.0
+    model_set: str = "turn_grid"
+    q_turn_rate: float = 0.003
+    turn_rate_sigma: float = 0.03
+    manoeuvre_noise_factor: float = 10.0
 
     def __post_init__(self) -> None:
-        if self.omega_grid is None:
+        if self.model_set not in MODEL_SETS:
+            raise ValueError(f"IMMParams.model_set must be one of {MODEL_SETS}, got {self.model_set!r}")
+        finite_positive("IMMParams.q_turn_rate", self.q_turn_rate)
+        finite_positive("IMMParams.turn_rate_sigma", self.turn_rate_sigma)
+        f = finite_positive("IMMParams.manoeuvre_noise_factor", self.manoeuvre_noise_factor)
+        if f <= 1.0:
+            raise ValueError(f"IMMParams.manoeuvre_noise_factor must be > 1, got {self.manoeuvre_noise_factor!r}")
+        grid_set = self.model_set == "turn_grid"
+        if grid_set and self.omega_grid is None:
             n = self.n_models
             if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 3 or n % 2 == 0:
                 raise ValueError(
                     f"IMMParams.n_models must be an odd integer >= 3 (so the grid contains 0), got {n!r}"
                 )
             finite_positive("IMMParams.w_max", self.w_max)
-        else:
+        elif grid_set:
             grid = np.asarray(self.omega_grid, dtype=float)
             if grid.ndim != 1 or grid.size < 2:
                 raise ValueError(
@@ -156,7 +192,7 @@ class IMMParams:
             if not np.any(np.abs(grid) <= 1e-12):
                 raise ValueError(f"IMMParams.omega_grid must contain the turn rate 0, got {grid}")
             object.__setattr__(self, "omega_grid", tuple(float(w) for w in grid))
-        m = len(self.omega_grid) if self.omega_grid is not None else int(self.n_models)
+        m = self.num_models
         if self.markov is None:
             p = self.stay_probability
             if isinstance(p, bool) or not isinstance(p, (int, float, np.floating)) or not 0.0 < p < 1.0:
@@ -194,11 +230,25 @@ class IMMParams:
 
     @property
     def num_models(self) -> int:
-        """Number ``M`` of models actually used (length of the grid)."""
+        """Number ``M`` of models actually used (length of the grid, or of the CT set)."""
+        if self.model_set == "cv_ct":
+            return 2
+        if self.model_set == "cv_ct_manoeuvre":
+            return 3
         return len(self.omega_grid) if self.omega_grid is not None else int(self.n_models)
 
+    @property
+    def estimates_turn_rate(self) -> bool:
+        """Whether the model set carries the turn rate as a state (the CT sets)."""
+        return self.model_set != "turn_grid"
+
     def omegas(self) -> FloatArray:
-        """Turn-rate grid ``omega_j`` (rad/s), shape (M,)."""
+        """Fixed turn rate ``omega_j`` of each model (rad/s), shape (M,).
+
+        For a CT set all entries are 0: the CV model's rate is 0 and the CT models' rates are
+        estimated states, not fixed values."""
+        if self.estimates_turn_rate:
+            return np.zeros(self.num_models)
         if self.omega_grid is not None:
             return np.array(self.omega_grid, dtype=float)
         grid = np.linspace(-self.w_max, self.w_max, int(self.n_models))
