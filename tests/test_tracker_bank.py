@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -14,10 +15,18 @@ from marine_cas_env.core.contacts import RadarContact
 from marine_cas_env.env.info import contacts_from_info, info_view, tracks_array
 from marine_cas_env.tracking.bank import BankTracker, IMMTrackerBank
 from marine_cas_env.tracking.base import Tracker, TrackEstimate
-from marine_cas_env.tracking.imm import BatchedIMM, IMMParams, IMMTracker
+from marine_cas_env.tracking.imm import IMMParams, IMMTracker
+from marine_cas_env.tracking.imm_ct import make_imm
 
 SIGMA = 2.0
 RANGE = 300.0
+
+#: The model sets the bank must reproduce exactly: the turn-rate grid and the two CT sets.
+PARAM_SETS = pytest.mark.parametrize(
+    "params",
+    [IMMParams(), IMMParams.cv_ct(), IMMParams(model_set="cv_ct_manoeuvre")],
+    ids=["turn_grid", "cv_ct", "cv_ct_manoeuvre"],
+)
 
 
 def assert_tracks_identical(a: list[TrackEstimate], b: list[TrackEstimate]) -> None:
@@ -56,23 +65,28 @@ def _scan(rng: np.random.Generator, t: float, n_craft: int) -> tuple[list[list[R
     return out, own
 
 
-def test_batched_imm_groups_match_separate_banks_bit_for_bit() -> None:
+@PARAM_SETS
+def test_batched_imm_groups_match_separate_banks_bit_for_bit(params: IMMParams) -> None:
     rng = np.random.default_rng(3)
     groups = np.array([0, 0, 1, 2, 2, 2])
     n = len(groups)
     x0 = np.column_stack(
         [rng.normal(size=n) * 50, rng.normal(size=n) * 50, rng.uniform(-3.1, 3.1, n), rng.uniform(0.5, 2, n)]
     )
+    x0[0, 2] = 3.12  # a heading at +-pi: the grouped wraps must run
     p0 = np.stack([np.diag([4.0, 4.0, 0.1, 0.1])] * n)
-    big = BatchedIMM(IMMParams(measurement_sigma=SIGMA))
+    params = dataclasses.replace(params, measurement_sigma=SIGMA)
+    big = make_imm(params)
     big.add_tracks(x0, p0, group=groups)
     parts = []
     for g in range(3):
         rows = groups == g
-        bank = BatchedIMM(IMMParams(measurement_sigma=SIGMA))
+        bank = make_imm(params)
         bank.add_tracks(x0[rows], p0[rows])
         parts.append((rows, bank))
+    top_heading = 0.0
     for step in range(200):
+        top_heading = max(top_heading, float(np.abs(big.x[..., 2]).max()))
         z = big.x[:, 0, :2] + rng.normal(size=(n, 2)) * (5.0 if step % 17 else 60.0)
         has_fix = rng.uniform(size=n) > 0.3
         big.predict(1.0)
@@ -84,14 +98,15 @@ def test_batched_imm_groups_match_separate_banks_bit_for_bit() -> None:
             for mine, theirs in zip(estimates, bank.estimates(), strict=True):
                 assert np.array_equal(mine[rows], theirs)
             assert np.array_equal(big.x[rows], bank.x) and np.array_equal(big.P[rows], bank.P)
-    assert np.abs(big.x[..., 2]).max() > 2.5  # headings went near +-pi: the grouped wraps ran
+    assert top_heading > 3.0  # headings went near +-pi: the grouped wraps ran
 
 
-def test_bank_equals_one_tracker_per_craft() -> None:
+@PARAM_SETS
+def test_bank_equals_one_tracker_per_craft(params: IMMParams) -> None:
     n_craft = 3
     rng = np.random.default_rng(7)
-    bank = IMMTrackerBank(n_craft, RANGE, SIGMA)
-    trackers = [IMMTracker(RANGE, SIGMA) for _ in range(n_craft)]
+    bank = IMMTrackerBank(n_craft, RANGE, SIGMA, params)
+    trackers = [IMMTracker(RANGE, SIGMA, params) for _ in range(n_craft)]
     for tr in trackers:
         tr.reset(np.random.default_rng(0))
     n_tracks = []

@@ -41,6 +41,16 @@ TWO_PI = 2.0 * math.pi
 #: The IMM model sets (:attr:`IMMParams.model_set`, docs/tracking.md "Model sets").
 MODEL_SETS = ("turn_grid", "cv_ct", "cv_ct_manoeuvre")
 
+#: The tuned fields of :meth:`IMMParams.cv_ct` (docs/tracking.md, "Model sets").
+CV_CT_TUNED: dict[str, object] = {
+    "model_set": "cv_ct",
+    "markov": ((0.99, 0.01), (0.02, 0.98)),
+    "q_turn_rate": 0.02,
+    "turn_rate_sigma": 0.02,
+    "q_heading": 0.001,
+    "q_speed": 0.002,
+}
+
 
 def wrap_angles(a: FloatArray) -> FloatArray:
     """Wrap an array of angles to (-pi, pi] with :func:`wrap_angle` (array in, array out)."""
@@ -161,8 +171,8 @@ class IMMParams:
     init_fixes: int = 3
     max_unseen: float = 10.0
     model_set: str = "turn_grid"
-    q_turn_rate: float = 0.003
-    turn_rate_sigma: float = 0.03
+    q_turn_rate: float = 0.02
+    turn_rate_sigma: float = 0.02
     manoeuvre_noise_factor: float = 10.0
 
     def __post_init__(self) -> None:
@@ -225,6 +235,17 @@ class IMMParams:
         "Consistency"): ``stay_probability = 0.99``, ``q_heading = 0.005 rad/sqrt(s)``,
         ``q_speed = 0.001 m/s/sqrt(s)``; ``overrides`` replace any field."""
         values: dict[str, object] = {"stay_probability": 0.99, "q_heading": 0.005, "q_speed": 0.001}
+        values.update(overrides)
+        return cls(**values)  # type: ignore[arg-type]
+
+    @classmethod
+    def cv_ct(cls, **overrides: object) -> IMMParams:
+        """The CV + coordinated-turn set with the parameters tuned on Monte Carlo runs
+        (docs/tracking.md, "Model sets"): ``model_set = "cv_ct"``, Markov matrix
+        ``[[0.99, 0.01], [0.02, 0.98]]`` (CV first), ``q_turn_rate = 0.02 rad/s/sqrt(s)``,
+        ``turn_rate_sigma = 0.02 rad/s``, ``q_heading = 0.001 rad/sqrt(s)``,
+        ``q_speed = 0.002 m/s/sqrt(s)``; ``overrides`` replace any field."""
+        values: dict[str, object] = dict(CV_CT_TUNED)
         values.update(overrides)
         return cls(**values)  # type: ignore[arg-type]
 
