@@ -102,7 +102,9 @@ def manoeuvre_monte_carlo(
     fixes = pos + rng.normal(0.0, sigma, pos.shape)
     params = dataclasses.replace(params if params is not None else IMMParams(), measurement_sigma=sigma)
     k0 = params.init_fixes
-    inits = [least_squares_init(np.arange(k0, dtype=float), fixes[r, :k0], sigma) for r in range(n)]
+    inits = [
+        least_squares_init(np.arange(k0, dtype=float), fixes[r, :k0], sigma, params.init_inflation) for r in range(n)
+    ]
     imm = make_imm(params)
     imm.add_tracks(np.array([x for x, _ in inits]), np.array([p for _, p in inits]))
     mid = int(np.flatnonzero(imm.omega == 0.0)[0])

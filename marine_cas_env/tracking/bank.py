@@ -301,6 +301,7 @@ class IMMTrackerBank:
                 self.params.init_fixes,
                 self.params.max_unseen,
                 self.sensor_range,
+                self.params.init_inflation,
             )
             for track in new:
                 x0s.append(track.x0)

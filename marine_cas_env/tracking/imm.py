@@ -199,6 +199,7 @@ class IMMTrackerBase(abc.ABC):
             self.params.init_fixes,
             self.params.max_unseen,
             self.sensor_range,
+            self.params.init_inflation,
         )
         for track in new:
             self._cache = None

@@ -49,6 +49,7 @@ CV_CT_TUNED: dict[str, object] = {
     "turn_rate_sigma": 0.02,
     "q_heading": 0.001,
     "q_speed": 0.002,
+    "init_inflation": 1.5,
 }
 
 
@@ -117,6 +118,10 @@ class IMMParams:
         gate_threshold: chi-square gate on the normalised innovation squared (2 dof); 13.8 is
             the 99.9 % point. ``math.inf`` disables gating.
         init_fixes: number of fixes of a contact (>= 2) fitted by least squares to start a track.
+        init_inflation: factor (>= 1) on the start's heading and speed variances
+            (:func:`~marine_cas_env.tracking.initiation.least_squares_init`, ``inflation``):
+            1 is the exact posterior moments, 1.5 keeps the start's NEES above the chi-square
+            99 % point to at most 2 % (docs/tracking.md, "Initiation").
         max_unseen: a track (or tentative track) without an accepted fix for longer than this
             (s) is deleted.
         model_set: which models the IMM runs (docs/tracking.md, "Model sets"):
@@ -169,6 +174,7 @@ class IMMParams:
     measurement_sigma: float = 2.0
     gate_threshold: float = 13.8
     init_fixes: int = 3
+    init_inflation: float = 1.0
     max_unseen: float = 10.0
     model_set: str = "turn_grid"
     q_turn_rate: float = 0.02
@@ -228,6 +234,8 @@ class IMMParams:
         if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 2:
             raise ValueError(f"IMMParams.init_fixes must be an integer >= 2, got {k!r}")
         finite_positive("IMMParams.max_unseen", self.max_unseen)
+        if finite_positive("IMMParams.init_inflation", self.init_inflation) < 1.0:
+            raise ValueError(f"IMMParams.init_inflation must be >= 1, got {self.init_inflation!r}")
 
     @classmethod
     def consistent(cls, **overrides: object) -> IMMParams:
@@ -244,7 +252,8 @@ class IMMParams:
         (docs/tracking.md, "Model sets"): ``model_set = "cv_ct"``, Markov matrix
         ``[[0.99, 0.01], [0.02, 0.98]]`` (CV first), ``q_turn_rate = 0.02 rad/s/sqrt(s)``,
         ``turn_rate_sigma = 0.02 rad/s``, ``q_heading = 0.001 rad/sqrt(s)``,
-        ``q_speed = 0.002 m/s/sqrt(s)``; ``overrides`` replace any field."""
+        ``q_speed = 0.002 m/s/sqrt(s)``, ``init_inflation = 1.5``; ``overrides`` replace any
+        field."""
         values: dict[str, object] = dict(CV_CT_TUNED)
         values.update(overrides)
         return cls(**values)  # type: ignore[arg-type]

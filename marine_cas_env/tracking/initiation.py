@@ -115,7 +115,9 @@ def polar_posterior(speed: float, var_u: float) -> PolarPosterior:
     )
 
 
-def least_squares_init(times: ArrayLike, positions: ArrayLike, sigma: float) -> tuple[FloatArray, FloatArray]:
+def least_squares_init(
+    times: ArrayLike, positions: ArrayLike, sigma: float, inflation: float = 1.0
+) -> tuple[FloatArray, FloatArray]:
     """Initial state and covariance of a track from its first fixes (straight-line fit).
 
     See the module docstring for the posterior. The 2 x 2 normal matrix
@@ -128,6 +130,13 @@ def least_squares_init(times: ArrayLike, positions: ArrayLike, sigma: float) -> 
         times: fix times (s), shape (n,), n >= 2, strictly increasing.
         positions: fixes [x, y] (m), shape (n, 2).
         sigma: fix standard deviation per axis (m), > 0.
+        inflation: factor (>= 1) on the heading and speed variances, applied as
+            ``P0 <- D P0 D`` with ``D = diag(1, 1, sqrt(inflation), sqrt(inflation))`` (so their
+            covariances with the position scale by ``sqrt(inflation)`` and ``P0`` stays
+            positive definite). The posterior's moments are exact, but the errors of a 3-fix
+            start have heavier tails than a Gaussian with those moments (docs/tracking.md,
+            "Initiation"); 1 keeps the moments, 1.5 brings the share above the chi-square
+            99 % point to at most 2 % at 1-3 m noise.
 
     Returns:
         ``(x0, P0)`` of shapes (4,) and (4, 4) for the state ``[x, y, theta, v]`` at ``t_n``.
@@ -140,6 +149,8 @@ def least_squares_init(times: ArrayLike, positions: ArrayLike, sigma: float) -> 
         raise ValueError("fix times must be strictly increasing")
     if not (isinstance(sigma, (int, float, np.floating)) and math.isfinite(sigma) and sigma > 0.0):
         raise ValueError(f"sigma must be a finite number > 0, got {sigma!r}")
+    if not (isinstance(inflation, (int, float, np.floating)) and math.isfinite(inflation) and inflation >= 1.0):
+        raise ValueError(f"inflation must be a finite number >= 1, got {inflation!r}")
     tau = t - t[-1]
     n, s1, s2 = float(t.size), float(tau.sum()), float((tau * tau).sum())
     det = n * s2 - s1 * s1
@@ -166,4 +177,7 @@ def least_squares_init(times: ArrayLike, positions: ArrayLike, sigma: float) -> 
     p0[:2, 3] = p0[3, :2] = (g * post.cov_par_v) * e_par
     p0[2, 2] = post.var_theta
     p0[3, 3] = post.var_v
+    if inflation != 1.0:
+        d = np.array([1.0, 1.0, math.sqrt(inflation), math.sqrt(inflation)])
+        p0 *= d[:, None] * d[None, :]
     return np.array([pos[0], pos[1], theta, post.mean_v]), p0

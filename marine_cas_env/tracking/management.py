@@ -115,6 +115,7 @@ def collect_tentative(
     init_fixes: int,
     max_unseen: float,
     sensor_range: float,
+    init_inflation: float = 1.0,
 ) -> list[NewTrack]:
     """Collect the fixes of unconfirmed contacts; confirm after ``init_fixes``; drop stale ones.
 
@@ -122,7 +123,8 @@ def collect_tentative(
     contact's collection; a tentative track whose last fix is older than ``max_unseen`` or
     farther than ``sensor_range`` (m) from ``own`` is dropped. Confirmed tracks start from
     :func:`~marine_cas_env.tracking.initiation.least_squares_init` of the collected fixes with
-    ``sigma`` (m); they are returned in the order of ``fixes``.
+    ``sigma`` (m) and ``init_inflation`` (its ``inflation``); they are returned in the order
+    of ``fixes``.
     """
     out: list[NewTrack] = []
     for cid, c in fixes.items():
@@ -135,7 +137,7 @@ def collect_tentative(
         if len(hist) >= init_fixes:
             times = np.array([h[0] for h in hist])
             pos = np.array([h[1] for h in hist])
-            x0, p0 = least_squares_init(times, pos, sigma)
+            x0, p0 = least_squares_init(times, pos, sigma, init_inflation)
             out.append(NewTrack(cid, x0, p0, hist[-1][2]))
             del tentative[cid]
     for cid in list(tentative):
