@@ -3,7 +3,8 @@
 Used by ``tests/test_imm_consistency.py``; run as a script it prints the trade-off table of
 docs/tracking.md::
 
-    python -m tests.imm_monte_carlo            # both parameter sets, 1-3 m, rate bands
+    python -m tests.imm_monte_carlo            # every parameter set, 1-3 m, rate bands
+    python -m tests.imm_monte_carlo ct         # the CT sets only (grid: the grid's sets)
 
 Design: ``n`` runs of one noise level ``sigma`` (m per axis, fixes at 1 Hz, Cartesian Gaussian
 noise as the env's radar draws it): straight 60 s, a turn of 40 s at a rate ``w`` drawn per
@@ -174,14 +175,29 @@ def _row(label: str, r: MonteCarloResult) -> str:
     )
 
 
-def main() -> None:
-    """Print the trade-off table of docs/tracking.md (seed 2026, not the test's seed)."""
+#: The three-model variant measured beside :meth:`IMMParams.cv_ct` (docs/tracking.md, "Model sets").
+MANOEUVRE_SET = IMMParams.cv_ct(
+    model_set="cv_ct_manoeuvre",
+    markov=((0.985, 0.01, 0.005), (0.02, 0.97, 0.01), (0.1, 0.6, 0.3)),
+    manoeuvre_noise_factor=5.0,
+)
+
+
+def main(which: str = "all") -> None:
+    """Print the trade-off tables of docs/tracking.md (seed 2026, not the tests' seeds).
+
+    ``which``: ``"grid"`` (the turn-rate grid's two sets), ``"ct"`` (the CT sets) or ``"all"``.
+    """
     print(
         "| case | straight NEES mean (min-max, steps in band) | straight e^2/P (x / y / theta / v) | "
         "straight model alone | heading var from spread | turn NEES mean (max) | NIS | half rate (1st / 2nd turn) |"
     )
     print("|---|---|---|---:|---:|---|---:|---:|")
-    sets = (("defaults", IMMParams()), ("consistent()", IMMParams.consistent()))
+    sets: list[tuple[str, IMMParams]] = []
+    if which in ("grid", "all"):
+        sets += [("defaults", IMMParams()), ("consistent()", IMMParams.consistent())]
+    if which in ("ct", "all"):
+        sets += [("cv_ct()", IMMParams.cv_ct()), ("cv_ct_manoeuvre", MANOEUVRE_SET)]
     for sigma in (1.0, 2.0, 3.0):
         for name, params in sets:
             print(_row(f"{sigma:g} m, {name}", manoeuvre_monte_carlo(sigma, seed=2026, params=params)), flush=True)
@@ -189,10 +205,13 @@ def main() -> None:
         for name, params in sets:
             r = manoeuvre_monte_carlo(2.0, seed=2026, params=params, rates=rates)
             print(_row(f"2 m, rate {rates[0]:g}-{rates[1]:g}, {name}", r), flush=True)
-    # The cause, isolated: with (almost) no model switching the straight legs are consistent.
-    sticky = IMMParams.consistent(stay_probability=STICKY_STAY)
-    print(_row(f"2 m, consistent(stay_probability={STICKY_STAY:g})", manoeuvre_monte_carlo(2.0, seed=2026, params=sticky)))
+    if which in ("grid", "all"):
+        # The cause, isolated: with (almost) no model switching the straight legs are consistent.
+        sticky = IMMParams.consistent(stay_probability=STICKY_STAY)
+        print(_row(f"2 m, consistent(stay_probability={STICKY_STAY:g})", manoeuvre_monte_carlo(2.0, seed=2026, params=sticky)))
 
 
 if __name__ == "__main__":
-    main()
+    import sys
+
+    main(sys.argv[1] if len(sys.argv) > 1 else "all")

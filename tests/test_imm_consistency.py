@@ -35,8 +35,9 @@ CHI2_4_99 = float(chi2.ppf(0.99, 4))
 NOISES = (1.0, 2.0, 3.0)
 
 
-def _init_nees(n: int = 3000, seed: int = 7) -> tuple[np.ndarray, np.ndarray]:
-    """NEES of ``n`` starts and the noise of each (1, 2, 3 m cycled)."""
+def _init_nees(n: int = 3000, seed: int = 7, inflation: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """NEES of ``n`` starts and the noise of each (1, 2, 3 m cycled), with the start's
+    ``inflation`` (:func:`least_squares_init`)."""
     rng = np.random.default_rng(seed)
     times = np.arange(3, dtype=float)
     tau = times - times[-1]
@@ -47,7 +48,7 @@ def _init_nees(n: int = 3000, seed: int = 7) -> tuple[np.ndarray, np.ndarray]:
         heading, speed = rng.uniform(-math.pi, math.pi), rng.uniform(0.5, 5.0)
         p = rng.uniform(-100.0, 100.0, 2)
         line = p + tau[:, None] * speed * np.array([math.cos(heading), math.sin(heading)])
-        x0, p0 = least_squares_init(times, line + rng.normal(0.0, sigma, line.shape), sigma)
+        x0, p0 = least_squares_init(times, line + rng.normal(0.0, sigma, line.shape), sigma, inflation)
         e = x0 - np.array([p[0], p[1], heading, speed])
         e[2] = wrap_angle(e[2])
         out[i] = e @ np.linalg.solve(p0, e)

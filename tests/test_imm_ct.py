@@ -167,3 +167,20 @@ def test_filterpy_backend_refuses_the_ct_sets() -> None:
         FilterpyIMMTracker(300.0, 2.0, IMMParams.cv_ct())
     with pytest.raises(ValueError, match="supports only"):
         FilterpyIMM(dataclasses.replace(IMMParams.cv_ct()), np.zeros(4), np.eye(4))
+
+
+def test_start_inflation_scales_heading_and_speed_only() -> None:
+    from marine_cas_env.tracking.initiation import least_squares_init
+
+    times = np.arange(3.0)
+    fixes = np.array([[0.0, 0.0], [1.2, 0.4], [2.1, 1.1]])
+    x1, p1 = least_squares_init(times, fixes, 0.5)
+    x2, p2 = least_squares_init(times, fixes, 0.5, 1.5)
+    np.testing.assert_array_equal(x1, x2)
+    d = np.array([1.0, 1.0, math.sqrt(1.5), math.sqrt(1.5)])
+    np.testing.assert_allclose(p2, p1 * np.outer(d, d), rtol=1e-15, atol=0)
+    assert np.all(np.linalg.eigvalsh(p2) > 0.0)
+    with pytest.raises(ValueError, match="inflation must be a finite number >= 1"):
+        least_squares_init(times, fixes, 0.5, 0.9)
+    with pytest.raises(ValueError, match="init_inflation must be >= 1"):
+        IMMParams(init_inflation=0.5)

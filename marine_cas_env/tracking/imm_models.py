@@ -45,10 +45,10 @@ MODEL_SETS = ("turn_grid", "cv_ct", "cv_ct_manoeuvre")
 CV_CT_TUNED: dict[str, object] = {
     "model_set": "cv_ct",
     "markov": ((0.99, 0.01), (0.02, 0.98)),
-    "q_turn_rate": 0.02,
+    "q_turn_rate": 0.03,
     "turn_rate_sigma": 0.02,
     "q_heading": 0.001,
-    "q_speed": 0.002,
+    "q_speed": 0.003,
     "init_inflation": 1.5,
 }
 
@@ -250,9 +250,9 @@ class IMMParams:
     def cv_ct(cls, **overrides: object) -> IMMParams:
         """The CV + coordinated-turn set with the parameters tuned on Monte Carlo runs
         (docs/tracking.md, "Model sets"): ``model_set = "cv_ct"``, Markov matrix
-        ``[[0.99, 0.01], [0.02, 0.98]]`` (CV first), ``q_turn_rate = 0.02 rad/s/sqrt(s)``,
+        ``[[0.99, 0.01], [0.02, 0.98]]`` (CV first), ``q_turn_rate = 0.03 rad/s/sqrt(s)``,
         ``turn_rate_sigma = 0.02 rad/s``, ``q_heading = 0.001 rad/sqrt(s)``,
-        ``q_speed = 0.002 m/s/sqrt(s)``, ``init_inflation = 1.5``; ``overrides`` replace any
+        ``q_speed = 0.003 m/s/sqrt(s)``, ``init_inflation = 1.5``; ``overrides`` replace any
         field."""
         values: dict[str, object] = dict(CV_CT_TUNED)
         values.update(overrides)
