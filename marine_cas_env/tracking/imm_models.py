@@ -146,7 +146,7 @@ class IMMParams:
         manoeuvre_noise_factor: ``"cv_ct_manoeuvre"`` only: the factor (> 1) on ``q_heading``,
             ``q_speed`` and ``q_turn_rate`` of the third model.
 
-    Defaults: 7 models over +-0.1 rad/s, ``stay_probability = 0.97``,
+    Defaults: ``model_set = "turn_grid"``, 7 models over +-0.1 rad/s, ``stay_probability = 0.97``,
     ``q_heading = 0.01 rad/sqrt(s)`` and ``q_speed = 0.015 m/s/sqrt(s)`` (a slowly drifting
     speed: 0.15 m/s over 100 s). They are pessimistic on targets that move on
     piecewise-constant legs, as the env's obstacles do: over 200 Monte Carlo runs (1-3 m noise,
@@ -162,6 +162,9 @@ class IMMParams:
     at 30 s and 0.04 m/s at 60 s, an average NIS within 5 % of 2; the turn-rate estimate at
     ``stay_probability = 0.97`` is biased toward 0 (RMSE 0.01 to 0.018 rad/s at 60 s);
     ``stay_probability = 0.99`` with 21 models brings it to about 0.007 rad/s.
+    :meth:`cv_ct` gives the CV + coordinated-turn set (turn rate as a state): straight-leg
+    NEES 2.3-3.6 at 1-3 m, turns 3.7-5.5, not a clear improvement on :meth:`consistent`
+    (docs/tracking.md, "Model sets"), so it is not the default.
     """
 
     n_models: int = 7
