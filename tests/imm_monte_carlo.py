@@ -188,6 +188,8 @@ def main(which: str = "all") -> None:
 
     ``which``: ``"grid"`` (the turn-rate grid's two sets), ``"ct"`` (the CT sets) or ``"all"``.
     """
+    if which not in ("grid", "ct", "all"):
+        raise SystemExit(f"usage: python -m tests.imm_monte_carlo [grid|ct|all], got {which!r}")
     print(
         "| case | straight NEES mean (min-max, steps in band) | straight e^2/P (x / y / theta / v) | "
         "straight model alone | heading var from spread | turn NEES mean (max) | NIS | half rate (1st / 2nd turn) |"
