@@ -3,7 +3,8 @@
 Used by ``tests/test_imm_consistency.py``; run as a script it prints the trade-off table of
 docs/tracking.md::
 
-    python -m tests.imm_monte_carlo            # both parameter sets, 1-3 m, rate bands
+    python -m tests.imm_monte_carlo            # every parameter set, 1-3 m, rate bands
+    python -m tests.imm_monte_carlo ct         # the CT sets only (grid: the grid's sets)
 
 Design: ``n`` runs of one noise level ``sigma`` (m per axis, fixes at 1 Hz, Cartesian Gaussian
 noise as the env's radar draws it): straight 60 s, a turn of 40 s at a rate ``w`` drawn per
@@ -35,7 +36,8 @@ import numpy as np
 from scipy.stats import chi2
 
 from marine_cas_env.core.geometry import wrap_angle
-from marine_cas_env.tracking.imm import BatchedIMM, IMMParams, arc_positions
+from marine_cas_env.tracking.imm import IMMParams, arc_positions
+from marine_cas_env.tracking.imm_ct import make_imm
 from marine_cas_env.tracking.initiation import least_squares_init
 
 LEGS = ((60, 0.0), (40, 1.0), (60, 0.0), (40, -1.0), (40, 0.0))
@@ -101,8 +103,10 @@ def manoeuvre_monte_carlo(
     fixes = pos + rng.normal(0.0, sigma, pos.shape)
     params = dataclasses.replace(params if params is not None else IMMParams(), measurement_sigma=sigma)
     k0 = params.init_fixes
-    inits = [least_squares_init(np.arange(k0, dtype=float), fixes[r, :k0], sigma) for r in range(n)]
-    imm = BatchedIMM(params)
+    inits = [
+        least_squares_init(np.arange(k0, dtype=float), fixes[r, :k0], sigma, params.init_inflation) for r in range(n)
+    ]
+    imm = make_imm(params)
     imm.add_tracks(np.array([x for x, _ in inits]), np.array([p for _, p in inits]))
     mid = int(np.flatnonzero(imm.omega == 0.0)[0])
     k_total = pos.shape[1]
@@ -124,9 +128,9 @@ def manoeuvre_monte_carlo(
         e[:, 2] = wrap_angle(e[:, 2])
         nees[:, k] = np.einsum("ta,tab,tb->t", e, np.linalg.inv(pc), e)
         comp[:, k] = e**2 / np.einsum("taa->ta", pc)
-        e0 = imm.x[:, mid] - true_state
+        e0 = imm.x[:, mid, :4] - true_state
         e0[:, 2] = wrap_angle(e0[:, 2])
-        cv_nees[:, k] = np.einsum("ta,tab,tb->t", e0, np.linalg.inv(imm.P[:, mid]), e0)
+        cv_nees[:, k] = np.einsum("ta,tab,tb->t", e0, np.linalg.inv(imm.P[:, mid, :4, :4]), e0)
         mu0[:, k] = mu[:, mid]
         share[:, k] = 1.0 - np.einsum("tm,tm->t", mu, imm.P[:, :, 2, 2]) / pc[:, 2, 2]
         ratio[:, k] = np.where(omega[:, k] != 0.0, omega_hat / np.where(omega[:, k] == 0.0, 1.0, omega[:, k]), np.nan)
@@ -171,14 +175,31 @@ def _row(label: str, r: MonteCarloResult) -> str:
     )
 
 
-def main() -> None:
-    """Print the trade-off table of docs/tracking.md (seed 2026, not the test's seed)."""
+#: The three-model variant measured beside :meth:`IMMParams.cv_ct` (docs/tracking.md, "Model sets").
+MANOEUVRE_SET = IMMParams.cv_ct(
+    model_set="cv_ct_manoeuvre",
+    markov=((0.985, 0.01, 0.005), (0.02, 0.97, 0.01), (0.1, 0.6, 0.3)),
+    manoeuvre_noise_factor=5.0,
+)
+
+
+def main(which: str = "all") -> None:
+    """Print the trade-off tables of docs/tracking.md (seed 2026, not the tests' seeds).
+
+    ``which``: ``"grid"`` (the turn-rate grid's two sets), ``"ct"`` (the CT sets) or ``"all"``.
+    """
+    if which not in ("grid", "ct", "all"):
+        raise SystemExit(f"usage: python -m tests.imm_monte_carlo [grid|ct|all], got {which!r}")
     print(
         "| case | straight NEES mean (min-max, steps in band) | straight e^2/P (x / y / theta / v) | "
         "straight model alone | heading var from spread | turn NEES mean (max) | NIS | half rate (1st / 2nd turn) |"
     )
     print("|---|---|---|---:|---:|---|---:|---:|")
-    sets = (("defaults", IMMParams()), ("consistent()", IMMParams.consistent()))
+    sets: list[tuple[str, IMMParams]] = []
+    if which in ("grid", "all"):
+        sets += [("defaults", IMMParams()), ("consistent()", IMMParams.consistent())]
+    if which in ("ct", "all"):
+        sets += [("cv_ct()", IMMParams.cv_ct()), ("cv_ct_manoeuvre", MANOEUVRE_SET)]
     for sigma in (1.0, 2.0, 3.0):
         for name, params in sets:
             print(_row(f"{sigma:g} m, {name}", manoeuvre_monte_carlo(sigma, seed=2026, params=params)), flush=True)
@@ -186,10 +207,13 @@ def main() -> None:
         for name, params in sets:
             r = manoeuvre_monte_carlo(2.0, seed=2026, params=params, rates=rates)
             print(_row(f"2 m, rate {rates[0]:g}-{rates[1]:g}, {name}", r), flush=True)
-    # The cause, isolated: with (almost) no model switching the straight legs are consistent.
-    sticky = IMMParams.consistent(stay_probability=STICKY_STAY)
-    print(_row(f"2 m, consistent(stay_probability={STICKY_STAY:g})", manoeuvre_monte_carlo(2.0, seed=2026, params=sticky)))
+    if which in ("grid", "all"):
+        # The cause, isolated: with (almost) no model switching the straight legs are consistent.
+        sticky = IMMParams.consistent(stay_probability=STICKY_STAY)
+        print(_row(f"2 m, consistent(stay_probability={STICKY_STAY:g})", manoeuvre_monte_carlo(2.0, seed=2026, params=sticky)))
 
 
 if __name__ == "__main__":
-    main()
+    import sys
+
+    main(sys.argv[1] if len(sys.argv) > 1 else "all")

@@ -38,6 +38,20 @@ BoolArray = NDArray[np.bool_]
 
 TWO_PI = 2.0 * math.pi
 
+#: The IMM model sets (:attr:`IMMParams.model_set`, docs/tracking.md "Model sets").
+MODEL_SETS = ("turn_grid", "cv_ct", "cv_ct_manoeuvre")
+
+#: The tuned fields of :meth:`IMMParams.cv_ct` (docs/tracking.md, "Model sets").
+CV_CT_TUNED: dict[str, object] = {
+    "model_set": "cv_ct",
+    "markov": ((0.99, 0.01), (0.02, 0.98)),
+    "q_turn_rate": 0.03,
+    "turn_rate_sigma": 0.02,
+    "q_heading": 0.001,
+    "q_speed": 0.003,
+    "init_inflation": 1.5,
+}
+
 
 def wrap_angles(a: FloatArray) -> FloatArray:
     """Wrap an array of angles to (-pi, pi] with :func:`wrap_angle` (array in, array out)."""
@@ -104,10 +118,35 @@ class IMMParams:
         gate_threshold: chi-square gate on the normalised innovation squared (2 dof); 13.8 is
             the 99.9 % point. ``math.inf`` disables gating.
         init_fixes: number of fixes of a contact (>= 2) fitted by least squares to start a track.
+        init_inflation: factor (>= 1) on the start's heading and speed variances
+            (:func:`~marine_cas_env.tracking.initiation.least_squares_init`, ``inflation``):
+            1 is the exact posterior moments, 1.5 keeps the start's NEES above the chi-square
+            99 % point to at most 2 % (docs/tracking.md, "Initiation").
         max_unseen: a track (or tentative track) without an accepted fix for longer than this
             (s) is deleted.
+        model_set: which models the IMM runs (docs/tracking.md, "Model sets"):
 
-    Defaults: 7 models over +-0.1 rad/s, ``stay_probability = 0.97``,
+            * ``"turn_grid"``: one EKF on ``[x, y, theta, v]`` per fixed turn rate ``omega_j``
+              of the grid (``n_models``, ``w_max`` or ``omega_grid``);
+            * ``"cv_ct"``: two EKFs on ``[x, y, theta, v, omega]``, a constant-velocity model
+              (``omega = 0``) and a coordinated turn whose turn rate ``omega`` is a state
+              (:mod:`marine_cas_env.tracking.imm_ct`);
+            * ``"cv_ct_manoeuvre"``: those two and a second coordinated turn whose process
+              noise is ``manoeuvre_noise_factor`` times larger (the start and end of turns).
+
+            With a CT set, ``n_models``, ``w_max`` and ``omega_grid`` are ignored and ``markov``
+            (if given) is 2 x 2 or 3 x 3, models in the order listed.
+        q_turn_rate: CT sets only: turn-rate process-noise density ``q_omega``
+            (rad/s/sqrt(s)) of the coordinated-turn model: ``omega`` is a random walk whose
+            variance grows by ``q_omega^2 dt`` per step.
+        turn_rate_sigma: CT sets only: the standard deviation (rad/s) of the turn rate the
+            constant-velocity model stands for (its ``omega`` is 0 with this variance and no
+            correlation) and of the turn rate a new track starts with. It is what a
+            coordinated-turn model receives from the CV model in the IMM's mixing.
+        manoeuvre_noise_factor: ``"cv_ct_manoeuvre"`` only: the factor (> 1) on ``q_heading``,
+            ``q_speed`` and ``q_turn_rate`` of the third model.
+
+    Defaults: ``model_set = "turn_grid"``, 7 models over +-0.1 rad/s, ``stay_probability = 0.97``,
     ``q_heading = 0.01 rad/sqrt(s)`` and ``q_speed = 0.015 m/s/sqrt(s)`` (a slowly drifting
     speed: 0.15 m/s over 100 s). They are pessimistic on targets that move on
     piecewise-constant legs, as the env's obstacles do: over 200 Monte Carlo runs (1-3 m noise,
@@ -123,6 +162,9 @@ class IMMParams:
     at 30 s and 0.04 m/s at 60 s, an average NIS within 5 % of 2; the turn-rate estimate at
     ``stay_probability = 0.97`` is biased toward 0 (RMSE 0.01 to 0.018 rad/s at 60 s);
     ``stay_probability = 0.99`` with 21 models brings it to about 0.007 rad/s.
+    :meth:`cv_ct` gives the CV + coordinated-turn set (turn rate as a state): straight-leg
+    NEES 2.3-3.6 at 1-3 m, turns 3.7-5.5, not a clear improvement on :meth:`consistent`
+    (docs/tracking.md, "Model sets"), so it is not the default.
     """
 
     n_models: int = 7
@@ -135,17 +177,30 @@ class IMMParams:
     measurement_sigma: float = 2.0
     gate_threshold: float = 13.8
     init_fixes: int = 3
+    init_inflation: float = 1.0
     max_unseen: float = 10.0
+    model_set: str = "turn_grid"
+    q_turn_rate: float = 0.02
+    turn_rate_sigma: float = 0.02
+    manoeuvre_noise_factor: float = 10.0
 
     def __post_init__(self) -> None:
-        if self.omega_grid is None:
+        if self.model_set not in MODEL_SETS:
+            raise ValueError(f"IMMParams.model_set must be one of {MODEL_SETS}, got {self.model_set!r}")
+        finite_positive("IMMParams.q_turn_rate", self.q_turn_rate)
+        finite_positive("IMMParams.turn_rate_sigma", self.turn_rate_sigma)
+        f = finite_positive("IMMParams.manoeuvre_noise_factor", self.manoeuvre_noise_factor)
+        if f <= 1.0:
+            raise ValueError(f"IMMParams.manoeuvre_noise_factor must be > 1, got {self.manoeuvre_noise_factor!r}")
+        grid_set = self.model_set == "turn_grid"
+        if grid_set and self.omega_grid is None:
             n = self.n_models
             if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 3 or n % 2 == 0:
                 raise ValueError(
                     f"IMMParams.n_models must be an odd integer >= 3 (so the grid contains 0), got {n!r}"
                 )
             finite_positive("IMMParams.w_max", self.w_max)
-        else:
+        elif grid_set:
             grid = np.asarray(self.omega_grid, dtype=float)
             if grid.ndim != 1 or grid.size < 2:
                 raise ValueError(
@@ -156,7 +211,7 @@ class IMMParams:
             if not np.any(np.abs(grid) <= 1e-12):
                 raise ValueError(f"IMMParams.omega_grid must contain the turn rate 0, got {grid}")
             object.__setattr__(self, "omega_grid", tuple(float(w) for w in grid))
-        m = len(self.omega_grid) if self.omega_grid is not None else int(self.n_models)
+        m = self.num_models
         if self.markov is None:
             p = self.stay_probability
             if isinstance(p, bool) or not isinstance(p, (int, float, np.floating)) or not 0.0 < p < 1.0:
@@ -182,6 +237,8 @@ class IMMParams:
         if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 2:
             raise ValueError(f"IMMParams.init_fixes must be an integer >= 2, got {k!r}")
         finite_positive("IMMParams.max_unseen", self.max_unseen)
+        if finite_positive("IMMParams.init_inflation", self.init_inflation) < 1.0:
+            raise ValueError(f"IMMParams.init_inflation must be >= 1, got {self.init_inflation!r}")
 
     @classmethod
     def consistent(cls, **overrides: object) -> IMMParams:
@@ -192,13 +249,39 @@ class IMMParams:
         values.update(overrides)
         return cls(**values)  # type: ignore[arg-type]
 
+    @classmethod
+    def cv_ct(cls, **overrides: object) -> IMMParams:
+        """The CV + coordinated-turn set with the parameters tuned on Monte Carlo runs
+        (docs/tracking.md, "Model sets"): ``model_set = "cv_ct"``, Markov matrix
+        ``[[0.99, 0.01], [0.02, 0.98]]`` (CV first), ``q_turn_rate = 0.03 rad/s/sqrt(s)``,
+        ``turn_rate_sigma = 0.02 rad/s``, ``q_heading = 0.001 rad/sqrt(s)``,
+        ``q_speed = 0.003 m/s/sqrt(s)``, ``init_inflation = 1.5``; ``overrides`` replace any
+        field."""
+        values: dict[str, object] = dict(CV_CT_TUNED)
+        values.update(overrides)
+        return cls(**values)  # type: ignore[arg-type]
+
     @property
     def num_models(self) -> int:
-        """Number ``M`` of models actually used (length of the grid)."""
+        """Number ``M`` of models actually used (length of the grid, or of the CT set)."""
+        if self.model_set == "cv_ct":
+            return 2
+        if self.model_set == "cv_ct_manoeuvre":
+            return 3
         return len(self.omega_grid) if self.omega_grid is not None else int(self.n_models)
 
+    @property
+    def estimates_turn_rate(self) -> bool:
+        """Whether the model set carries the turn rate as a state (the CT sets)."""
+        return self.model_set != "turn_grid"
+
     def omegas(self) -> FloatArray:
-        """Turn-rate grid ``omega_j`` (rad/s), shape (M,)."""
+        """Fixed turn rate ``omega_j`` of each model (rad/s), shape (M,).
+
+        For a CT set all entries are 0: the CV model's rate is 0 and the CT models' rates are
+        estimated states, not fixed values."""
+        if self.estimates_turn_rate:
+            return np.zeros(self.num_models)
         if self.omega_grid is not None:
             return np.array(self.omega_grid, dtype=float)
         grid = np.linspace(-self.w_max, self.w_max, int(self.n_models))
