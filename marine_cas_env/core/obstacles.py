@@ -147,35 +147,58 @@ class DynamicObstacleFleet:
         t = np.atleast_1d(np.asarray(times, dtype=float))
         if self.count == 0:
             return np.zeros((t.shape[0], 0, 5))
-        if self._t_start.shape[1] == 1:
-            # One leg each (the common case): the active leg is leg 0 at every time; the same
-            # values as the gathers below, as (1, D) rows that broadcast against the times.
-            t0 = self._t_start[None, :, 0]
-            pose0 = self._pose_start[None, :, 0]  # (1, D, 3)
-            v = self._speed[None, :, 0]
-            w = self._omega[None, :, 0]
-        else:
-            # Index of the active leg: last leg whose start time <= t.
-            active = (self._t_start[None, :, :] <= t[:, None, None]).sum(axis=2) - 1  # (K, D)
-            active = np.maximum(active, 0)
-            d_idx = np.arange(self.count)[None, :]
-            t0 = self._t_start[d_idx, active]
-            pose0 = self._pose_start[d_idx, active]  # (K, D, 3)
-            v = self._speed[d_idx, active]
-            w = self._omega[d_idx, active]
-        tau = t[:, None] - t0
-        th0 = pose0[..., 2]
-        th1 = th0 + w * tau
-        straight = np.abs(w) < 1e-12
-        safe_w = np.where(straight, 1.0, w)
-        dx_turn = (v / safe_w) * (np.sin(th1) - np.sin(th0))
-        dy_turn = -(v / safe_w) * (np.cos(th1) - np.cos(th0))
-        dx = np.where(straight, v * tau * np.cos(th0), dx_turn)
-        dy = np.where(straight, v * tau * np.sin(th0), dy_turn)
-        out = np.empty((t.shape[0], self.count, 5))
-        out[..., 0] = pose0[..., 0] + dx
-        out[..., 1] = pose0[..., 1] + dy
-        out[..., 2] = wrap_angle(th1)
-        out[..., 3] = v
-        out[..., 4] = w
-        return out
+        return fleet_states(self._t_start, self._pose_start, self._speed, self._omega, t[:, None])
+
+
+def fleet_states(
+    t_start: FloatArray, pose_start: FloatArray, speed: FloatArray, omega: FloatArray, t: FloatArray
+) -> FloatArray:
+    """Exact obstacle states from leg tables, the kernel of :meth:`DynamicObstacleFleet.states_at`.
+
+    Args:
+        t_start: (D, L) leg start times (s; ``inf`` for padding legs, which never start).
+        pose_start: (D, L, 3) pose [x, y, theta] at each leg's start.
+        speed, omega: (D, L) each leg's v (m/s) and omega (rad/s).
+        t: (K, D) evaluation time of each obstacle, or (K, 1) one time for all (s).
+
+    Returns:
+        (K, D, 5) states [x, y, theta, v, omega]: on the active leg (the last one started),
+        ``theta = theta0 + omega tau`` and the exact arc (or line for ``|omega| < 1e-12``) of
+        the module docstring, with ``tau = t - t_start``. Every operation is elementwise, so an
+        obstacle's state does not depend on which other obstacles share the call (the batched
+        world step stacks the fleets of many worlds here).
+    """
+    count = t_start.shape[0]
+    k = t.shape[0]
+    if t_start.shape[1] == 1:
+        # One leg each (the common case): the active leg is leg 0 at every time; the same
+        # values as the gathers below, as (1, D) rows that broadcast against the times.
+        t0 = t_start[None, :, 0]
+        pose0 = pose_start[None, :, 0]  # (1, D, 3)
+        v = speed[None, :, 0]
+        w = omega[None, :, 0]
+    else:
+        # Index of the active leg: last leg whose start time <= t.
+        active = (t_start[None, :, :] <= t[:, :, None]).sum(axis=2) - 1  # (K, D)
+        active = np.maximum(active, 0)
+        d_idx = np.arange(count)[None, :]
+        t0 = t_start[d_idx, active]
+        pose0 = pose_start[d_idx, active]  # (K, D, 3)
+        v = speed[d_idx, active]
+        w = omega[d_idx, active]
+    tau = t - t0
+    th0 = pose0[..., 2]
+    th1 = th0 + w * tau
+    straight = np.abs(w) < 1e-12
+    safe_w = np.where(straight, 1.0, w)
+    dx_turn = (v / safe_w) * (np.sin(th1) - np.sin(th0))
+    dy_turn = -(v / safe_w) * (np.cos(th1) - np.cos(th0))
+    dx = np.where(straight, v * tau * np.cos(th0), dx_turn)
+    dy = np.where(straight, v * tau * np.sin(th0), dy_turn)
+    out = np.empty((k, count, 5))
+    out[..., 0] = pose0[..., 0] + dx
+    out[..., 1] = pose0[..., 1] + dy
+    out[..., 2] = wrap_angle(th1)
+    out[..., 3] = v
+    out[..., 4] = w
+    return out

@@ -21,7 +21,6 @@ The world knows nothing of rewards, observations or policies.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,50 +28,16 @@ from numpy.typing import NDArray
 from marine_cas_env.core.comms import Broadcast, CommGraph
 from marine_cas_env.core.contacts import RadarContact
 from marine_cas_env.core.dynamics import Dynamics, make_dynamics
-from marine_cas_env.core.geometry import point_segment_distance, polygon_distance
+from marine_cas_env.core.geometry import polygon_distance
 from marine_cas_env.core.obstacles import DynamicObstacleFleet, StaticObstacle
 from marine_cas_env.core.sensor import Radar, static_in_range
 from marine_cas_env.core.vessel import VesselParams
+from marine_cas_env.core.world_batch import StepReport, WorldBatch
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
-
-@dataclass(frozen=True)
-class StepReport:
-    """What happened during one decision step.
-
-    Attributes:
-        collided_obstacle: (N,) craft that touched a dynamic obstacle this step.
-        collided_static: (N,) craft that touched a static polygon this step.
-        collided_vessel: (N,) craft that touched another craft this step.
-        clearance_obstacle: (N,) minimum clearance to any dynamic obstacle over the step (m; inf if none).
-        clearance_static: (N,) minimum clearance to any static polygon over the step (m; inf if none).
-        clearance_vessel: (N,) minimum clearance to any other active craft over the step (m; inf if none).
-        distance_travelled: (N,) path length sailed during the step (m).
-        nearest_obstacle: (N,) index of the dynamic obstacle nearest to each craft over the
-            step (the one that gives ``clearance_obstacle``; -1 if none).
-        nearest_static: (N,) index of the static polygon nearest to each craft over the step
-            (-1 if none within reach this step).
-        nearest_vessel: (N,) index of the other craft nearest to each craft over the step (-1
-            if none). With the ``collided_*`` flags these name what a craft hit.
-    """
-
-    collided_obstacle: BoolArray
-    collided_static: BoolArray
-    collided_vessel: BoolArray
-    clearance_obstacle: FloatArray
-    clearance_static: FloatArray
-    clearance_vessel: FloatArray
-    distance_travelled: FloatArray
-    nearest_obstacle: NDArray[np.int64] | None = None
-    nearest_static: NDArray[np.int64] | None = None
-    nearest_vessel: NDArray[np.int64] | None = None
-
-    @property
-    def collided(self) -> BoolArray:
-        """(N,) craft that collided with anything this step."""
-        return self.collided_obstacle | self.collided_static | self.collided_vessel
+__all__ = ["StepReport", "World"]
 
 
 class World:
@@ -145,6 +110,7 @@ class World:
         self.static_seen = np.zeros((self.n, len(self.static_obstacles)), dtype=bool)
         self._trail: list[FloatArray] = []
         self._obstacle_memo: tuple[DynamicObstacleFleet, float, FloatArray] | None = None
+        self._batch: WorldBatch | None = None  # this world alone, laid out on its first step
 
     # ------------------------------------------------------------------ state
     def reset(self, eta: FloatArray, nu: FloatArray) -> None:
@@ -226,99 +192,16 @@ class World:
     def step(self, u_ref: FloatArray, r_ref: FloatArray) -> StepReport:
         """Advance one decision step with references held constant.
 
+        The step is :class:`~marine_cas_env.core.world_batch.WorldBatch` with this world alone:
+        the same code steps many worlds at once in the vector env, with the same result.
+
         Args:
             u_ref: (N,) surge-speed references (m/s), saturated to [0, u_max].
             r_ref: (N,) yaw-rate references (rad/s), saturated to [-r_max, r_max].
         """
-        # Saturation (np.minimum/maximum: np.clip's values, without its call overhead).
-        u_ref = np.minimum(np.maximum(u_ref, 0.0), self.max_speed)
-        r_ref = np.minimum(np.maximum(r_ref, -self.max_yaw_rate), self.max_yaw_rate)
-        h = self.dt / self.substeps
-        samples = np.empty((self.substeps + 1, self.n, 2))
-        frozen = ~self.active
-        start = self.eta.copy()
-        for g, (idx, dyn) in enumerate(self._groups):
-            eta, nu, internal, group_samples = dyn.advance(
-                self.eta[idx], self.nu[idx], self._internal[g], u_ref[idx], r_ref[idx], h, self.substeps
-            )
-            self.eta[idx] = eta
-            self.nu[idx] = nu
-            self._internal[g] = internal
-            samples[:, idx] = group_samples
-        if frozen.any():
-            self.eta[frozen] = start[frozen]
-            self.nu[frozen] = 0.0
-            samples[:, frozen] = start[frozen, :2]
-        t0 = self.time
-        self.time = t0 + self.dt
-        times = t0 + h * np.arange(self.substeps + 1)
-        report = self._collisions(samples, times)
-        self._trail.append(samples[-1].copy())
-        return report
-
-    def _collisions(self, samples: FloatArray, times: FloatArray) -> StepReport:
-        """Exact clearances over the sub-step samples ``samples`` (K, N, 2) at ``times`` (K,)."""
-        n = self.n
-        active = self.active
-        steps = np.diff(samples, axis=0)
-        travelled = np.sqrt(steps[..., 0] ** 2 + steps[..., 1] ** 2).sum(axis=0)
-        inf = np.full(n, np.inf)
-        none = np.full(n, -1, dtype=np.int64)
-        near_obs = near_sta = near_ves = none
-        # Dynamic obstacles: min over time of the centre distance, then subtract the radii.
-        clearance_obs = inf
-        if self.fleet.count:
-            obs = self.fleet.states_at(times)
-            dx = samples[:, :, None, 0] - obs[:, None, :, 0]  # (K, N, D)
-            dy = samples[:, :, None, 1] - obs[:, None, :, 1]
-            dmin = np.sqrt((dx * dx + dy * dy).min(axis=0))  # (N, D)
-            surface = dmin - self.fleet.radii[None, :]
-            near_obs = surface.argmin(axis=1).astype(np.int64)
-            clearance_obs = surface.min(axis=1) - self.radii
-        # Other craft.
-        clearance_ves = inf
-        if n > 1:
-            dx = samples[:, :, None, 0] - samples[:, None, :, 0]  # (K, N, N)
-            dy = samples[:, :, None, 1] - samples[:, None, :, 1]
-            gap = np.sqrt((dx * dx + dy * dy).min(axis=0)) - self.radii[:, None] - self.radii[None, :]
-            pair_ok = active[:, None] & active[None, :]
-            np.fill_diagonal(pair_ok, False)
-            gap = np.where(pair_ok, gap, np.inf)
-            clearance_ves = gap.min(axis=1)
-            near_ves = np.where(np.isfinite(clearance_ves), gap.argmin(axis=1), -1).astype(np.int64)
-        # Static polygons: only edges of polygons that can be reached this step.
-        clearance_sta = inf
-        if self._edge_a.shape[0]:
-            reach = self.max_speed * self.dt + self.radii + 1.0
-            cx = samples[0, :, None, 0] - self._static_centroids[None, :, 0]
-            cy = samples[0, :, None, 1] - self._static_centroids[None, :, 1]
-            near = np.sqrt(cx * cx + cy * cy) - self._static_radii[None] <= reach[:, None]  # (N, S)
-            if near.any():
-                edge_mask = near[:, self._edge_owner]  # (N, E)
-                d = point_segment_distance(
-                    samples[:, :, None, :], self._edge_a[None, None], self._edge_b[None, None]
-                )
-                d = np.where(edge_mask[None], d, np.inf).min(axis=0)  # (N, E)
-                clearance_sta = d.min(axis=1) - self.radii
-                owner = self._edge_owner[d.argmin(axis=1)]
-                near_sta = np.where(np.isfinite(clearance_sta), owner, -1).astype(np.int64)
-        if not active.all():
-            clearance_obs = np.where(active, clearance_obs, np.inf)
-            clearance_sta = np.where(active, clearance_sta, np.inf)
-            clearance_ves = np.where(active, clearance_ves, np.inf)
-            travelled = np.where(active, travelled, 0.0)
-        return StepReport(
-            collided_obstacle=clearance_obs <= 0.0,
-            collided_static=clearance_sta <= 0.0,
-            collided_vessel=clearance_ves <= 0.0,
-            clearance_obstacle=clearance_obs,
-            clearance_static=clearance_sta,
-            clearance_vessel=clearance_ves,
-            distance_travelled=travelled,
-            nearest_obstacle=near_obs,
-            nearest_static=near_sta,
-            nearest_vessel=near_ves,
-        )
+        if self._batch is None:
+            self._batch = WorldBatch([self])
+        return self._batch.step([np.asarray(u_ref, dtype=float)], [np.asarray(r_ref, dtype=float)])[0]
 
     # ------------------------------------------------------------------ sensing and comms
     def scan_radar(self, rng: np.random.Generator) -> list[list[RadarContact]]:

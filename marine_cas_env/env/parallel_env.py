@@ -339,7 +339,17 @@ class MarineCASParallelEnv(ParallelEnv):
                     f"actions for {sorted(actions)} after the episode ended (no live agents); call reset()"
                 )
             return {}, {}, {}, {}, {}
+        u_ref, r_ref = self._begin_step(actions)
+        return self._finish_step(self._world.step(u_ref, r_ref))
+
+    def _begin_step(self, actions: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
+        """First half of :meth:`step`: take the actions; returns the world's (u_ref, r_ref).
+
+        The vector env calls this, steps the worlds of all its envs at once
+        (:func:`~marine_cas_env.core.world_batch.step_worlds`) and then :meth:`_finish_step`.
+        """
         world = self._world
+        assert world is not None
         if not self._lean:  # the vector env has checked the whole batch already
             self._validate_actions(actions)
         for a in self.agents:
@@ -348,11 +358,14 @@ class MarineCASParallelEnv(ParallelEnv):
                 self._action[self._index[a]] = np.minimum(
                     np.maximum(np.asarray(actions[a], dtype=float).reshape(2), -1.0), 1.0
                 )
-        u_ref, r_ref = decode_actions(self._action, world.max_speed, world.max_yaw_rate)
-        acting = list(self.agents)
-        gamma_before = self._gamma.copy()
-        schedule_before = self._schedule(world.time)
-        report = world.step(u_ref, r_ref)
+        self._step_start = (list(self.agents), self._gamma.copy(), self._schedule(world.time))
+        return decode_actions(self._action, world.max_speed, world.max_yaw_rate)
+
+    def _finish_step(self, report: StepReport) -> tuple[dict, dict, dict, dict, dict]:
+        """Second half of :meth:`step`, given the world's report of the step."""
+        world = self._world
+        assert world is not None
+        acting, gamma_before, schedule_before = self._step_start
         self._steps += 1
         self._update_path_state()
         collided = report.collided & self._alive

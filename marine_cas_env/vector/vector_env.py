@@ -23,6 +23,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from marine_cas_env.core.world_batch import WorldBatch, step_worlds
 from marine_cas_env.env.actions import non_real_problem
 from marine_cas_env.env.config import EnvConfig
 from marine_cas_env.env.parallel_env import MarineCASParallelEnv
@@ -120,6 +121,7 @@ class MarineCASVectorEnv:
         self.episode_counts = np.zeros(b, dtype=np.int64)
         self._sampler_rngs: list[np.random.Generator] = []
         self._needs_reset = True
+        self._world_batches: dict[tuple[int, ...], WorldBatch] = {}  # the batched world step's layouts
         self.closed = False
 
     # ------------------------------------------------------------------ episodes
@@ -284,10 +286,13 @@ class MarineCASVectorEnv:
         reset_infos: dict[int, dict] = {}
         final_obs = np.zeros_like(obs)
         ended = np.zeros(b_count, dtype=bool)
-        for b, env in enumerate(self.envs):
-            assert env is not None
-            live = env.agents
-            o, r, te, tr, _ = env.step({a: act[b, env._index[a]] for a in live})
+        envs = [self._env(b) for b in range(b_count)]
+        refs = [env._begin_step({a: act[b, env._index[a]] for a in env.agents}) for b, env in enumerate(envs)]
+        reports = step_worlds(
+            [env.world for env in envs], [u for u, _ in refs], [r for _, r in refs], self._world_batches
+        )
+        for b, env in enumerate(envs):
+            o, r, te, tr, _ = env._finish_step(reports[b])
             inf = env.outcome
             for a, row in o.items():
                 i = env._index[a]
