@@ -201,7 +201,7 @@ class World:
         """
         if self._batch is None:
             self._batch = WorldBatch([self])
-        return self._batch.step([np.asarray(u_ref, dtype=float)], [np.asarray(r_ref, dtype=float)])[0]
+        return self._batch.step([u_ref], [r_ref])[0]
 
     # ------------------------------------------------------------------ sensing and comms
     def scan_radar(self, rng: np.random.Generator) -> list[list[RadarContact]]:

@@ -104,6 +104,19 @@ def _pairs(sizes_a: Sequence[int], sizes_b: Sequence[int], distinct: bool) -> tu
     return np.concatenate([f for f, _ in local]) + off_a, np.concatenate([g for _, g in local]) + off_b
 
 
+def _slots(world_of_row: IntArray, counts: Sequence[int], width: int) -> tuple[IntArray, NDArray[np.bool_]]:
+    """(F, width) global rows of the items of each row's world, and which slots hold one.
+
+    ``counts[b]`` items belong to world b, stored contiguously in world order; row i's slot j
+    is item j of its world (padding slots point at row 0 of the items and are marked invalid).
+    """
+    counts_arr = np.asarray(counts, dtype=np.intp)
+    first = np.concatenate([[0], np.cumsum(counts_arr)[:-1]]).astype(np.intp)[world_of_row]
+    j = np.arange(width, dtype=np.intp)[None, :]
+    valid = j < counts_arr[world_of_row][:, None]
+    return np.where(valid, first[:, None] + j, 0), valid
+
+
 def _group_min(
     values: FloatArray, owner: IntArray, n_rows: int
 ) -> tuple[FloatArray, IntArray]:
@@ -187,8 +200,14 @@ class WorldBatch:
                     self._omega[row : row + f.count, :k] = f._omega
                     row += f.count
             self.obstacle_radii = np.concatenate([w.fleet.radii for w in self.worlds])
-        self._obs_craft, self._obs_obstacle = _pairs(sizes, counts, distinct=False)
-        self._ves_i, self._ves_j = _pairs(sizes, sizes, distinct=True)
+        # Slot tables: row i's slot j is obstacle j / craft j of row i's world (padding where
+        # the world has fewer), so per-row minima are plain min / argmin over the slot axis and
+        # the argmin is the world-local id. A lone world's tables are its dense (N, D) and (N, N).
+        self._obs_slots, self._obs_valid = _slots(self.world_of_row, counts, max(counts))
+        self._ves_slots, ves_valid = _slots(self.world_of_row, sizes, max(sizes))
+        ves_valid[np.arange(self.n_rows), np.arange(self.n_rows) - self.offsets[self.world_of_row]] = False
+        self._ves_valid = ves_valid
+        self._single = len(self.worlds) == 1
         # Static polygons: global polygon rows, their edges, and the craft-polygon candidate pairs.
         # (the worlds' own concatenated edge arrays, World._edge_a / _edge_b / _edge_owner).
         n_polys = [len(w.static_obstacles) for w in self.worlds]
@@ -211,13 +230,11 @@ class WorldBatch:
         self._poly_radii = np.concatenate(poly_radii) if poly_radii else np.zeros(0)
         self._sta_craft, self._sta_poly = _pairs(sizes, n_polys, distinct=False)
         self._poly_local = np.arange(len(edge_count), dtype=np.intp) - self._poly_offset
-        # First obstacle row of each craft row's world (to report local obstacle ids).
-        self._obstacle_offset = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.intp)[self.world_of_row]
 
     # ------------------------------------------------------------------ state gather / scatter
     def obstacle_states(self, times: FloatArray) -> FloatArray:
         """All dynamic obstacles at per-world times ``times`` (K, B): (K, D_total, 5)."""
-        t = times[:, self.world_of_obstacle]
+        t = times if self._single else times[:, self.world_of_obstacle]
         return fleet_states(self._t_start, self._pose_start, self._speed, self._omega, t)
 
     def step(self, u_refs: Sequence[FloatArray], r_refs: Sequence[FloatArray]) -> list[StepReport]:
@@ -242,9 +259,8 @@ class WorldBatch:
         r_ref = np.minimum(np.maximum(r_ref, -self.max_yaw_rate), self.max_yaw_rate)
         h = self.dt / k_sub
         samples = np.empty((k_sub + 1, self.n_rows, 2))
-        start = eta.copy()
-        new_eta = eta.copy()
-        new_nu = nu.copy()
+        new_eta = np.empty_like(eta)  # every row belongs to one dynamics group
+        new_nu = np.empty_like(nu)
         for rows, dyn, members in self._groups:
             internal = (
                 np.concatenate([worlds[b]._internal[g] for b, g, _ in members])
@@ -261,12 +277,22 @@ class WorldBatch:
                 row += len(idx)
         frozen = ~active
         if frozen.any():
-            new_eta[frozen] = start[frozen]
+            new_eta[frozen] = eta[frozen]
             new_nu[frozen] = 0.0
-            samples[:, frozen] = start[frozen, :2]
-        t0 = np.array([w.time for w in worlds])
-        times = t0[None, :] + (h * np.arange(k_sub + 1))[:, None]  # (K + 1, B): t0 + h k per world
+            samples[:, frozen] = eta[frozen, :2]
+        if self._single:
+            times = (worlds[0].time + h * np.arange(k_sub + 1))[:, None]  # (K + 1, 1)
+        else:
+            t0 = np.array([w.time for w in worlds])
+            times = t0[None, :] + (h * np.arange(k_sub + 1))[:, None]  # (K + 1, B): t0 + h k per world
         reports = self._collisions(samples, times, active)
+        if self._single:
+            w = worlds[0]
+            w.eta[...] = new_eta
+            w.nu[...] = new_nu
+            w.time = w.time + self.dt
+            w._trail.append(samples[-1].copy())
+            return reports
         for b, (w, sl) in enumerate(zip(worlds, self.slices, strict=True)):
             w.eta[...] = new_eta[sl]
             w.nu[...] = new_nu[sl]
@@ -280,36 +306,44 @@ class WorldBatch:
         f = self.n_rows
         steps = np.diff(samples, axis=0)
         # Sequential sum over the sub-steps (cumsum), the same for any number of rows.
-        travelled = np.cumsum(np.sqrt(steps[..., 0] ** 2 + steps[..., 1] ** 2), axis=0)[-1]
+        travelled = np.sqrt(steps[..., 0] ** 2 + steps[..., 1] ** 2).cumsum(axis=0)[-1]
+        inf = np.full(f, np.inf)
         none = np.full(f, -1, dtype=np.int64)
         # Dynamic obstacles: min over time of the centre distance, then subtract the radii.
-        clearance_obs = np.full(f, np.inf)
+        clearance_obs = inf
         near_obs = none
-        if self._obs_craft.shape[0]:
+        if self.n_obstacles:
             obs = self.obstacle_states(times)  # (K, D, 5)
-            pc, po = self._obs_craft, self._obs_obstacle
-            dx = samples[:, pc, 0] - obs[:, po, 0]  # (K, P)
-            dy = samples[:, pc, 1] - obs[:, po, 1]
-            surface = np.sqrt((dx * dx + dy * dy).min(axis=0)) - self.obstacle_radii[po]
-            best, first = _group_min(surface, pc, f)
-            clearance_obs = best - self.radii
-            has = first >= 0
-            local = po[np.where(has, first, 0)] - self._obstacle_offset
-            near_obs = np.where(has, local, -1).astype(np.int64)
+            if self._single:  # dense (N, D), no gather
+                ox, oy, r_obs = obs[:, None, :, 0], obs[:, None, :, 1], self.obstacle_radii[None, :]
+            else:
+                slots = self._obs_slots
+                ox, oy, r_obs = obs[:, slots, 0], obs[:, slots, 1], self.obstacle_radii[slots]
+            dx = samples[:, :, None, 0] - ox  # (K, F, slots)
+            dy = samples[:, :, None, 1] - oy
+            surface = np.sqrt((dx * dx + dy * dy).min(axis=0)) - r_obs
+            if not self._single:
+                surface = np.where(self._obs_valid, surface, np.inf)
+            near_obs = np.where(self._obs_valid[:, 0], surface.argmin(axis=1), -1).astype(np.int64)
+            clearance_obs = surface.min(axis=1) - self.radii
         # Other craft of the same world.
-        clearance_ves = np.full(f, np.inf)
+        clearance_ves = inf
         near_ves = none
-        if self._ves_i.shape[0]:
-            pi, pj = self._ves_i, self._ves_j
-            dx = samples[:, pi, 0] - samples[:, pj, 0]
-            dy = samples[:, pi, 1] - samples[:, pj, 1]
-            gap = np.sqrt((dx * dx + dy * dy).min(axis=0)) - self.radii[pi] - self.radii[pj]
-            gap = np.where(active[pi] & active[pj], gap, np.inf)
-            clearance_ves, first = _group_min(gap, pi, f)
-            local = pj[np.where(first >= 0, first, 0)] - self.offsets[self.world_of_row]
-            near_ves = np.where(np.isfinite(clearance_ves), local, -1).astype(np.int64)
+        if self._ves_slots.shape[1] > 1:
+            if self._single:
+                jx, jy, r_j = samples[:, None, :, 0], samples[:, None, :, 1], self.radii[None, :]
+            else:
+                slots = self._ves_slots
+                jx, jy, r_j = samples[:, slots, 0], samples[:, slots, 1], self.radii[slots]
+            dx = samples[:, :, None, 0] - jx  # (K, F, slots)
+            dy = samples[:, :, None, 1] - jy
+            gap = np.sqrt((dx * dx + dy * dy).min(axis=0)) - self.radii[:, None] - r_j
+            pair_ok = self._ves_valid & active[:, None] & active[self._ves_slots]
+            gap = np.where(pair_ok, gap, np.inf)
+            clearance_ves = gap.min(axis=1)
+            near_ves = np.where(np.isfinite(clearance_ves), gap.argmin(axis=1), -1).astype(np.int64)
         # Static polygons: only the edges of polygons that can be reached this step.
-        clearance_sta = np.full(f, np.inf)
+        clearance_sta = inf
         near_sta = none
         if self._sta_craft.shape[0]:
             sc, sp = self._sta_craft, self._sta_poly
@@ -340,6 +374,13 @@ class WorldBatch:
         hit_obs = clearance_obs <= 0.0
         hit_sta = clearance_sta <= 0.0
         hit_ves = clearance_ves <= 0.0
+        if self._single:
+            return [
+                StepReport(
+                    hit_obs, hit_sta, hit_ves, clearance_obs, clearance_sta, clearance_ves, travelled,
+                    near_obs, near_sta, near_ves,
+                )
+            ]
         return [
             StepReport(
                 collided_obstacle=hit_obs[sl],

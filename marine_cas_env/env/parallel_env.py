@@ -24,12 +24,9 @@ from marine_cas_env.env.info import (
     tracks_array,
 )
 from marine_cas_env.env.observation import (
-    CURVATURE_LOOKAHEAD,
     ObservationLayout,
-    obstacle_block,
-    sector_ranges,
-    teammate_block,
 )
+from marine_cas_env.env.observe import observation_rows
 from marine_cas_env.env.rewards import REWARD_TERMS, reward_terms, weighted_terms
 from marine_cas_env.guidance.path import Path
 from marine_cas_env.metrics import EpisodeMetrics
@@ -340,7 +337,8 @@ class MarineCASParallelEnv(ParallelEnv):
                 )
             return {}, {}, {}, {}, {}
         u_ref, r_ref = self._begin_step(actions)
-        return self._finish_step(self._world.step(u_ref, r_ref))
+        self._after_world_step(self._world.step(u_ref, r_ref))
+        return self._end_step(observation_rows([self])[0])
 
     def _begin_step(self, actions: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
         """First half of :meth:`step`: take the actions; returns the world's (u_ref, r_ref).
@@ -361,8 +359,12 @@ class MarineCASParallelEnv(ParallelEnv):
         self._step_start = (list(self.agents), self._gamma.copy(), self._schedule(world.time))
         return decode_actions(self._action, world.max_speed, world.max_yaw_rate)
 
-    def _finish_step(self, report: StepReport) -> tuple[dict, dict, dict, dict, dict]:
-        """Second half of :meth:`step`, given the world's report of the step."""
+    def _after_world_step(self, report: StepReport) -> None:
+        """Second part of :meth:`step`: path state, rewards, episode ends, sensing and comms.
+
+        Then the observation (:func:`~marine_cas_env.env.observe.observation_rows`, batched
+        over envs in the vector env) and :meth:`_end_step`.
+        """
         world = self._world
         assert world is not None
         acting, gamma_before, schedule_before = self._step_start
@@ -430,7 +432,15 @@ class MarineCASParallelEnv(ParallelEnv):
             terminated[:] = True
         truncated = self._steps >= self.max_steps
         self._sense_and_communicate()
-        observations = self._observations(acting)
+        self._step_state = (report, terms, total, clearance, collided, terminated, truncated, finished)
+
+    def _end_step(self, obs: NDArray[np.float32]) -> tuple[dict, dict, dict, dict, dict]:
+        """Last part of :meth:`step`, given every craft's observation rows (n, obs_dim)."""
+        world = self._world
+        assert world is not None
+        acting = self._step_start[0]
+        report, terms, total, clearance, collided, terminated, truncated, finished = self._step_state
+        observations = {a: obs[self._index[a]] for a in acting}
         rewards = {a: float(total[self._index[a]]) for a in acting}
         terminations = {a: bool(terminated[self._index[a]]) for a in acting}
         truncations = {a: bool(truncated and not terminated[self._index[a]]) for a in acting}
@@ -535,66 +545,8 @@ class MarineCASParallelEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ observations and infos
     def _observations(self, agents: list[str]) -> dict[str, NDArray[np.float32]]:
-        world = self._world
-        assert world is not None
-        layout = self.observation_layout
-        n = world.n
-        xy = world.eta[:, :2]
-        headings = world.eta[:, 2]
-        velocities = world.velocities()
-        obs = np.zeros((n, layout.size))
-        own = obs[:, layout.own]
-        own[:, 0:3] = world.nu
-        own[:, 3:5] = self._action
-        own[:, 5:8] = self._own_limits
-        own[:, 8] = self._cross_track
-        own[:, 9] = np.sin(self._heading_error)
-        own[:, 10] = np.cos(self._heading_error)
-        own[:, 11] = self._curvature
-        own[:, 12] = [
-            float(p.curvature(min(g + CURVATURE_LOOKAHEAD, p.length)))
-            for p, g in zip(self.vessel_paths, self._gamma, strict=True)
-        ]
-        own[:, 13] = self._path_length - self._gamma
-        own[:, 14] = self._gamma / self._path_length
-        own[:, 16] = self.scenario.mission_speed
-        own[:, 17] = self._speed_factor
-        # Teammates, from each craft's inbox only.
-        inboxes = [list(world.comms.inbox[i].values()) for i in range(n)]
-        width = max((len(b) for b in inboxes), default=0)
-        m_pos = np.zeros((n, width, 2))
-        m_vel = np.zeros((n, width, 2))
-        m_gam = np.zeros((n, width))
-        m_ok = np.zeros((n, width), dtype=bool)
-        for i, msgs in enumerate(inboxes):
-            for j, msg in enumerate(msgs):
-                m_pos[i, j] = msg.position
-                m_vel[i, j] = (msg.speed * math.cos(msg.heading), msg.speed * math.sin(msg.heading))
-                m_gam[i, j] = msg.gamma
-                m_ok[i, j] = True
-        own[:, 15] = np.where(m_ok, self._gamma[:, None] - m_gam, 0.0).sum(axis=1)
-        obs[:, layout.teammates] = teammate_block(
-            xy, headings, velocities, self._gamma, m_pos, m_vel, m_gam, m_ok, layout.m
-        ).reshape(n, -1)
-        # Tracked obstacles, from each craft's own tracker.
-        width = max((len(t) for t in self._tracks), default=0)
-        t_pos = np.zeros((n, width, 2))
-        t_vel = np.zeros((n, width, 2))
-        t_rad = np.zeros((n, width))
-        t_ok = np.zeros((n, width), dtype=bool)
-        for i, tracks in enumerate(self._tracks):
-            for j, tr in enumerate(tracks):
-                t_pos[i, j] = tr.position
-                t_vel[i, j] = tr.velocity
-                t_rad[i, j] = tr.radius
-                t_ok[i, j] = True
-        obs[:, layout.obstacles] = obstacle_block(
-            xy, headings, velocities, t_pos, t_vel, t_rad, t_ok, layout.k
-        ).reshape(n, -1)
-        obs[:, layout.sectors] = sector_ranges(
-            xy, headings, layout.sector_angles, world._edge_a, world._edge_b, layout.sector_range
-        )
-        obs = np.clip(obs, layout.low, layout.high).astype(np.float32)
+        """The observations of ``agents`` (:func:`~marine_cas_env.env.observe.observation_rows` of this env)."""
+        obs = observation_rows([self])[0]
         return {a: obs[self._index[a]] for a in agents}
 
     def _outcome_basics(

@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from marine_cas_env.core.world_batch import WorldBatch, step_worlds
 from marine_cas_env.env.actions import non_real_problem
 from marine_cas_env.env.config import EnvConfig
+from marine_cas_env.env.observe import observation_rows
 from marine_cas_env.env.parallel_env import MarineCASParallelEnv
 from marine_cas_env.env.rewards import REWARD_TERMS
 from marine_cas_env.scenarios.random_gen import RandomScenarioParams
@@ -292,7 +293,10 @@ class MarineCASVectorEnv:
             [env.world for env in envs], [u for u, _ in refs], [r for _, r in refs], self._world_batches
         )
         for b, env in enumerate(envs):
-            o, r, te, tr, _ = env._finish_step(reports[b])
+            env._after_world_step(reports[b])
+        rows = observation_rows(envs)
+        for b, env in enumerate(envs):
+            o, r, te, tr, _ = env._end_step(rows[b])
             inf = env.outcome
             for a, row in o.items():
                 i = env._index[a]

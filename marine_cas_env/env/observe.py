@@ -1,0 +1,217 @@
+"""Observations of many envs at once: the rows of every craft of every env in one set of arrays.
+
+The lone env observes with :func:`observation_rows` of itself alone, and the vector env with
+all its envs, so there is one observation code (the layout is in
+:mod:`marine_cas_env.env.observation`). The craft of all envs are the rows ``F = sum_b n_b``
+of each block:
+
+* own block: element-wise on the stacked per-craft state;
+* teammate and obstacle slots: each craft's received broadcasts and confirmed tracks padded to
+  the widest craft of the batch (padding is ``present = False``, sorted last and zeroed, so a
+  craft's slots do not depend on the others');
+* sectors: each ray against the edges of its own env's polygons, over (craft, edge) pairs of
+  polygons whose bounding circle comes within ``sector_range + 1`` m of the craft (a farther
+  edge can only be hit beyond the range, which is capped), reduced by a per-craft minimum.
+
+Every entry is element-wise per craft or a minimum, and the coordination sum runs over a
+craft's broadcasts in order, so a craft's observation is the same bit for bit in a batch of
+any size and composition.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from marine_cas_env.env.observation import (
+    CURVATURE_LOOKAHEAD,
+    ObservationLayout,
+    obstacle_block,
+    teammate_block,
+)
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+SECTOR_MARGIN = 1.0
+"""Extra distance (m) beyond ``sector_range`` within which a polygon's edges are ray-tested."""
+
+
+def ray_ranges_over_pairs(
+    origins: FloatArray,
+    directions: FloatArray,
+    seg_a: FloatArray,
+    seg_b: FloatArray,
+    pair_row: IntArray,
+    pair_edge: IntArray,
+    max_range: float,
+) -> FloatArray:
+    """(F, S) distance along each row's rays to the nearest of its paired segments, capped at ``max_range``.
+
+    ``origins`` (F, 2), ``directions`` (F, S, 2) unit vectors, segments ``seg_a``/``seg_b``
+    (E, 2); pair ``q`` tests row ``pair_row[q]`` against segment ``pair_edge[q]`` (``pair_row``
+    sorted). Per pair and ray, :func:`~marine_cas_env.core.geometry.ray_segment_ranges`'s
+    solution of ``o + t d = a + s (b - a)`` (t >= 0, s in [0, 1]), the same operations.
+    """
+    f, s_count = directions.shape[0], directions.shape[1]
+    out = np.full((f, s_count), max_range)
+    if pair_row.shape[0] == 0:
+        return out
+    a = seg_a[pair_edge]
+    e = seg_b[pair_edge] - a  # (Q, 2)
+    d = directions[pair_row]  # (Q, S, 2)
+    w = a - origins[pair_row]  # (Q, 2)
+    ex, ey = e[:, None, 0], e[:, None, 1]
+    wx, wy = w[:, None, 0], w[:, None, 1]
+    denom = d[..., 0] * ey - d[..., 1] * ex  # (Q, S)
+    parallel = np.abs(denom) < 1e-12
+    safe = np.where(parallel, 1.0, denom)
+    t = (wx * ey - wy * ex) / safe
+    u = (wx * d[..., 1] - wy * d[..., 0]) / safe
+    hit = ~parallel & (t >= 0.0) & (u >= 0.0) & (u <= 1.0)
+    t = np.where(hit, t, np.inf)
+    starts = np.flatnonzero(np.r_[True, pair_row[1:] != pair_row[:-1]])
+    out[pair_row[starts]] = np.minimum(np.minimum.reduceat(t, starts, axis=0), max_range)
+    return out
+
+
+def _sector_pairs(envs: Sequence[Any], xy: FloatArray, offsets: IntArray, reach: float) -> tuple[FloatArray, FloatArray, IntArray, IntArray]:
+    """Segments of every env's polygons and the (row, edge) pairs within ``reach`` of the rows."""
+    seg_a: list[FloatArray] = []
+    seg_b: list[FloatArray] = []
+    rows: list[IntArray] = []
+    edges: list[IntArray] = []
+    base = 0
+    for b, env in enumerate(envs):
+        world = env.world
+        if not world.static_obstacles:
+            continue
+        lo = int(offsets[b])
+        n = world.n
+        c = world._static_centroids
+        gap = np.sqrt(
+            (xy[lo : lo + n, None, 0] - c[None, :, 0]) ** 2 + (xy[lo : lo + n, None, 1] - c[None, :, 1]) ** 2
+        ) - world._static_radii[None, :]
+        near = gap <= reach  # (n, polygons)
+        if near.any():
+            # (row, edge) pairs of the near polygons, rows ascending, edges in world order.
+            owner = world._edge_owner
+            mask = near[:, owner]  # (n, E_b)
+            r, e = np.nonzero(mask)
+            rows.append(r + lo)
+            edges.append(e + base)
+        seg_a.append(world._edge_a)
+        seg_b.append(world._edge_b)
+        base += world._edge_a.shape[0]
+    if not rows:
+        empty = np.zeros(0, dtype=np.intp)
+        return np.zeros((0, 2)), np.zeros((0, 2)), empty, empty
+    return np.concatenate(seg_a), np.concatenate(seg_b), np.concatenate(rows), np.concatenate(edges)
+
+
+def _zero_beyond_env_width(block: FloatArray, counts: Sequence[int], sizes: Sequence[int]) -> None:
+    """Zero (+0.0) the slots of each row beyond its env's widest craft (``counts`` per row).
+
+    A lone env's slot arrays are as wide as its own widest craft, and the slots past that are
+    ``np.zeros``; in a batch they are padding of other envs' width, so they are reset to the
+    same +0.0 here (the masked product there could be -0.0).
+    """
+    per_env = np.maximum.reduceat(np.asarray(counts), np.concatenate([[0], np.cumsum(sizes)[:-1]]))
+    width = np.repeat(per_env, sizes)
+    block[width[:, None] <= np.arange(block.shape[1])[None, :]] = 0.0
+
+
+def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
+    """The (n_b, obs_dim) float32 observation rows of each env's craft (all envs share one layout).
+
+    ``envs`` are :class:`~marine_cas_env.env.parallel_env.MarineCASParallelEnv` after their
+    state update of this step (path state, sensing and communication done).
+    """
+    layout: ObservationLayout = envs[0].observation_layout
+    worlds = [env.world for env in envs]
+    sizes = [w.n for w in worlds]
+    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
+    f = int(offsets[-1])
+    single = len(envs) == 1
+
+    def stack(values: list[FloatArray]) -> FloatArray:
+        return values[0] if single else np.concatenate(values)
+
+    eta = stack([w.eta for w in worlds])
+    xy = eta[:, :2]
+    headings = eta[:, 2]
+    velocities = stack([w.velocities() for w in worlds])
+    gamma = stack([env._gamma for env in envs])
+    path_length = stack([env._path_length for env in envs])
+    heading_error = stack([env._heading_error for env in envs])
+    obs = np.zeros((f, layout.size))
+    own = obs[:, layout.own]
+    own[:, 0:3] = stack([w.nu for w in worlds])
+    own[:, 3:5] = stack([env._action for env in envs])
+    own[:, 5:8] = stack([env._own_limits for env in envs])
+    own[:, 8] = stack([env._cross_track for env in envs])
+    own[:, 9] = np.sin(heading_error)
+    own[:, 10] = np.cos(heading_error)
+    own[:, 11] = stack([env._curvature for env in envs])
+    own[:, 12] = [
+        float(p.curvature(min(g + CURVATURE_LOOKAHEAD, p.length)))
+        for env in envs
+        for p, g in zip(env.vessel_paths, env._gamma, strict=True)
+    ]
+    own[:, 13] = path_length - gamma
+    own[:, 14] = gamma / path_length
+    own[:, 16] = np.repeat([env.scenario.mission_speed for env in envs], sizes) if not single else envs[0].scenario.mission_speed
+    own[:, 17] = stack([env._speed_factor for env in envs])
+    # Teammates, from each craft's inbox only.
+    inboxes = [list(inbox.values()) for w in worlds for inbox in w.comms.inbox[: w.n]]
+    width = max((len(b) for b in inboxes), default=0)
+    m_pos = np.zeros((f, width, 2))
+    m_vel = np.zeros((f, width, 2))
+    m_gam = np.zeros((f, width))
+    m_ok = np.zeros((f, width), dtype=bool)
+    for i, msgs in enumerate(inboxes):
+        for j, msg in enumerate(msgs):
+            m_pos[i, j] = msg.position
+            m_vel[i, j] = (msg.speed * math.cos(msg.heading), msg.speed * math.sin(msg.heading))
+            m_gam[i, j] = msg.gamma
+            m_ok[i, j] = True
+    # Coordination error: the sum over a craft's broadcasts, in order (cumsum: sequential,
+    # whatever the padding).
+    own[:, 15] = np.where(m_ok, gamma[:, None] - m_gam, 0.0).cumsum(axis=1)[:, -1] if width else 0.0
+    mates = teammate_block(xy, headings, velocities, gamma, m_pos, m_vel, m_gam, m_ok, layout.m)
+    if not single and width:
+        _zero_beyond_env_width(mates, [len(b) for b in inboxes], sizes)
+    obs[:, layout.teammates] = mates.reshape(f, -1)
+    # Tracked obstacles, from each craft's own tracker.
+    tracks = [t for env in envs for t in env._tracks]
+    width = max((len(t) for t in tracks), default=0)
+    t_pos = np.zeros((f, width, 2))
+    t_vel = np.zeros((f, width, 2))
+    t_rad = np.zeros((f, width))
+    t_ok = np.zeros((f, width), dtype=bool)
+    for i, craft_tracks in enumerate(tracks):
+        for j, tr in enumerate(craft_tracks):
+            t_pos[i, j] = tr.position
+            t_vel[i, j] = tr.velocity
+            t_rad[i, j] = tr.radius
+            t_ok[i, j] = True
+    slots = obstacle_block(xy, headings, velocities, t_pos, t_vel, t_rad, t_ok, layout.k)
+    if not single and width:
+        _zero_beyond_env_width(slots, [len(t) for t in tracks], sizes)
+    obs[:, layout.obstacles] = slots.reshape(f, -1)
+    # Sectors: free range to the own env's polygons.
+    if layout.s:
+        bearings = headings[:, None] + layout.sector_angles[None, :]
+        directions = np.stack([np.cos(bearings), np.sin(bearings)], axis=-1)
+        seg_a, seg_b, rows, edges = _sector_pairs(envs, xy, offsets, layout.sector_range + SECTOR_MARGIN)
+        obs[:, layout.sectors] = ray_ranges_over_pairs(
+            xy, directions, seg_a, seg_b, rows, edges, layout.sector_range
+        )
+    obs = np.clip(obs, layout.low, layout.high).astype(np.float32)
+    if single:
+        return [obs]
+    return [obs[int(a) : int(b)] for a, b in zip(offsets[:-1], offsets[1:], strict=True)]
