@@ -208,6 +208,11 @@ class MarineCASParallelEnv(ParallelEnv):
         # per-craft arrays in ``outcome`` instead of per-agent info dicts (docs/vector_env.md §5).
         self._lean = False
         self.outcome: dict[str, Any] = {}
+        # Vector env: the env's tracker bank is a slice of one bank shared by all envs
+        # (``(context, n) -> bank`` or None; marine_cas_env.vector).
+        self._bank_factory: Any = None
+        self._batched_sensing = False
+        self._bank: Any = None
         self.agents: list[str] = []
         self._overlays: dict[str, object] = {}
         self._renderer: Any = None
@@ -291,7 +296,11 @@ class MarineCASParallelEnv(ParallelEnv):
         tracker_rngs = [np.random.default_rng(s) for s in tracker_seq.spawn(n)]
         # One filter bank for all craft where the tracker has one (same tracks per craft, one
         # batched filter call per step); otherwise one tracker object per craft.
-        self._bank = make_tracker_bank(self.config.tracker, context, n)
+        self._bank = (
+            make_tracker_bank(self.config.tracker, context, n)
+            if self._bank_factory is None
+            else self._bank_factory(context, n)
+        )
         self._trackers: list[Tracker] = (
             [] if self._bank is not None else [make_tracker(self.config.tracker, context) for _ in range(n)]
         )
@@ -431,7 +440,10 @@ class MarineCASParallelEnv(ParallelEnv):
                 self.metrics.complete(world.time)
             terminated[:] = True
         truncated = self._steps >= self.max_steps
-        self._sense_and_communicate()
+        if self._batched_sensing:
+            self._scan()  # the vector env updates the banks and calls _track_and_broadcast
+        else:
+            self._sense_and_communicate()
         self._step_state = (report, terms, total, clearance, collided, terminated, truncated, finished)
 
     def _end_step(self, obs: NDArray[np.float32]) -> tuple[dict, dict, dict, dict, dict]:
@@ -530,11 +542,24 @@ class MarineCASParallelEnv(ParallelEnv):
         self._speed_factor = speed_factor
 
     def _sense_and_communicate(self) -> None:
+        """Radar scan, tracker update, then the broadcasts (the lone env's order, also at reset)."""
+        self._scan()
+        if self._bank is not None:
+            world = self.world
+            self._bank.update(world.time, self._contacts, world.eta[:, :2], self._alive)
+        self._track_and_broadcast()
+
+    def _scan(self) -> None:
+        """This step's radar contacts of every craft (the vector env then updates all envs' banks at once)."""
         world = self._world
         assert world is not None
         self._contacts: list[list[RadarContact]] = world.scan_radar(self._radar_rng)
+
+    def _track_and_broadcast(self) -> None:
+        """Trackers without a bank are updated here; every craft's tracks are read; broadcasts sent."""
+        world = self._world
+        assert world is not None
         if self._bank is not None:
-            self._bank.update(world.time, self._contacts, world.eta[:, :2], self._alive)
             self._tracks = [self._bank.tracks(i) for i in range(world.n)]
         else:
             for i, tracker in enumerate(self._trackers):

@@ -88,6 +88,7 @@ class IMMTrackerBank:
         self._last_seen: list[float] = []
         self._radius: list[float] = []
         self._cache: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
+        self._rows_index: dict[int, list[int]] | None = None
         self._prefetched: dict[int, _Request] = {}
 
     def add_craft(self) -> int:
@@ -102,9 +103,19 @@ class IMMTrackerBank:
         self._time[craft] = None
         self._tentative[craft] = {}
         self._prefetched.pop(craft, None)
-        remove = np.array([o == craft for o in self._owner], dtype=bool)
-        if remove.any():
+        rows = self._owner_rows().get(craft)
+        if rows:
+            remove = np.zeros(len(self._owner), dtype=bool)
+            remove[rows] = True
             self._remove_rows(remove)
+
+    def slice(self, offset: int, n: int) -> BankSlice:
+        """Craft ``offset .. offset + n - 1`` as the bank of one env (their tracks cleared first)."""
+        if not (0 <= offset and offset + n <= self.n_craft):
+            raise ValueError(f"slice [{offset}, {offset + n}) is outside the bank's {self.n_craft} craft")
+        for craft in range(offset, offset + n):
+            self.reset_craft(craft)
+        return BankSlice(self, offset, n)
 
     def view(self, craft: int) -> BankTracker:
         """Craft ``craft``'s tracker (the :class:`~marine_cas_env.tracking.base.Tracker` protocol)."""
@@ -157,7 +168,7 @@ class IMMTrackerBank:
     # ------------------------------------------------------------------ update
     def update(
         self,
-        time: float,
+        time: float | Sequence[float],
         contacts: Sequence[Sequence[RadarContact]],
         own_positions: ArrayLike,
         active: Sequence[bool] | NDArray[np.bool_] | None = None,
@@ -165,7 +176,9 @@ class IMMTrackerBank:
         """Advance the tracks of the active craft to ``time`` and fuse each craft's contacts.
 
         Args:
-            time: the scan time (s), after each active craft's previous update.
+            time: the scan time (s), after each active craft's previous update: one for all
+                craft, or one per craft (the craft of several envs in one bank, each env on its
+                own clock).
             contacts: per craft, the contacts of its own radar (``n_craft`` sequences).
             own_positions: per craft ``[x, y]`` (m), shape (n_craft, 2).
             active: which craft update (default all).
@@ -180,23 +193,27 @@ class IMMTrackerBank:
         live = [True] * n if active is None else [bool(a) for a in active]
         if len(live) != n:
             raise ValueError(f"active must have {n} entries, got {len(live)}")
-        t = float(time)
+        per_craft = isinstance(time, (list, tuple, np.ndarray))
+        if per_craft and len(time) != n:  # type: ignore[arg-type]
+            raise ValueError(f"time must be one number or one per craft ({n}), got {len(time)} values")  # type: ignore[arg-type]
         owns: dict[int, FloatArray] = {}
+        times: dict[int, float] = {}
         fixes: dict[int, dict[int, RadarContact]] = {}
         for i in range(n):
             if live[i]:
-                t, owns[i] = check_update_inputs(time, self._time[i], own_positions[i])
-                fixes[i] = parse_fixes(t, contacts[i])
+                t_i = time[i] if per_craft else time  # type: ignore[index]
+                times[i], owns[i] = check_update_inputs(t_i, self._time[i], own_positions[i])
+                fixes[i] = parse_fixes(times[i], contacts[i])
         if self._ids:
-            self._fuse(t, live, fixes)
+            self._fuse(times, live, fixes)
         for i in owns:
-            self._time[i] = t
-        self._delete_stale(t, live, owns)
-        self._collect_tentative(t, owns, fixes)
+            self._time[i] = times[i]
+        self._delete_stale(times, live, owns)
+        self._collect_tentative(times, owns, fixes)
 
     def tracks(self, craft: int) -> list[TrackEstimate]:
         """Current estimates of craft ``craft``'s confirmed tracks, ordered by track id."""
-        rows = [k for k, o in enumerate(self._owner) if o == craft]
+        rows = self._owner_rows().get(craft)
         if not rows:
             return []
         return make_estimates(
@@ -216,7 +233,7 @@ class IMMTrackerBank:
             self._cache = self.imm.estimates()
         return self._cache
 
-    def _fuse(self, t: float, live: list[bool], fixes: dict[int, dict[int, RadarContact]]) -> None:
+    def _fuse(self, times: dict[int, float], live: list[bool], fixes: dict[int, dict[int, RadarContact]]) -> None:
         """One IMM cycle for the rows of the active craft; ``dt`` is per row (its craft's)."""
         rows = [k for k, o in enumerate(self._owner) if live[o]]
         if not rows:
@@ -234,7 +251,7 @@ class IMMTrackerBank:
                 self._radius[k] = float(c.radius)
             else:
                 all_fixed = False
-            dts.append(t - self._time[owner])  # type: ignore[operator]
+            dts.append(times[owner] - self._time[owner])  # type: ignore[operator]
         dt: float | FloatArray = dts[0] if all(d == dts[0] for d in dts) else np.array(dts)
         self._cache = None
         fixed = None if all_fixed else has_fix  # None: every row has a fix (the same update, fewer checks)
@@ -243,7 +260,7 @@ class IMMTrackerBank:
         else:
             accepted = self._step_rows(np.array(rows), dt, z, fixed)
         for j in accepted.nonzero()[0]:
-            self._last_seen[rows[j]] = t
+            self._last_seen[rows[j]] = times[self._owner[rows[j]]]
 
     def _step_rows(
         self, rows: NDArray[np.intp], dt: float | FloatArray, z: FloatArray, has_fix: NDArray[np.bool_] | None
@@ -256,7 +273,7 @@ class IMMTrackerBank:
         self.imm.x[rows], self.imm.P[rows], self.imm.log_mu[rows] = sub.x, sub.P, sub.log_mu
         return accepted
 
-    def _delete_stale(self, t: float, live: list[bool], owns: dict[int, FloatArray]) -> None:
+    def _delete_stale(self, times: dict[int, float], live: list[bool], owns: dict[int, FloatArray]) -> None:
         """Delete the active craft's tracks that are unseen for too long or out of range."""
         if not self._ids:
             return
@@ -266,6 +283,7 @@ class IMMTrackerBank:
         x = self._estimates()[0]
         # stale_rows of each craft, for all its rows at once (element-wise: the same numbers).
         own = np.array([owns[self._owner[k]] for k in rows])
+        t = np.array([times[self._owner[k]] for k in rows])  # each row's craft clock
         stale = stale_rows(
             t, [self._last_seen[k] for k in rows], x[rows], own.T, self.params.max_unseen, self.sensor_range
         )
@@ -277,6 +295,7 @@ class IMMTrackerBank:
     def _remove_rows(self, remove: NDArray[np.bool_]) -> None:
         """Delete the rows where ``remove`` is true."""
         self._cache = None
+        self._rows_index = None
         self.imm.remove_tracks(remove)
         keep = np.flatnonzero(~remove)
         self._owner = [self._owner[k] for k in keep]
@@ -285,12 +304,14 @@ class IMMTrackerBank:
         self._radius = [self._radius[k] for k in keep]
 
     def _collect_tentative(
-        self, t: float, owns: dict[int, FloatArray], fixes: dict[int, dict[int, RadarContact]]
+        self, times: dict[int, float], owns: dict[int, FloatArray], fixes: dict[int, dict[int, RadarContact]]
     ) -> None:
         """Per active craft: tentative tracks, and the confirmed ones appended to the bank."""
         x0s, p0s, owners = [], [], []
+        rows_of = self._owner_rows()
         for i, own in owns.items():
-            confirmed = {tid for tid, o in zip(self._ids, self._owner, strict=True) if o == i}
+            t = times[i]
+            confirmed = {self._ids[k] for k in rows_of.get(i, ())}
             new = collect_tentative(
                 self._tentative[i],
                 fixes[i],
@@ -312,7 +333,17 @@ class IMMTrackerBank:
                 self._radius.append(track.radius)
         if x0s:
             self._cache = None
+            self._rows_index = None
             self.imm.add_tracks(np.array(x0s), np.array(p0s), group=np.array(owners))
+
+    def _owner_rows(self) -> dict[int, list[int]]:
+        """Bank rows of each craft, in bank order (rebuilt after rows are added or removed)."""
+        if self._rows_index is None:
+            index: dict[int, list[int]] = {}
+            for k, o in enumerate(self._owner):
+                index.setdefault(o, []).append(k)
+            self._rows_index = index
+        return self._rows_index
 
 
 @dataclass(frozen=True)
@@ -332,6 +363,45 @@ class _Request:
             and float(own_position[0]) == self.x  # type: ignore[index]
             and float(own_position[1]) == self.y  # type: ignore[index]
         )
+
+
+class BankSlice:
+    """Craft ``offset .. offset + n - 1`` of a shared :class:`IMMTrackerBank`, used as one env's bank.
+
+    The vector env keeps the IMM tracks of all its envs in one bank (one batched filter cycle
+    per vector step, every env on its own clock: :meth:`IMMTrackerBank.update` with one time per
+    craft); each env reads its own craft's tracks through its slice. :meth:`update` updates this
+    env's craft alone (the lone env's path, used at an env's reset). Each craft's rows are a
+    group of the filter, so its numbers are those of a bank of that craft alone.
+    """
+
+    def __init__(self, bank: IMMTrackerBank, offset: int, n: int) -> None:
+        self.bank = bank
+        self.offset = offset
+        self.n_craft = n
+
+    def update(
+        self,
+        time: float,
+        contacts: Sequence[Sequence[RadarContact]],
+        own_positions: ArrayLike,
+        active: Sequence[bool] | NDArray[np.bool_] | None = None,
+    ) -> None:
+        """:meth:`IMMTrackerBank.update` of this slice's craft only."""
+        total = self.bank.n_craft
+        lo, n = self.offset, self.n_craft
+        all_contacts: list[Sequence[RadarContact]] = [()] * total
+        positions: list[object] = [None] * total
+        live = [False] * total
+        for i in range(n):
+            all_contacts[lo + i] = contacts[i]
+            positions[lo + i] = own_positions[i]  # type: ignore[index]
+            live[lo + i] = True if active is None else bool(active[i])
+        self.bank.update(time, all_contacts, positions, live)
+
+    def tracks(self, craft: int) -> list[TrackEstimate]:
+        """Craft ``craft``'s (index within the slice) current estimates, ordered by track id."""
+        return self.bank.tracks(self.offset + craft)
 
 
 class BankTracker:
@@ -362,4 +432,4 @@ class BankTracker:
         return self.bank.tracks(self.craft)
 
 
-__all__ = ["BankTracker", "IMMTrackerBank"]
+__all__ = ["BankSlice", "BankTracker", "IMMTrackerBank"]

@@ -31,6 +31,8 @@ from marine_cas_env.env.parallel_env import MarineCASParallelEnv
 from marine_cas_env.env.rewards import REWARD_TERMS
 from marine_cas_env.scenarios.random_gen import RandomScenarioParams
 from marine_cas_env.scenarios.spec import Scenario
+from marine_cas_env.tracking.bank import BankSlice, IMMTrackerBank
+from marine_cas_env.tracking.registry import TrackerContext, make_tracker_bank
 from marine_cas_env.vector.samplers import as_sampler, resolve_scenario
 
 try:  # Gymnasium >= 1.1 names the auto-reset modes
@@ -101,14 +103,15 @@ class MarineCASVectorEnv:
         self.num_agents = int(largest)
         self.scenario_source = scenario
         # Envs of fixed scenarios are built once; sampled ones at every episode.
+        self._shared_banks: dict[tuple[float, float], IMMTrackerBank] = {}  # tracker banks of all envs
         self.envs: list[MarineCASParallelEnv | None] = (
-            [self._make_env(s) for s in self._fixed[: len(resolved)]]
+            [self._make_env(s, b) for b, s in enumerate(self._fixed[: len(resolved)])]
             if self._fixed is not None
             else [None] * self.num_envs
         )
         if self._fixed is not None:  # envs of the same scenario share its (read-only) paths
             for b in range(len(self.envs), self.num_envs):
-                self.envs.append(self._make_env(self._fixed[b], paths=self.envs[b % len(resolved)]._paths))
+                self.envs.append(self._make_env(self._fixed[b], b, paths=self.envs[b % len(resolved)]._paths))
         probe = self.envs[0] if self.envs[0] is not None else MarineCASParallelEnv("paper_fig1", **self._env_kwargs)
         self.observation_space: spaces.Box = probe.observation_space("asc_0")
         self.action_space: spaces.Box = probe.action_space("asc_0")
@@ -126,11 +129,63 @@ class MarineCASVectorEnv:
         self.closed = False
 
     # ------------------------------------------------------------------ episodes
-    def _make_env(self, scenario: Scenario, paths: Any = None) -> MarineCASParallelEnv:
-        """A lone env in lean mode (no EpisodeMetrics; outcome arrays instead of info dicts)."""
+    def _make_env(self, scenario: Scenario, b: int, paths: Any = None) -> MarineCASParallelEnv:
+        """Env b as a lone env in lean mode (no EpisodeMetrics; outcome arrays instead of info
+        dicts) whose tracker bank is its slice of the batch's shared banks."""
         env = MarineCASParallelEnv(scenario, _paths=paths, **self._env_kwargs)
         env._lean = True
+        env._batched_sensing = True
+        env._bank_factory = lambda context, n: self._bank_slice(b, context, n)
         return env
+
+    def _bank_slice(self, b: int, context: TrackerContext, n: int) -> BankSlice | None:
+        """Env b's craft rows ``b N .. b N + n - 1`` of the shared bank for its radar (None: no bank).
+
+        One bank per (radar range, filter sigma), each with ``B N`` craft rows; env b's rows are
+        cleared in every bank first (its previous episode may have had another team or radar).
+        """
+        key = (context.sensor_range, context.filter_sigma)
+        bank = self._shared_banks.get(key)
+        if bank is None:
+            bank = make_tracker_bank(self.config.tracker, context, self.num_envs * self.num_agents)
+            if bank is None:
+                return None
+            self._shared_banks[key] = bank
+        lo = b * self.num_agents
+        for other in self._shared_banks.values():
+            for craft in range(lo + n, lo + self.num_agents):
+                other.reset_craft(craft)
+            if other is not bank:
+                for craft in range(lo, lo + n):
+                    other.reset_craft(craft)
+        return bank.slice(lo, n)
+
+    def _update_trackers(self, envs: list[MarineCASParallelEnv]) -> None:
+        """Every env's tracker update of this step, one batched bank update per shared bank."""
+        requests: dict[int, tuple[IMMTrackerBank, list, list, list, list]] = {}
+        for env in envs:
+            view = env._bank
+            if not isinstance(view, BankSlice):
+                continue
+            bank = view.bank
+            req = requests.get(id(bank))
+            if req is None:
+                total = bank.n_craft
+                req = requests[id(bank)] = (bank, [0.0] * total, [()] * total, [None] * total, [False] * total)
+            _, times, contacts, positions, live = req
+            world = env.world
+            xy = world.eta[:, :2]
+            t = world.time
+            lo = view.offset
+            for i in range(world.n):
+                times[lo + i] = t
+                contacts[lo + i] = env._contacts[i]
+                positions[lo + i] = xy[i]
+                live[lo + i] = bool(env._alive[i])
+        for bank, times, contacts, positions, live in requests.values():
+            bank.update(times, contacts, positions, live)
+        for env in envs:
+            env._track_and_broadcast()
 
     def _start(self, b: int, seed: int | None) -> tuple[dict, dict]:
         """Start env b's next episode: with ``seed`` (a seeded reset) or continuing its generator."""
@@ -153,7 +208,7 @@ class MarineCASVectorEnv:
             master = None if env is None else env._master_rng
             if env is not None:
                 env.close()
-            env = self._make_env(scenario)
+            env = self._make_env(scenario, b)
             self.envs[b] = env
             if fixed_seed is not None:
                 seed = int(fixed_seed)
@@ -294,6 +349,7 @@ class MarineCASVectorEnv:
         )
         for b, env in enumerate(envs):
             env._after_world_step(reports[b])
+        self._update_trackers(envs)
         rows = observation_rows(envs)
         for b, env in enumerate(envs):
             o, r, te, tr, _ = env._end_step(rows[b])
