@@ -81,6 +81,8 @@ class IMMTrackerBank:
         n = self.n_craft
         self.imm = BatchedIMM(self.params, circular=self._circular)
         self._time: list[float | None] = [None] * n
+        # Per craft (radar range m, filter sigma m): the bank's own unless a slice set its env's.
+        self._radar: list[tuple[float, float] | None] = [None] * n
         self._tentative: list[dict[int, TentativeHistory]] = [{} for _ in range(n)]
         # One entry per row of the bank (confirmed track).
         self._owner: list[int] = []
@@ -95,6 +97,7 @@ class IMMTrackerBank:
         """One more craft, with no tracks yet; returns its index."""
         self.n_craft += 1
         self._time.append(None)
+        self._radar.append(None)
         self._tentative.append({})
         return self.n_craft - 1
 
@@ -109,13 +112,34 @@ class IMMTrackerBank:
             remove[rows] = True
             self._remove_rows(remove)
 
-    def slice(self, offset: int, n: int) -> BankSlice:
-        """Craft ``offset .. offset + n - 1`` as the bank of one env (their tracks cleared first)."""
+    def slice(
+        self, offset: int, n: int, sensor_range: float | None = None, measurement_sigma: float | None = None
+    ) -> BankSlice:
+        """Craft ``offset .. offset + n - 1`` as the bank of one env (their tracks cleared first).
+
+        ``sensor_range`` (m) and ``measurement_sigma`` (m): that env's radar, when it differs
+        from the bank's (envs of random scenarios share one bank; each track then carries its
+        craft's fix variance).
+        """
         if not (0 <= offset and offset + n <= self.n_craft):
             raise ValueError(f"slice [{offset}, {offset + n}) is outside the bank's {self.n_craft} craft")
+        radar = None
+        if sensor_range is not None or measurement_sigma is not None:
+            radar = (
+                self.sensor_range if sensor_range is None else finite_positive("sensor_range", sensor_range),
+                self.params.measurement_sigma
+                if measurement_sigma is None
+                else finite_positive("measurement_sigma", measurement_sigma),
+            )
         for craft in range(offset, offset + n):
             self.reset_craft(craft)
+            self._radar[craft] = radar
         return BankSlice(self, offset, n)
+
+    def _radar_of(self, craft: int) -> tuple[float, float]:
+        """(radar range m, filter sigma m) of a craft."""
+        radar = self._radar[craft]
+        return (self.sensor_range, self.params.measurement_sigma) if radar is None else radar
 
     def view(self, craft: int) -> BankTracker:
         """Craft ``craft``'s tracker (the :class:`~marine_cas_env.tracking.base.Tracker` protocol)."""
@@ -269,6 +293,8 @@ class IMMTrackerBank:
         sub = BatchedIMM(self.params, circular=self._circular)
         sub.x, sub.P, sub.log_mu = self.imm.x[rows], self.imm.P[rows], self.imm.log_mu[rows]
         sub.groups = None if self.imm.groups is None else self.imm.groups[rows]
+        variances = self.imm.measurement_variances
+        sub.measurement_variances = None if variances is None else variances[rows]
         accepted = sub.step(dt, z, has_fix)
         self.imm.x[rows], self.imm.P[rows], self.imm.log_mu[rows] = sub.x, sub.P, sub.log_mu
         return accepted
@@ -284,8 +310,11 @@ class IMMTrackerBank:
         # stale_rows of each craft, for all its rows at once (element-wise: the same numbers).
         own = np.array([owns[self._owner[k]] for k in rows])
         t = np.array([times[self._owner[k]] for k in rows])  # each row's craft clock
+        ranges: float | FloatArray = self.sensor_range
+        if any(self._radar[self._owner[k]] is not None for k in rows):
+            ranges = np.array([self._radar_of(self._owner[k])[0] for k in rows])
         stale = stale_rows(
-            t, [self._last_seen[k] for k in rows], x[rows], own.T, self.params.max_unseen, self.sensor_range
+            t, [self._last_seen[k] for k in rows], x[rows], own.T, self.params.max_unseen, ranges
         )
         if stale.any():
             remove = np.zeros(len(self._ids), dtype=bool)
@@ -307,10 +336,11 @@ class IMMTrackerBank:
         self, times: dict[int, float], owns: dict[int, FloatArray], fixes: dict[int, dict[int, RadarContact]]
     ) -> None:
         """Per active craft: tentative tracks, and the confirmed ones appended to the bank."""
-        x0s, p0s, owners = [], [], []
+        x0s, p0s, owners, variances = [], [], [], []
         rows_of = self._owner_rows()
         for i, own in owns.items():
             t = times[i]
+            sensor_range, sigma = self._radar_of(i)
             confirmed = {self._ids[k] for k in rows_of.get(i, ())}
             new = collect_tentative(
                 self._tentative[i],
@@ -318,15 +348,16 @@ class IMMTrackerBank:
                 confirmed,
                 t,
                 own,
-                self.params.measurement_sigma,
+                sigma,
                 self.params.init_fixes,
                 self.params.max_unseen,
-                self.sensor_range,
+                sensor_range,
             )
             for track in new:
                 x0s.append(track.x0)
                 p0s.append(track.P0)
                 owners.append(i)
+                variances.append(sigma**2 if self._radar[i] is not None else None)
                 self._owner.append(i)
                 self._ids.append(track.contact_id)
                 self._last_seen.append(t)
@@ -334,7 +365,15 @@ class IMMTrackerBank:
         if x0s:
             self._cache = None
             self._rows_index = None
-            self.imm.add_tracks(np.array(x0s), np.array(p0s), group=np.array(owners))
+            per_track = any(v is not None for v in variances) or self.imm.measurement_variances is not None
+            self.imm.add_tracks(
+                np.array(x0s),
+                np.array(p0s),
+                group=np.array(owners),
+                measurement_variance=(
+                    np.array([self.imm._r if v is None else v for v in variances]) if per_track else None
+                ),
+            )
 
     def _owner_rows(self) -> dict[int, list[int]]:
         """Bank rows of each craft, in bank order (rebuilt after rows are added or removed)."""

@@ -137,6 +137,9 @@ class BatchedIMM:
         self.P = np.zeros((0, m, 4, 4))
         self.log_mu = np.zeros((0, m))
         self.groups: NDArray[np.intp] | None = None
+        # Per-track fix variance sigma^2 (m^2), when tracks of radars with different noise share
+        # the bank (None: every track has the params' measurement_sigma^2).
+        self.measurement_variances: FloatArray | None = None
         self._rows_cache: tuple[NDArray[np.intp], list[NDArray[np.intp]] | None] | None = None
 
     def __getstate__(self) -> dict[str, object]:
@@ -159,7 +162,12 @@ class BatchedIMM:
         return self.omega.size
 
     def add_tracks(
-        self, x0: ArrayLike, P0: ArrayLike, mu0: ArrayLike | None = None, group: ArrayLike | None = None
+        self,
+        x0: ArrayLike,
+        P0: ArrayLike,
+        mu0: ArrayLike | None = None,
+        group: ArrayLike | None = None,
+        measurement_variance: ArrayLike | None = None,
     ) -> NDArray[np.intp]:
         """Append tracks, every model starting from the same ``(x0, P0)``.
 
@@ -169,6 +177,8 @@ class BatchedIMM:
             mu0: initial mode probabilities, shape (N, M) or (M,); uniform when omitted.
             group: group label of each new track, shape (N,) or scalar (see :attr:`groups`);
                 when any track has one, tracks without get group 0.
+            measurement_variance: the fix variance ``sigma^2`` (m^2) of each new track, shape
+                (N,) or scalar (see :attr:`measurement_variances`); default the params' one.
 
         Returns:
             Indices of the new tracks, shape (N,).
@@ -200,6 +210,12 @@ class BatchedIMM:
             old = self.groups if self.groups is not None else np.zeros(start, dtype=np.intp)
             new = np.broadcast_to(np.asarray(0 if group is None else group, dtype=np.intp), (n,))
             self.groups = np.concatenate([old, new])
+        if measurement_variance is not None or self.measurement_variances is not None:
+            old_r = self.measurement_variances if self.measurement_variances is not None else np.full(start, self._r)
+            new_r = np.broadcast_to(
+                np.asarray(self._r if measurement_variance is None else measurement_variance, dtype=float), (n,)
+            )
+            self.measurement_variances = np.concatenate([old_r, new_r])
         return np.arange(start, start + n)
 
     def remove_tracks(self, remove: ArrayLike) -> None:
@@ -217,6 +233,17 @@ class BatchedIMM:
         self.log_mu = self.log_mu[keep]
         if self.groups is not None:
             self.groups = self.groups[keep]
+        if self.measurement_variances is not None:
+            self.measurement_variances = self.measurement_variances[keep]
+
+    def _r_terms(self, idx: NDArray[np.intp] | None) -> tuple[float | FloatArray, FloatArray]:
+        """``R = sigma^2 I`` of the rows ``idx`` (all when None): the variance as a scalar or
+        (t, 1, 1, 1), and ``R`` as (2, 2) or (t, 1, 2, 2); the same numbers either way."""
+        r_rows = self.measurement_variances
+        if r_rows is None:
+            return self._r, self._r_mat
+        r = (r_rows if idx is None else r_rows[idx])[:, None, None, None]
+        return r, r * np.eye(2)
 
     # ------------------------------------------------------------------ IMM cycle
     def _check_dt(self, dt: float | ArrayLike) -> float | FloatArray:
@@ -354,7 +381,8 @@ class BatchedIMM:
         zf = za if idx is None else za[idx]
         # innovation nu_j, S_j = H P_j H^T + R and S_j^-1 = adj(S_j) / det(S_j)
         pht = p[..., :, :2]  # P_j H^T, (t, M, 4, 2)
-        s = pht[..., :2, :] + self._r_mat
+        r, r_mat = self._r_terms(idx)
+        s = pht[..., :2, :] + r_mat
         det = s[..., 0, 0] * s[..., 1, 1] - s[..., 0, 1] * s[..., 1, 0]
         s_inv = s[..., ::-1, ::-1] * (self._adj_sign / det[..., None, None])
         nu = zf[:, None, :, None] - x[..., :2, None]  # (t, M, 2, 1)
@@ -366,6 +394,8 @@ class BatchedIMM:
             idx = keep if idx is None else idx[keep]
             x, p, pht, nu = x[keep], p[keep], pht[keep], nu[keep]
             s_inv, s_inv_nu, d2, det = s_inv[keep], s_inv_nu[keep], d2[keep], det[keep]
+            if not isinstance(r, float):
+                r = r[keep]
         if idx is None:
             accepted = np.empty(t, dtype=bool)
             accepted.fill(True)
@@ -390,7 +420,7 @@ class BatchedIMM:
             a[..., :, :2] -= k
             a_t = a.transpose(0, 1, 3, 2)
         p_new = a @ p @ a_t
-        p_new += self._r * (k @ k.transpose(0, 1, 3, 2))
+        p_new += r * (k @ k.transpose(0, 1, 3, 2))
         p_new = p_new + p_new.transpose(0, 1, 3, 2)
         p_new *= 0.5
         # mode probability update (log domain): log mu_j = log c_j + log N(nu_j; 0, S_j) - lse
@@ -513,7 +543,7 @@ class BatchedIMM:
         zj = self.x[..., :2]
         zh = np.einsum("tm,tma->ta", mu, zj)
         dz = zj - zh[:, None, :]
-        s = np.einsum("tm,tmab->tab", mu, self.P[..., :2, :2] + self._r * np.eye(2))
+        s = np.einsum("tm,tmab->tab", mu, self.P[..., :2, :2] + self._r_terms(None)[1])
         s += np.einsum("tm,tma,tmb->tab", mu, dz, dz)
         return zh, s
 

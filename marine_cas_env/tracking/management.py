@@ -148,16 +148,16 @@ def collect_tentative(
 
 
 def stale_rows(
-    t: float,
+    t: float | FloatArray,
     last_seen: Sequence[float],
     x: FloatArray,
     own: FloatArray,
     max_unseen: float,
-    sensor_range: float,
+    sensor_range: float | FloatArray,
 ) -> NDArray[np.bool_]:
     """Tracks to delete (T,): unseen for longer than ``max_unseen`` (s), or with the estimated
     position ``x[:, :2]`` (T, 4) beyond ``sensor_range`` (m) of ``own`` ([x, y], or (2, T) rows
-    of one own position per track)."""
+    of one own position per track). ``t`` and ``sensor_range`` may be given per track (T,)."""
     unseen = t - np.asarray(last_seen) > max_unseen
     far = np.hypot(x[:, 0] - own[0], x[:, 1] - own[1]) > sensor_range
     return unseen | far

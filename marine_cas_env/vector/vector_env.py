@@ -103,7 +103,7 @@ class MarineCASVectorEnv:
         self.num_agents = int(largest)
         self.scenario_source = scenario
         # Envs of fixed scenarios are built once; sampled ones at every episode.
-        self._shared_banks: dict[tuple[float, float], IMMTrackerBank] = {}  # tracker banks of all envs
+        self._shared_bank: IMMTrackerBank | None = None  # the tracker bank of all envs (a bank tracker)
         self.envs: list[MarineCASParallelEnv | None] = (
             [self._make_env(s, b) for b, s in enumerate(self._fixed[: len(resolved)])]
             if self._fixed is not None
@@ -139,26 +139,21 @@ class MarineCASVectorEnv:
         return env
 
     def _bank_slice(self, b: int, context: TrackerContext, n: int) -> BankSlice | None:
-        """Env b's craft rows ``b N .. b N + n - 1`` of the shared bank for its radar (None: no bank).
+        """Env b's craft rows ``b N .. b N + n - 1`` of the bank shared by all envs (None: no bank).
 
-        One bank per (radar range, filter sigma), each with ``B N`` craft rows; env b's rows are
-        cleared in every bank first (its previous episode may have had another team or radar).
+        The bank has ``B N`` craft rows; env b's rows past its team are cleared (its previous
+        episode may have had a larger team), and its slice carries its radar's range and sigma.
         """
-        key = (context.sensor_range, context.filter_sigma)
-        bank = self._shared_banks.get(key)
+        bank = self._shared_bank
         if bank is None:
             bank = make_tracker_bank(self.config.tracker, context, self.num_envs * self.num_agents)
             if bank is None:
                 return None
-            self._shared_banks[key] = bank
+            self._shared_bank = bank
         lo = b * self.num_agents
-        for other in self._shared_banks.values():
-            for craft in range(lo + n, lo + self.num_agents):
-                other.reset_craft(craft)
-            if other is not bank:
-                for craft in range(lo, lo + n):
-                    other.reset_craft(craft)
-        return bank.slice(lo, n)
+        for craft in range(lo + n, lo + self.num_agents):
+            bank.reset_craft(craft)
+        return bank.slice(lo, n, context.sensor_range, context.filter_sigma)
 
     def _update_trackers(self, envs: list[MarineCASParallelEnv]) -> None:
         """Every env's tracker update of this step, one batched bank update per shared bank."""
