@@ -13,9 +13,9 @@ of each block:
   polygons whose bounding circle comes within ``sector_range + 1`` m of the craft (a farther
   edge can only be hit beyond the range, which is capped), reduced by a per-craft minimum.
 
-Every entry is element-wise per craft or a minimum, and the coordination sum runs over a
-craft's broadcasts in order, so a craft's observation is the same bit for bit in a batch of
-any size and composition.
+Every entry is element-wise per craft or a minimum, and the coordination sum is taken at the
+craft's own env's width, so a craft's observation is the same bit for bit in a batch of any
+size and composition.
 """
 
 from __future__ import annotations
@@ -179,9 +179,17 @@ def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
             m_vel[i, j] = (msg.speed * math.cos(msg.heading), msg.speed * math.sin(msg.heading))
             m_gam[i, j] = msg.gamma
             m_ok[i, j] = True
-    # Coordination error: the sum over a craft's broadcasts, in order (cumsum: sequential,
-    # whatever the padding).
-    own[:, 15] = np.where(m_ok, gamma[:, None] - m_gam, 0.0).cumsum(axis=1)[:, -1] if width else 0.0
+    # Coordination error: the sum over a craft's broadcasts. numpy sums fewer than 8 terms in
+    # order, so the padding's trailing zeros leave it unchanged; from 8 on it sums pairwise in
+    # blocks that depend on the width, so each env's rows are then summed at its own width.
+    lead = np.where(m_ok, gamma[:, None] - m_gam, 0.0)
+    if single or width < 8:
+        own[:, 15] = lead.sum(axis=1)
+    else:
+        for b in range(len(envs)):
+            lo, hi = int(offsets[b]), int(offsets[b + 1])
+            own_width = max((len(inboxes[i]) for i in range(lo, hi)), default=0)
+            own[lo:hi, 15] = lead[lo:hi, :own_width].sum(axis=1)
     mates = teammate_block(xy, headings, velocities, gamma, m_pos, m_vel, m_gam, m_ok, layout.m)
     if not single and width:
         _zero_beyond_env_width(mates, [len(b) for b in inboxes], sizes)

@@ -27,7 +27,7 @@ from marine_cas_env.env.observation import (
     ObservationLayout,
 )
 from marine_cas_env.env.observe import observation_rows
-from marine_cas_env.env.rewards import REWARD_TERMS, reward_terms, weighted_terms
+from marine_cas_env.env.rewards import REWARD_TERMS, RewardInputs, weighted_reward_terms
 from marine_cas_env.guidance.path import Path
 from marine_cas_env.metrics import EpisodeMetrics
 from marine_cas_env.scenarios.builder import build, build_paths
@@ -346,7 +346,8 @@ class MarineCASParallelEnv(ParallelEnv):
                 )
             return {}, {}, {}, {}, {}
         u_ref, r_ref = self._begin_step(actions)
-        self._after_world_step(self._world.step(u_ref, r_ref))
+        inputs = self._after_world_step(self._world.step(u_ref, r_ref))
+        self._after_rewards(*weighted_reward_terms([inputs], self.config.reward_weights)[0])
         return self._end_step(observation_rows([self])[0])
 
     def _begin_step(self, actions: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
@@ -368,11 +369,13 @@ class MarineCASParallelEnv(ParallelEnv):
         self._step_start = (list(self.agents), self._gamma.copy(), self._schedule(world.time))
         return decode_actions(self._action, world.max_speed, world.max_yaw_rate)
 
-    def _after_world_step(self, report: StepReport) -> None:
-        """Second part of :meth:`step`: path state, rewards, episode ends, sensing and comms.
+    def _after_world_step(self, report: StepReport) -> RewardInputs:
+        """Second part of :meth:`step`: path state and metrics; returns the reward terms' inputs.
 
-        Then the observation (:func:`~marine_cas_env.env.observe.observation_rows`, batched
-        over envs in the vector env) and :meth:`_end_step`.
+        Then the rewards (:func:`~marine_cas_env.env.rewards.weighted_reward_terms`),
+        :meth:`_after_rewards` (episode ends, sensing, comms), the observation
+        (:func:`~marine_cas_env.env.observe.observation_rows`) and :meth:`_end_step`; the
+        vector env runs each of these batched over all its envs.
         """
         world = self._world
         assert world is not None
@@ -402,29 +405,33 @@ class MarineCASParallelEnv(ParallelEnv):
                 ),
                 time=world.time,
             )
-        terms = weighted_terms(
-            reward_terms(
-                gamma_before,
-                self._gamma,
-                cross_track,
-                collided,
-                clearance,
-                self._action,
-                self._prev_action,
-                self._alive,
-                self.scenario.mission_speed,
-                world.dt,
-                self.config.near_miss_distance,
-                schedule_before,
-                self._schedule(world.time),
-                clearance_polygon=report.clearance_static,
-                clearance_vessel=report.clearance_obstacle,
-                clearance_teammate=report.clearance_vessel,
-                clearance_distance=self.config.clearance_distance,
-            ),
-            self.config.reward_weights,
+        inputs = RewardInputs(
+            gamma_before=gamma_before,
+            gamma_after=self._gamma,
+            cross_track=cross_track,
+            collided=collided,
+            clearance=clearance,
+            action=self._action,
+            previous_action=self._prev_action,
+            active=self._alive,
+            mission_speed=self.scenario.mission_speed,
+            dt=world.dt,
+            near_miss_distance=self.config.near_miss_distance,
+            schedule_before=schedule_before,
+            schedule_after=self._schedule(world.time),
+            clearance_polygon=report.clearance_static,
+            clearance_vessel=report.clearance_obstacle,
+            clearance_teammate=report.clearance_vessel,
+            clearance_distance=self.config.clearance_distance,
         )
-        total = sum(terms.values())
+        self._step_report = (report, collided, clearance)
+        return inputs
+
+    def _after_rewards(self, terms: dict[str, FloatArray], total: FloatArray) -> None:
+        """Third part of :meth:`step`, given this step's weighted reward terms and their sum."""
+        world = self._world
+        assert world is not None
+        report, collided, clearance = self._step_report
         self._prev_action = self._action.copy()
         # Episode end.
         terminated = np.zeros(world.n, dtype=bool)

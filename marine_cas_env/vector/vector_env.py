@@ -28,7 +28,7 @@ from marine_cas_env.env.actions import non_real_problem
 from marine_cas_env.env.config import EnvConfig
 from marine_cas_env.env.observe import observation_rows
 from marine_cas_env.env.parallel_env import MarineCASParallelEnv
-from marine_cas_env.env.rewards import REWARD_TERMS
+from marine_cas_env.env.rewards import REWARD_TERMS, weighted_reward_terms
 from marine_cas_env.scenarios.random_gen import RandomScenarioParams
 from marine_cas_env.scenarios.spec import Scenario
 from marine_cas_env.tracking.bank import BankSlice, IMMTrackerBank
@@ -342,8 +342,9 @@ class MarineCASVectorEnv:
         reports = step_worlds(
             [env.world for env in envs], [u for u, _ in refs], [r for _, r in refs], self._world_batches
         )
-        for b, env in enumerate(envs):
-            env._after_world_step(reports[b])
+        inputs = [env._after_world_step(reports[b]) for b, env in enumerate(envs)]
+        for env, (terms, total) in zip(envs, weighted_reward_terms(inputs, self.config.reward_weights), strict=True):
+            env._after_rewards(terms, total)
         self._update_trackers(envs)
         rows = observation_rows(envs)
         for b, env in enumerate(envs):
