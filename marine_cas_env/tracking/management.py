@@ -180,32 +180,35 @@ def make_estimates(
     ``v (cos theta, sin theta)`` (m/s).
     """
     x, p, mu, omega_hat = estimates
-    # One copy of each output array for all rows; each estimate gets its own rows (views).
-    positions = x[:, :2].copy()
-    position_covs = p[:, :2, :2].copy()
-    state_covs = p.copy()
-    mus = mu.copy()
-    heading_speed = x[:, 2:4].tolist()
-    turn_rates = omega_hat.tolist()
+    order = sorted(rows, key=ids.__getitem__)  # stable: equal ids keep their order
+    # One copy of each output array for these rows (a bank may hold many craft's rows); each
+    # estimate gets its own row (a view).
+    pick = np.array(order, dtype=np.intp)
+    positions = x[pick, :2]
+    position_covs = p[pick, :2, :2]
+    state_covs = p[pick]
+    mus = mu[pick]
+    heading_speed = x[pick, 2:4].tolist()
+    turn_rates = omega_hat[pick].tolist()
     out = []
-    for k in sorted(rows, key=ids.__getitem__):  # stable: equal ids keep their order
-        th, v = heading_speed[k]
+    for j, k in enumerate(order):
+        th, v = heading_speed[j]
         out.append(
             TrackEstimate(
                 track_id=ids[k],
                 time=time,
-                position=positions[k],
+                position=positions[j],
                 velocity=np.array([v * math.cos(th), v * math.sin(th)]),
-                position_cov=position_covs[k],
+                position_cov=position_covs[j],
                 radius=radius[k],
-                turn_rate=turn_rates[k],
+                turn_rate=turn_rates[j],
                 last_seen=last_seen[k],
                 extras={
-                    "mode_probabilities": mus[k],
+                    "mode_probabilities": mus[j],
                     "omega_grid": omega_grid.copy(),
                     "speed": v,
                     "heading": th,
-                    "state_cov": state_covs[k],
+                    "state_cov": state_covs[j],
                 },
             )
         )

@@ -410,12 +410,17 @@ class MarineCASVectorEnv:
         out["time"] = np.zeros(b_count)
         out["mission_completed"] = np.zeros(b_count, dtype=bool)
         keys = (*AGENT_FLOAT_KEYS, *AGENT_BOOL_KEYS, *AGENT_INT_KEYS, "own_state")
-        for b, outcome in enumerate(per_env):
-            m = rows[b, : len(outcome["gamma"])]
-            for k in keys:
-                out[k][b, : len(m)][m] = outcome[k][m]
-            out["time"][b] = outcome["time"]
-            out["mission_completed"][b] = outcome["mission_completed"]
+        # Each env's craft rows are the first n_b of its N: stack them once per key and
+        # scatter the selected ones into the (B, N) arrays.
+        sizes = [len(outcome["gamma"]) for outcome in per_env]
+        slot = np.concatenate([np.arange(b * n, b * n + size) for b, size in enumerate(sizes)])
+        keep = rows.reshape(-1)[slot]
+        target = slot[keep]
+        for k in keys:
+            stacked = np.concatenate([outcome[k] for outcome in per_env])
+            out[k].reshape(b_count * n, *out[k].shape[2:])[target] = stacked[keep]
+        out["time"][:] = [outcome["time"] for outcome in per_env]
+        out["mission_completed"][:] = [outcome["mission_completed"] for outcome in per_env]
         out["agent_mask"] = self.agent_mask.copy()
         out["team_size"] = self.team_sizes.copy()
         return out
