@@ -29,6 +29,7 @@ from marine_cas_env.env.observation import (
 from marine_cas_env.env.observe import observation_rows
 from marine_cas_env.env.rewards import REWARD_TERMS, RewardInputs, weighted_reward_terms
 from marine_cas_env.guidance.path import Path
+from marine_cas_env.guidance.projection import Projections, project_many
 from marine_cas_env.metrics import EpisodeMetrics
 from marine_cas_env.scenarios.builder import build, build_paths
 from marine_cas_env.scenarios.registry import get_scenario
@@ -369,7 +370,7 @@ class MarineCASParallelEnv(ParallelEnv):
         self._step_start = (list(self.agents), self._gamma.copy(), self._schedule(world.time))
         return decode_actions(self._action, world.max_speed, world.max_yaw_rate)
 
-    def _after_world_step(self, report: StepReport) -> RewardInputs:
+    def _after_world_step(self, report: StepReport, projections: Projections | None = None) -> RewardInputs:
         """Second part of :meth:`step`: path state and metrics; returns the reward terms' inputs.
 
         Then the rewards (:func:`~marine_cas_env.env.rewards.weighted_reward_terms`),
@@ -381,7 +382,7 @@ class MarineCASParallelEnv(ParallelEnv):
         assert world is not None
         acting, gamma_before, schedule_before = self._step_start
         self._steps += 1
-        self._update_path_state()
+        self._update_path_state(projections)
         collided = report.collided & self._alive
         clearance = np.minimum(
             np.minimum(report.clearance_obstacle, report.clearance_static), report.clearance_vessel
@@ -525,28 +526,20 @@ class MarineCASParallelEnv(ParallelEnv):
             raise ValueError(f"no action for live agent(s) {missing} (missing_action='raise')")
 
     # ------------------------------------------------------------------ state updates
-    def _update_path_state(self) -> None:
+    def _update_path_state(self, projections: Projections | None = None) -> None:
+        """Each craft's path parameter and path frame after the step (the vector env passes the
+        ``projections`` of all its envs' craft, made by one :func:`project_many` call)."""
         world = self._world
         assert world is not None
-        n = world.n
-        gamma = self._gamma.copy()
-        cross = np.zeros(n)
-        heading_err = np.zeros(n)
-        curvature = np.zeros(n)
-        speed_factor = np.ones(n)
-        for i, path in enumerate(self.vessel_paths):
-            proj = path.project(world.eta[i, :2], s_hint=float(self._gamma[i]), window=PROJECTION_WINDOW)
-            gamma[i] = proj.s
-            cross[i] = proj.cross_track
-            heading_err[i] = world.eta[i, 2] - proj.heading
-            curvature[i] = proj.curvature
-            speed_factor[i] = proj.speed_factor
+        if projections is None:
+            projections = project_many(self.vessel_paths, world.eta[:, :2], self._gamma, PROJECTION_WINDOW)
+        gamma = projections.s.copy()
         self._gamma_dot = (gamma - self._gamma) / world.dt
         self._gamma = gamma
-        self._cross_track = cross
-        self._heading_error = heading_err
-        self._curvature = curvature
-        self._speed_factor = speed_factor
+        self._cross_track = projections.cross_track.copy()
+        self._heading_error = world.eta[:, 2] - projections.heading
+        self._curvature = projections.curvature.copy()
+        self._speed_factor = projections.speed_factor.copy()
 
     def _sense_and_communicate(self) -> None:
         """Radar scan, tracker update, then the broadcasts (the lone env's order, also at reset)."""

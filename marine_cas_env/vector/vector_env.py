@@ -27,8 +27,9 @@ from marine_cas_env.core.world_batch import WorldBatch, step_worlds
 from marine_cas_env.env.actions import non_real_problem
 from marine_cas_env.env.config import EnvConfig
 from marine_cas_env.env.observe import observation_rows
-from marine_cas_env.env.parallel_env import MarineCASParallelEnv
+from marine_cas_env.env.parallel_env import PROJECTION_WINDOW, MarineCASParallelEnv
 from marine_cas_env.env.rewards import REWARD_TERMS, weighted_reward_terms
+from marine_cas_env.guidance.projection import project_many
 from marine_cas_env.scenarios.random_gen import RandomScenarioParams
 from marine_cas_env.scenarios.spec import Scenario
 from marine_cas_env.tracking.bank import BankSlice, IMMTrackerBank
@@ -342,7 +343,17 @@ class MarineCASVectorEnv:
         reports = step_worlds(
             [env.world for env in envs], [u for u, _ in refs], [r for _, r in refs], self._world_batches
         )
-        inputs = [env._after_world_step(reports[b]) for b, env in enumerate(envs)]
+        paths = [p for env in envs for p in env.vessel_paths]
+        projections = project_many(
+            paths,
+            np.concatenate([env.world.eta[:, :2] for env in envs]),
+            np.concatenate([env._gamma for env in envs]),
+            PROJECTION_WINDOW,
+        )
+        starts = np.cumsum([0] + [env.world.n for env in envs]).tolist()
+        inputs = [
+            env._after_world_step(reports[b], projections.rows(starts[b], starts[b + 1])) for b, env in enumerate(envs)
+        ]
         for env, (terms, total) in zip(envs, weighted_reward_terms(inputs, self.config.reward_weights), strict=True):
             env._after_rewards(terms, total)
         self._update_trackers(envs)
