@@ -55,7 +55,7 @@ def _compare(scenarios: list, seed: int, steps: int, **config) -> int:
             assert vinfo["_final_obs"][b] == ended, f"step {t}, env {b}: auto-reset flag"
             for a in o:
                 i = env._index[a]
-                assert np.array_equal(got_obs[i], o[a]), f"step {t}, env {b}, {a}: obs differ"
+                assert got_obs[i].tobytes() == o[a].tobytes(), f"step {t}, env {b}, {a}: obs differ"
                 assert vrew[b, i] == r[a], f"step {t}, env {b}, {a}: reward {vrew[b, i]!r} != {r[a]!r}"
                 assert vterm[b, i] == te[a] and vtrunc[b, i] == tr[a], f"step {t}, env {b}, {a}: ends differ"
             rows = [env._index[a] for a in o]
@@ -76,6 +76,15 @@ def _compare(scenarios: list, seed: int, steps: int, **config) -> int:
 def test_exact_against_lone_envs_imm() -> None:
     resets = _compare(_mixed_batch(), seed=11, steps=45, tracker="imm", max_steps=20)
     assert resets >= 12, "every env should have auto-reset at least once"
+
+
+def test_exact_with_a_large_team_beside_small_ones() -> None:
+    """Teams of 8+ craft sum pairwise in numpy: their rows must not change with the batch's padding."""
+    large = RandomScenarioParams(team_size=(9, 9), path_length=(200, 400))
+    six = RandomScenarioParams(team_size=(6, 6), path_length=(200, 400))
+    # Rows of the 6-craft team are padded to the 9-craft team's width (8 broadcasts, 9 mates).
+    scenarios = [random_scenario(7, large), random_scenario(5, six), "paper_fig1", random_scenario(3, SMALL)]
+    assert _compare(scenarios, seed=2, steps=25, tracker="imm", max_steps=12) >= 4
 
 
 @pytest.mark.parametrize("tracker", ["kf", "truth"])
