@@ -11,7 +11,9 @@ of each block:
   craft's slots do not depend on the others');
 * sectors: each ray against the edges of its own env's polygons, over (craft, edge) pairs of
   polygons whose bounding circle comes within ``sector_range + 1`` m of the craft (a farther
-  edge can only be hit beyond the range, which is capped), reduced by a per-craft minimum.
+  edge can only be hit beyond the range, which is capped), reduced by a per-craft minimum; one
+  env alone tests all its edges at once (:func:`~marine_cas_env.core.geometry.ray_segment_ranges`,
+  the same per-pair arithmetic).
 
 Every entry is element-wise per craft or a minimum, and the coordination sum is taken at the
 craft's own env's width, so a craft's observation is the same bit for bit in a batch of any
@@ -27,6 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from marine_cas_env.core.geometry import ray_segment_ranges
 from marine_cas_env.env.observation import (
     CURVATURE_LOOKAHEAD,
     ObservationLayout,
@@ -74,7 +77,7 @@ def ray_ranges_over_pairs(
     u = (wx * d[..., 1] - wy * d[..., 0]) / safe
     hit = ~parallel & (t >= 0.0) & (u >= 0.0) & (u <= 1.0)
     t = np.where(hit, t, np.inf)
-    starts = np.flatnonzero(np.r_[True, pair_row[1:] != pair_row[:-1]])
+    starts = np.flatnonzero(np.concatenate(([True], pair_row[1:] != pair_row[:-1])))
     out[pair_row[starts]] = np.minimum(np.minimum.reduceat(t, starts, axis=0), max_range)
     return out
 
@@ -132,31 +135,33 @@ def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
     state update of this step (path state, sensing and communication done).
     """
     layout: ObservationLayout = envs[0].observation_layout
+    single = len(envs) == 1
     worlds = [env.world for env in envs]
     sizes = [w.n for w in worlds]
-    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
-    f = int(offsets[-1])
-    single = len(envs) == 1
+    f = sum(sizes)
+    offsets = np.array([0, f], dtype=np.intp) if single else np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
 
-    def stack(values: list[FloatArray]) -> FloatArray:
-        return values[0] if single else np.concatenate(values)
+    def stack(name: str, source: Sequence[Any]) -> FloatArray:
+        if single:
+            return getattr(source[0], name)
+        return np.concatenate([getattr(x, name) for x in source])
 
-    eta = stack([w.eta for w in worlds])
+    eta = stack("eta", worlds)
     xy = eta[:, :2]
     headings = eta[:, 2]
-    velocities = stack([w.velocities() for w in worlds])
-    gamma = stack([env._gamma for env in envs])
-    path_length = stack([env._path_length for env in envs])
-    heading_error = stack([env._heading_error for env in envs])
+    velocities = worlds[0].velocities() if single else np.concatenate([w.velocities() for w in worlds])
+    gamma = stack("_gamma", envs)
+    path_length = stack("_path_length", envs)
+    heading_error = stack("_heading_error", envs)
     obs = np.zeros((f, layout.size))
     own = obs[:, layout.own]
-    own[:, 0:3] = stack([w.nu for w in worlds])
-    own[:, 3:5] = stack([env._action for env in envs])
-    own[:, 5:8] = stack([env._own_limits for env in envs])
-    own[:, 8] = stack([env._cross_track for env in envs])
+    own[:, 0:3] = stack("nu", worlds)
+    own[:, 3:5] = stack("_action", envs)
+    own[:, 5:8] = stack("_own_limits", envs)
+    own[:, 8] = stack("_cross_track", envs)
     own[:, 9] = np.sin(heading_error)
     own[:, 10] = np.cos(heading_error)
-    own[:, 11] = stack([env._curvature for env in envs])
+    own[:, 11] = stack("_curvature", envs)
     own[:, 12] = [
         float(p.curvature(min(g + CURVATURE_LOOKAHEAD, p.length)))
         for env in envs
@@ -165,7 +170,7 @@ def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
     own[:, 13] = path_length - gamma
     own[:, 14] = gamma / path_length
     own[:, 16] = np.repeat([env.scenario.mission_speed for env in envs], sizes) if not single else envs[0].scenario.mission_speed
-    own[:, 17] = stack([env._speed_factor for env in envs])
+    own[:, 17] = stack("_speed_factor", envs)
     # Teammates, from each craft's inbox only.
     inboxes = [list(inbox.values()) for w in worlds for inbox in w.comms.inbox[: w.n]]
     width = max((len(b) for b in inboxes), default=0)
@@ -215,10 +220,14 @@ def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
     if layout.s:
         bearings = headings[:, None] + layout.sector_angles[None, :]
         directions = np.stack([np.cos(bearings), np.sin(bearings)], axis=-1)
-        seg_a, seg_b, rows, edges = _sector_pairs(envs, xy, offsets, layout.sector_range + SECTOR_MARGIN)
-        obs[:, layout.sectors] = ray_ranges_over_pairs(
-            xy, directions, seg_a, seg_b, rows, edges, layout.sector_range
-        )
+        if single:  # one env: every ray against all its edges (the same numbers, fewer calls)
+            world = worlds[0]
+            obs[:, layout.sectors] = ray_segment_ranges(xy, directions, world._edge_a, world._edge_b, layout.sector_range)
+        else:
+            seg_a, seg_b, rows, edges = _sector_pairs(envs, xy, offsets, layout.sector_range + SECTOR_MARGIN)
+            obs[:, layout.sectors] = ray_ranges_over_pairs(
+                xy, directions, seg_a, seg_b, rows, edges, layout.sector_range
+            )
     obs = np.clip(obs, layout.low, layout.high).astype(np.float32)
     if single:
         return [obs]

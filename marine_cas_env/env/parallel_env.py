@@ -370,6 +370,17 @@ class MarineCASParallelEnv(ParallelEnv):
         self._step_start = (list(self.agents), self._gamma.copy(), self._schedule(world.time))
         return decode_actions(self._action, world.max_speed, world.max_yaw_rate)
 
+    def _begin_step_rows(self, actions: NDArray[np.floating]) -> tuple[FloatArray, FloatArray]:
+        """Lean mode's :meth:`_begin_step` with the actions as (n, 2) rows (rows of craft that
+        are gone are ignored), checked by the vector env."""
+        world = self._world
+        assert world is not None
+        live = self._alive
+        # Saturated to [-1, 1] (np.minimum/maximum: np.clip's values, less call overhead).
+        self._action[live] = np.minimum(np.maximum(np.asarray(actions, dtype=float)[live], -1.0), 1.0)
+        self._step_start = (list(self.agents), self._gamma.copy(), self._schedule(world.time))
+        return decode_actions(self._action, world.max_speed, world.max_yaw_rate)
+
     def _after_world_step(self, report: StepReport, projections: Projections | None = None) -> RewardInputs:
         """Second part of :meth:`step`: path state and metrics; returns the reward terms' inputs.
 
@@ -453,6 +464,28 @@ class MarineCASParallelEnv(ParallelEnv):
         else:
             self._sense_and_communicate()
         self._step_state = (report, terms, total, clearance, collided, terminated, truncated, finished)
+
+    def _end_step_rows(
+        self, obs: NDArray[np.float32]
+    ) -> tuple[NDArray[np.bool_], NDArray[np.float32], FloatArray, NDArray[np.bool_], NDArray[np.bool_]]:
+        """Lean mode's :meth:`_end_step` with per-craft rows instead of per-agent dicts.
+
+        Returns ``(acting, obs, rewards, terminated, truncated)``, each with one row per craft;
+        only the ``acting`` rows (the craft that acted this step) are meaningful.
+        """
+        world = self._world
+        assert world is not None
+        acting = self._alive.copy()  # the live craft = the agents that acted
+        report, terms, total, clearance, collided, terminated, truncated, finished = self._step_state
+        trunc = ~terminated & truncated
+        self._outcome(report, terms, clearance, finished)
+        gone = acting & (terminated | trunc)
+        if self.config.collision_ends == "agent":
+            world.deactivate(collided)
+        if gone.any():
+            self._alive[gone] = False
+            self.agents = [a for a in self.agents if not gone[self._index[a]]]
+        return acting, obs, total, terminated, trunc
 
     def _end_step(self, obs: NDArray[np.float32]) -> tuple[dict, dict, dict, dict, dict]:
         """Last part of :meth:`step`, given every craft's observation rows (n, obs_dim)."""

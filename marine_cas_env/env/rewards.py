@@ -139,9 +139,13 @@ def formation_spread(gamma: FloatArray, active: NDArray[np.bool_], team_sizes: S
             out[lo : lo + size] = formation_spread(gamma[lo : lo + size], active[lo : lo + size], [size])
             lo += size
         return out
-    if len(sizes) == 1:
-        g = gamma[None, :]
-        live = active[None, :]
+    if len(sizes) == 1:  # one team: the (n, n) form of the padded arrays below
+        others = active.sum()
+        if others <= 1:
+            return out
+        diff = np.abs(gamma[:, None] - gamma[None, :])
+        diff = np.where(active[None, :], diff, 0.0)
+        return -np.minimum(diff.sum(axis=1) / (others - 1), 50.0) / 10.0
     else:
         offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]])
         slot = np.arange(width)[None, :]
@@ -154,8 +158,6 @@ def formation_spread(gamma: FloatArray, active: NDArray[np.bool_], team_sizes: S
     others = live.sum(axis=1)  # (teams,)
     spread = -np.minimum(diff.sum(axis=2) / np.maximum(others - 1, 1)[:, None], 50.0) / 10.0
     spread = np.where((others > 1)[:, None], spread, 0.0)
-    if len(sizes) == 1:
-        return spread[0]
     return spread[valid]
 
 
@@ -176,7 +178,7 @@ def weighted_terms(terms: dict[str, FloatArray], weights: RewardWeights) -> dict
     return {name: w[name] * value for name, value in terms.items()}
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class RewardInputs:
     """One env's arguments of :func:`reward_terms` for one step (see it for the meaning and units)."""
 

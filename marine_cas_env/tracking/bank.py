@@ -83,6 +83,7 @@ class IMMTrackerBank:
         self._time: list[float | None] = [None] * n
         # Per craft (radar range m, filter sigma m): the bank's own unless a slice set its env's.
         self._radar: list[tuple[float, float] | None] = [None] * n
+        self._sliced = False  # whether any craft has a radar of its own (slice())
         self._tentative: list[dict[int, TentativeHistory]] = [{} for _ in range(n)]
         # One entry per row of the bank (confirmed track).
         self._owner: list[int] = []
@@ -134,6 +135,7 @@ class IMMTrackerBank:
         for craft in range(offset, offset + n):
             self.reset_craft(craft)
             self._radar[craft] = radar
+        self._sliced = self._sliced or radar is not None
         return BankSlice(self, offset, n)
 
     def _radar_of(self, craft: int) -> tuple[float, float]:
@@ -309,9 +311,12 @@ class IMMTrackerBank:
         x = self._estimates()[0]
         # stale_rows of each craft, for all its rows at once (element-wise: the same numbers).
         own = np.array([owns[self._owner[k]] for k in rows])
-        t = np.array([times[self._owner[k]] for k in rows])  # each row's craft clock
+        clocks = {times[i] for i in owns}
+        t: float | FloatArray = (
+            clocks.pop() if len(clocks) == 1 else np.array([times[self._owner[k]] for k in rows])
+        )  # each row's craft clock (one number when all craft share it)
         ranges: float | FloatArray = self.sensor_range
-        if any(self._radar[self._owner[k]] is not None for k in rows):
+        if self._sliced:
             ranges = np.array([self._radar_of(self._owner[k])[0] for k in rows])
         stale = stale_rows(
             t, [self._last_seen[k] for k in rows], x[rows], own.T, self.params.max_unseen, ranges

@@ -339,7 +339,7 @@ class MarineCASVectorEnv:
         final_obs = np.zeros_like(obs)
         ended = np.zeros(b_count, dtype=bool)
         envs = [self._env(b) for b in range(b_count)]
-        refs = [env._begin_step({a: act[b, env._index[a]] for a in env.agents}) for b, env in enumerate(envs)]
+        refs = [env._begin_step_rows(act[b, : env.world.n]) for b, env in enumerate(envs)]
         reports = step_worlds(
             [env.world for env in envs], [u for u, _ in refs], [r for _, r in refs], self._world_batches
         )
@@ -359,15 +359,14 @@ class MarineCASVectorEnv:
         self._update_trackers(envs)
         rows = observation_rows(envs)
         for b, env in enumerate(envs):
-            o, r, te, tr, _ = env._end_step(rows[b])
+            acting, o, r, te, tr = env._end_step_rows(rows[b])
             inf = env.outcome
-            for a, row in o.items():
-                i = env._index[a]
-                obs[b, i] = row
-                rew[b, i] = r[a]
-                term[b, i] = te[a]
-                trunc[b, i] = tr[a]
-            new_mask[b, [env._index[a] for a in env.agents]] = True
+            n_b = len(acting)
+            obs[b, :n_b][acting] = o[acting]
+            rew[b, :n_b][acting] = r[acting]
+            term[b, :n_b][acting] = te[acting]
+            trunc[b, :n_b][acting] = tr[acting]
+            new_mask[b, :n_b] = env._alive
             step_infos.append(inf)
             if not env.agents:
                 ended[b] = True
