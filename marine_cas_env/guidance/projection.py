@@ -3,9 +3,9 @@
 :func:`project_many` gives, for craft ``i`` with path ``paths[i]``, position ``points[i]`` and
 parameter hint ``hints[i]``, the values of ``paths[i].project(points[i], s_hint=hints[i],
 window=window)`` as arrays, bit for bit. The sampled paths (polylines: formation paths) are
-projected together: each craft's window of segments (:meth:`SampledPath.project`) is copied
-into one padded (F, W) table, the per-segment closest points are computed for all rows in one
-pass, and the winning segment's values follow in plain floats, as in the lone method. Paths of
+projected together: each craft's window of segments (:meth:`SampledPath.project`) is one
+slice of its path's cached segment table, copied into one padded (F, W) array; the per-segment
+closest points and the winning segment's values are computed for all rows in one pass. Paths of
 other kinds (the nominal :class:`~marine_cas_env.guidance.path.WaypointPath` of lines and arcs)
 are projected one by one.
 
@@ -17,6 +17,7 @@ the call: the env projects its own craft this way and the vector env all its env
 from __future__ import annotations
 
 import bisect
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -79,6 +80,41 @@ def project_many(paths: Sequence[Path], points: FloatArray, hints: FloatArray, w
     return Projections(s, heading, cross, curvature, speed_factor)
 
 
+_FIELDS = ("ax", "ay", "dx", "dy", "inv_l2", "s", "ds", "kv", "psi", "cos", "sin", "h")
+_AX, _AY, _DX, _DY, _INV, _S, _DS, _KV, _PSI, _COS, _SIN, _H = range(len(_FIELDS))
+_TABLES: weakref.WeakKeyDictionary[SampledPath, FloatArray] = weakref.WeakKeyDictionary()
+
+
+def _segment_table(path: SampledPath) -> FloatArray:
+    """(12, n + 1) per-segment values of a sampled path, one row per :data:`_FIELDS` entry.
+
+    Column k holds segment k's start ``x_k``, direction ``D_k``, ``1 / l_k^2``, ``s_k``,
+    ``ds_k``, vertex curvature ``kappa_k``, heading ``psi_k`` with its cosine and sine, and
+    ``h_k`` (the values :meth:`SampledPath.project` reads); the extra last column carries
+    ``s`` and ``kappa`` of the end vertex (and zeros elsewhere). Built once per path (cached
+    while the path lives), so a craft's search window is one slice of it.
+    """
+    table = _TABLES.get(path)
+    if table is None:
+        n = path._n
+        table = np.zeros((len(_FIELDS), n + 1))
+        table[_AX, :n] = path._ax
+        table[_AY, :n] = path._ay
+        table[_DX, :n] = path._dx
+        table[_DY, :n] = path._dy
+        table[_INV, :n] = path._inv_l2
+        table[_S] = path._s_list[: n + 1]
+        table[_DS, :n] = path._ds_list[:n]
+        table[_KV] = path._kv_list[: n + 1]
+        table[_PSI, :n] = path._psi_list[:n]
+        table[_COS, :n] = path._cos_list[:n]
+        table[_SIN, :n] = path._sin_list[:n]
+        table[_H, :n] = path._h_list[:n]
+        table.flags.writeable = False
+        _TABLES[path] = table
+    return table
+
+
 def _project_sampled(
     queries: list[tuple[int, SampledPath, float, float, float, float, int, int]],
     s: FloatArray,
@@ -87,55 +123,57 @@ def _project_sampled(
     curvature: FloatArray,
     speed_factor: FloatArray,
 ) -> None:
-    """:meth:`SampledPath.project` of every query, the segment search batched (see the module docstring)."""
+    """:meth:`SampledPath.project` of every query, batched (see the module docstring).
+
+    Each query's window of segments ``i0 .. i1 - 1`` (plus the next column, for the end
+    vertex and the right-continuous heading) is one slice of its path's segment table; the
+    rest is array arithmetic with the same operations, in the same order, as the lone method.
+    """
     rows = len(queries)
     width = max(i1 - i0 for *_, i0, i1 in queries)
-    ax = np.zeros((rows, width))
-    ay = np.zeros((rows, width))
-    sx = np.zeros((rows, width))
-    sy = np.zeros((rows, width))
-    inv_l2 = np.zeros((rows, width))
+    win = np.zeros((len(_FIELDS), rows, width + 1))
     px = np.empty(rows)
     py = np.empty(rows)
-    t_lo = np.empty(rows)
-    t_hi = np.empty(rows)
+    lo = np.empty(rows)
+    hi = np.empty(rows)
     count = np.empty(rows, dtype=np.intp)
-    for r, (_, path, x, y, lo, hi, i0, i1) in enumerate(queries):
-        w = i1 - i0
-        ax[r, :w] = path._ax[i0:i1]
-        ay[r, :w] = path._ay[i0:i1]
-        sx[r, :w] = path._dx[i0:i1]
-        sy[r, :w] = path._dy[i0:i1]
-        inv_l2[r, :w] = path._inv_l2[i0:i1]
+    last_segment = np.empty(rows, dtype=np.intp)  # n - 1 - i0: the path's last segment, window-relative
+    target = np.empty(rows, dtype=np.intp)
+    for r, (i, path, x, y, w_lo, w_hi, i0, i1) in enumerate(queries):
+        win[:, r, : i1 - i0 + 1] = _segment_table(path)[:, i0 : i1 + 1]
         px[r] = x
         py[r] = y
-        t_lo[r] = (lo - path._s_list[i0]) / path._ds_list[i0]
-        t_hi[r] = (hi - path._s_list[i1 - 1]) / path._ds_list[i1 - 1]
-        count[r] = w
-    dx = px[:, None] - ax
-    dy = py[:, None] - ay
-    t = (dx * sx + dy * sy) * inv_l2
-    np.clip(t, 0.0, 1.0, out=t)
+        lo[r] = w_lo
+        hi[r] = w_hi
+        count[r] = i1 - i0
+        last_segment[r] = path._n - 1 - i0
+        target[r] = i
     every = np.arange(rows)
+    last = count - 1
+    seg = win[:, :, :width]
+    t_lo = (lo - seg[_S, :, 0]) / seg[_DS, :, 0]
+    t_hi = (hi - seg[_S][every, last]) / seg[_DS][every, last]
+    dx = px[:, None] - seg[_AX]
+    dy = py[:, None] - seg[_AY]
+    sx = seg[_DX]
+    sy = seg[_DY]
+    t = (dx * sx + dy * sy) * seg[_INV]
+    np.clip(t, 0.0, 1.0, out=t)
     first = t[:, 0]
     np.maximum(first, t_lo, out=first)  # the window's first segment starts at lo
-    last = count - 1
     t[every, last] = np.minimum(t[every, last], t_hi)  # ... and its last one ends at hi
     ex = dx - t * sx
     ey = dy - t * sy
     d2 = ex * ex + ey * ey
     d2[np.arange(width)[None, :] >= count[:, None]] = np.inf
-    best = d2.argmin(axis=1)
-    t_best = t[every, best].tolist()
-    for r, (i, path, x, y, _, _, i0, _) in enumerate(queries):
-        k = i0 + int(best[r])
-        tk = t_best[r]
-        n = path._n
-        qx = path._ax_list[k] + tk * path._dx_list[k]
-        qy = path._ay_list[k] + tk * path._dy_list[k]
-        s[i] = path._s_list[k] + tk * path._ds_list[k]
-        curvature[i] = path._kv_list[k] + tk * (path._kv_list[k + 1] - path._kv_list[k])
-        kh = k + 1 if (tk >= 1.0 and k < n - 1) else k  # right-continuous heading at a vertex
-        cross[i] = -path._sin_list[kh] * (x - qx) + path._cos_list[kh] * (y - qy)
-        heading[i] = path._psi_list[kh]
-        speed_factor[i] = path._h_list[kh]
+    j = d2.argmin(axis=1)  # window-relative segment k - i0
+    tk = t[every, j]
+    qx = win[_AX][every, j] + tk * win[_DX][every, j]
+    qy = win[_AY][every, j] + tk * win[_DY][every, j]
+    kv = win[_KV][every, j]
+    jh = np.where((tk >= 1.0) & (j < last_segment), j + 1, j)  # right-continuous heading at a vertex
+    s[target] = win[_S][every, j] + tk * win[_DS][every, j]
+    curvature[target] = kv + tk * (win[_KV][every, j + 1] - kv)
+    cross[target] = -win[_SIN][every, jh] * (px - qx) + win[_COS][every, jh] * (py - qy)
+    heading[target] = win[_PSI][every, jh]
+    speed_factor[target] = win[_H][every, jh]
