@@ -194,3 +194,31 @@ def test_env_bank_tracks_equal_per_craft_trackers() -> None:
             break
         obs, _, _, _, infos = env.step(policy.act(obs, infos))
     assert seen > 0
+
+
+@PARAM_SETS
+def test_slices_with_their_own_radar_and_clock_equal_separate_banks(params: IMMParams) -> None:
+    """The vector env's shared bank: craft of several envs, each env on its own clock and with its
+    own radar (range, fix sigma), give the tracks of one bank per env, bit for bit."""
+    radars = [(RANGE, SIGMA), (150.0, 1.0), (400.0, 3.5)]
+    separate = [IMMTrackerBank(2, r, s, params) for r, s in radars]
+    shared = IMMTrackerBank(6, RANGE, SIGMA, params)
+    views = [shared.slice(2 * k, 2, r, s) for k, (r, s) in enumerate(radars)]
+    rng = np.random.default_rng(5)
+    clocks = [0.0, 3.0, 7.5]  # each env on its own clock
+    seen = 0
+    for step in range(70):
+        times, contacts, positions = [], [], []
+        for k in range(3):
+            c, own = _scan(rng, clocks[k] + step, 2)
+            separate[k].update(clocks[k] + step, c, own)
+            times += [clocks[k] + step] * 2
+            contacts += list(c)
+            positions += list(own)
+        shared.update(times, contacts, positions)
+        for k in range(3):
+            for i in range(2):
+                assert_tracks_identical(views[k].tracks(i), separate[k].tracks(i))
+                seen += len(separate[k].tracks(i))
+    assert seen > 500
+    assert shared.imm.measurement_variances is not None  # the tracks carry their radar's sigma^2

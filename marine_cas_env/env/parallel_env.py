@@ -24,14 +24,12 @@ from marine_cas_env.env.info import (
     tracks_array,
 )
 from marine_cas_env.env.observation import (
-    CURVATURE_LOOKAHEAD,
     ObservationLayout,
-    obstacle_block,
-    sector_ranges,
-    teammate_block,
 )
-from marine_cas_env.env.rewards import REWARD_TERMS, reward_terms, weighted_terms
+from marine_cas_env.env.observe import observation_rows
+from marine_cas_env.env.rewards import REWARD_TERMS, RewardInputs, weighted_reward_terms
 from marine_cas_env.guidance.path import Path
+from marine_cas_env.guidance.projection import Projections, project_many
 from marine_cas_env.metrics import EpisodeMetrics
 from marine_cas_env.scenarios.builder import build, build_paths
 from marine_cas_env.scenarios.registry import get_scenario
@@ -211,6 +209,11 @@ class MarineCASParallelEnv(ParallelEnv):
         # per-craft arrays in ``outcome`` instead of per-agent info dicts (docs/vector_env.md §5).
         self._lean = False
         self.outcome: dict[str, Any] = {}
+        # Vector env: the env's tracker bank is a slice of one bank shared by all envs
+        # (``(context, n) -> bank`` or None; marine_cas_env.vector).
+        self._bank_factory: Any = None
+        self._batched_sensing = False
+        self._bank: Any = None
         self.agents: list[str] = []
         self._overlays: dict[str, object] = {}
         self._renderer: Any = None
@@ -294,7 +297,11 @@ class MarineCASParallelEnv(ParallelEnv):
         tracker_rngs = [np.random.default_rng(s) for s in tracker_seq.spawn(n)]
         # One filter bank for all craft where the tracker has one (same tracks per craft, one
         # batched filter call per step); otherwise one tracker object per craft.
-        self._bank = make_tracker_bank(self.config.tracker, context, n)
+        self._bank = (
+            make_tracker_bank(self.config.tracker, context, n)
+            if self._bank_factory is None
+            else self._bank_factory(context, n)
+        )
         self._trackers: list[Tracker] = (
             [] if self._bank is not None else [make_tracker(self.config.tracker, context) for _ in range(n)]
         )
@@ -339,7 +346,19 @@ class MarineCASParallelEnv(ParallelEnv):
                     f"actions for {sorted(actions)} after the episode ended (no live agents); call reset()"
                 )
             return {}, {}, {}, {}, {}
+        u_ref, r_ref = self._begin_step(actions)
+        inputs = self._after_world_step(self._world.step(u_ref, r_ref))
+        self._after_rewards(*weighted_reward_terms([inputs], self.config.reward_weights)[0])
+        return self._end_step(observation_rows([self])[0])
+
+    def _begin_step(self, actions: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
+        """First half of :meth:`step`: take the actions; returns the world's (u_ref, r_ref).
+
+        The vector env calls this, steps the worlds of all its envs at once
+        (:func:`~marine_cas_env.core.world_batch.step_worlds`) and then :meth:`_finish_step`.
+        """
         world = self._world
+        assert world is not None
         if not self._lean:  # the vector env has checked the whole batch already
             self._validate_actions(actions)
         for a in self.agents:
@@ -348,13 +367,33 @@ class MarineCASParallelEnv(ParallelEnv):
                 self._action[self._index[a]] = np.minimum(
                     np.maximum(np.asarray(actions[a], dtype=float).reshape(2), -1.0), 1.0
                 )
-        u_ref, r_ref = decode_actions(self._action, world.max_speed, world.max_yaw_rate)
-        acting = list(self.agents)
-        gamma_before = self._gamma.copy()
-        schedule_before = self._schedule(world.time)
-        report = world.step(u_ref, r_ref)
+        self._step_start = (list(self.agents), self._gamma.copy(), self._schedule(world.time))
+        return decode_actions(self._action, world.max_speed, world.max_yaw_rate)
+
+    def _begin_step_rows(self, actions: NDArray[np.floating]) -> tuple[FloatArray, FloatArray]:
+        """Lean mode's :meth:`_begin_step` with the actions as (n, 2) rows (rows of craft that
+        are gone are ignored), checked by the vector env."""
+        world = self._world
+        assert world is not None
+        live = self._alive
+        # Saturated to [-1, 1] (np.minimum/maximum: np.clip's values, less call overhead).
+        self._action[live] = np.minimum(np.maximum(np.asarray(actions, dtype=float)[live], -1.0), 1.0)
+        self._step_start = (list(self.agents), self._gamma.copy(), self._schedule(world.time))
+        return decode_actions(self._action, world.max_speed, world.max_yaw_rate)
+
+    def _after_world_step(self, report: StepReport, projections: Projections | None = None) -> RewardInputs:
+        """Second part of :meth:`step`: path state and metrics; returns the reward terms' inputs.
+
+        Then the rewards (:func:`~marine_cas_env.env.rewards.weighted_reward_terms`),
+        :meth:`_after_rewards` (episode ends, sensing, comms), the observation
+        (:func:`~marine_cas_env.env.observe.observation_rows`) and :meth:`_end_step`; the
+        vector env runs each of these batched over all its envs.
+        """
+        world = self._world
+        assert world is not None
+        acting, gamma_before, schedule_before = self._step_start
         self._steps += 1
-        self._update_path_state()
+        self._update_path_state(projections)
         collided = report.collided & self._alive
         clearance = np.minimum(
             np.minimum(report.clearance_obstacle, report.clearance_static), report.clearance_vessel
@@ -378,29 +417,33 @@ class MarineCASParallelEnv(ParallelEnv):
                 ),
                 time=world.time,
             )
-        terms = weighted_terms(
-            reward_terms(
-                gamma_before,
-                self._gamma,
-                cross_track,
-                collided,
-                clearance,
-                self._action,
-                self._prev_action,
-                self._alive,
-                self.scenario.mission_speed,
-                world.dt,
-                self.config.near_miss_distance,
-                schedule_before,
-                self._schedule(world.time),
-                clearance_polygon=report.clearance_static,
-                clearance_vessel=report.clearance_obstacle,
-                clearance_teammate=report.clearance_vessel,
-                clearance_distance=self.config.clearance_distance,
-            ),
-            self.config.reward_weights,
+        inputs = RewardInputs(
+            gamma_before=gamma_before,
+            gamma_after=self._gamma,
+            cross_track=cross_track,
+            collided=collided,
+            clearance=clearance,
+            action=self._action,
+            previous_action=self._prev_action,
+            active=self._alive,
+            mission_speed=self.scenario.mission_speed,
+            dt=world.dt,
+            near_miss_distance=self.config.near_miss_distance,
+            schedule_before=schedule_before,
+            schedule_after=self._schedule(world.time),
+            clearance_polygon=report.clearance_static,
+            clearance_vessel=report.clearance_obstacle,
+            clearance_teammate=report.clearance_vessel,
+            clearance_distance=self.config.clearance_distance,
         )
-        total = sum(terms.values())
+        self._step_report = (report, collided, clearance)
+        return inputs
+
+    def _after_rewards(self, terms: dict[str, FloatArray], total: FloatArray) -> None:
+        """Third part of :meth:`step`, given this step's weighted reward terms and their sum."""
+        world = self._world
+        assert world is not None
+        report, collided, clearance = self._step_report
         self._prev_action = self._action.copy()
         # Episode end.
         terminated = np.zeros(world.n, dtype=bool)
@@ -416,8 +459,41 @@ class MarineCASParallelEnv(ParallelEnv):
                 self.metrics.complete(world.time)
             terminated[:] = True
         truncated = self._steps >= self.max_steps
-        self._sense_and_communicate()
-        observations = self._observations(acting)
+        if self._batched_sensing:
+            self._scan()  # the vector env updates the banks and calls _track_and_broadcast
+        else:
+            self._sense_and_communicate()
+        self._step_state = (report, terms, total, clearance, collided, terminated, truncated, finished)
+
+    def _end_step_rows(
+        self, obs: NDArray[np.float32]
+    ) -> tuple[NDArray[np.bool_], NDArray[np.float32], FloatArray, NDArray[np.bool_], NDArray[np.bool_]]:
+        """Lean mode's :meth:`_end_step` with per-craft rows instead of per-agent dicts.
+
+        Returns ``(acting, obs, rewards, terminated, truncated)``, each with one row per craft;
+        only the ``acting`` rows (the craft that acted this step) are meaningful.
+        """
+        world = self._world
+        assert world is not None
+        acting = self._alive.copy()  # the live craft = the agents that acted
+        report, terms, total, clearance, collided, terminated, truncated, finished = self._step_state
+        trunc = ~terminated & truncated
+        self._outcome(report, terms, clearance, finished)
+        gone = acting & (terminated | trunc)
+        if self.config.collision_ends == "agent":
+            world.deactivate(collided)
+        if gone.any():
+            self._alive[gone] = False
+            self.agents = [a for a in self.agents if not gone[self._index[a]]]
+        return acting, obs, total, terminated, trunc
+
+    def _end_step(self, obs: NDArray[np.float32]) -> tuple[dict, dict, dict, dict, dict]:
+        """Last part of :meth:`step`, given every craft's observation rows (n, obs_dim)."""
+        world = self._world
+        assert world is not None
+        acting = self._step_start[0]
+        report, terms, total, clearance, collided, terminated, truncated, finished = self._step_state
+        observations = {a: obs[self._index[a]] for a in acting}
         rewards = {a: float(total[self._index[a]]) for a in acting}
         terminations = {a: bool(terminated[self._index[a]]) for a in acting}
         truncations = {a: bool(truncated and not terminated[self._index[a]]) for a in acting}
@@ -483,35 +559,40 @@ class MarineCASParallelEnv(ParallelEnv):
             raise ValueError(f"no action for live agent(s) {missing} (missing_action='raise')")
 
     # ------------------------------------------------------------------ state updates
-    def _update_path_state(self) -> None:
+    def _update_path_state(self, projections: Projections | None = None) -> None:
+        """Each craft's path parameter and path frame after the step (the vector env passes the
+        ``projections`` of all its envs' craft, made by one :func:`project_many` call)."""
         world = self._world
         assert world is not None
-        n = world.n
-        gamma = self._gamma.copy()
-        cross = np.zeros(n)
-        heading_err = np.zeros(n)
-        curvature = np.zeros(n)
-        speed_factor = np.ones(n)
-        for i, path in enumerate(self.vessel_paths):
-            proj = path.project(world.eta[i, :2], s_hint=float(self._gamma[i]), window=PROJECTION_WINDOW)
-            gamma[i] = proj.s
-            cross[i] = proj.cross_track
-            heading_err[i] = world.eta[i, 2] - proj.heading
-            curvature[i] = proj.curvature
-            speed_factor[i] = proj.speed_factor
+        if projections is None:
+            projections = project_many(self.vessel_paths, world.eta[:, :2], self._gamma, PROJECTION_WINDOW)
+        gamma = projections.s.copy()
         self._gamma_dot = (gamma - self._gamma) / world.dt
         self._gamma = gamma
-        self._cross_track = cross
-        self._heading_error = heading_err
-        self._curvature = curvature
-        self._speed_factor = speed_factor
+        self._cross_track = projections.cross_track.copy()
+        self._heading_error = world.eta[:, 2] - projections.heading
+        self._curvature = projections.curvature.copy()
+        self._speed_factor = projections.speed_factor.copy()
 
     def _sense_and_communicate(self) -> None:
+        """Radar scan, tracker update, then the broadcasts (the lone env's order, also at reset)."""
+        self._scan()
+        if self._bank is not None:
+            world = self.world
+            self._bank.update(world.time, self._contacts, world.eta[:, :2], self._alive)
+        self._track_and_broadcast()
+
+    def _scan(self) -> None:
+        """This step's radar contacts of every craft (the vector env then updates all envs' banks at once)."""
         world = self._world
         assert world is not None
         self._contacts: list[list[RadarContact]] = world.scan_radar(self._radar_rng)
+
+    def _track_and_broadcast(self) -> None:
+        """Trackers without a bank are updated here; every craft's tracks are read; broadcasts sent."""
+        world = self._world
+        assert world is not None
         if self._bank is not None:
-            self._bank.update(world.time, self._contacts, world.eta[:, :2], self._alive)
             self._tracks = [self._bank.tracks(i) for i in range(world.n)]
         else:
             for i, tracker in enumerate(self._trackers):
@@ -522,66 +603,8 @@ class MarineCASParallelEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ observations and infos
     def _observations(self, agents: list[str]) -> dict[str, NDArray[np.float32]]:
-        world = self._world
-        assert world is not None
-        layout = self.observation_layout
-        n = world.n
-        xy = world.eta[:, :2]
-        headings = world.eta[:, 2]
-        velocities = world.velocities()
-        obs = np.zeros((n, layout.size))
-        own = obs[:, layout.own]
-        own[:, 0:3] = world.nu
-        own[:, 3:5] = self._action
-        own[:, 5:8] = self._own_limits
-        own[:, 8] = self._cross_track
-        own[:, 9] = np.sin(self._heading_error)
-        own[:, 10] = np.cos(self._heading_error)
-        own[:, 11] = self._curvature
-        own[:, 12] = [
-            float(p.curvature(min(g + CURVATURE_LOOKAHEAD, p.length)))
-            for p, g in zip(self.vessel_paths, self._gamma, strict=True)
-        ]
-        own[:, 13] = self._path_length - self._gamma
-        own[:, 14] = self._gamma / self._path_length
-        own[:, 16] = self.scenario.mission_speed
-        own[:, 17] = self._speed_factor
-        # Teammates, from each craft's inbox only.
-        inboxes = [list(world.comms.inbox[i].values()) for i in range(n)]
-        width = max((len(b) for b in inboxes), default=0)
-        m_pos = np.zeros((n, width, 2))
-        m_vel = np.zeros((n, width, 2))
-        m_gam = np.zeros((n, width))
-        m_ok = np.zeros((n, width), dtype=bool)
-        for i, msgs in enumerate(inboxes):
-            for j, msg in enumerate(msgs):
-                m_pos[i, j] = msg.position
-                m_vel[i, j] = (msg.speed * math.cos(msg.heading), msg.speed * math.sin(msg.heading))
-                m_gam[i, j] = msg.gamma
-                m_ok[i, j] = True
-        own[:, 15] = np.where(m_ok, self._gamma[:, None] - m_gam, 0.0).sum(axis=1)
-        obs[:, layout.teammates] = teammate_block(
-            xy, headings, velocities, self._gamma, m_pos, m_vel, m_gam, m_ok, layout.m
-        ).reshape(n, -1)
-        # Tracked obstacles, from each craft's own tracker.
-        width = max((len(t) for t in self._tracks), default=0)
-        t_pos = np.zeros((n, width, 2))
-        t_vel = np.zeros((n, width, 2))
-        t_rad = np.zeros((n, width))
-        t_ok = np.zeros((n, width), dtype=bool)
-        for i, tracks in enumerate(self._tracks):
-            for j, tr in enumerate(tracks):
-                t_pos[i, j] = tr.position
-                t_vel[i, j] = tr.velocity
-                t_rad[i, j] = tr.radius
-                t_ok[i, j] = True
-        obs[:, layout.obstacles] = obstacle_block(
-            xy, headings, velocities, t_pos, t_vel, t_rad, t_ok, layout.k
-        ).reshape(n, -1)
-        obs[:, layout.sectors] = sector_ranges(
-            xy, headings, layout.sector_angles, world._edge_a, world._edge_b, layout.sector_range
-        )
-        obs = np.clip(obs, layout.low, layout.high).astype(np.float32)
+        """The observations of ``agents`` (:func:`~marine_cas_env.env.observe.observation_rows` of this env)."""
+        obs = observation_rows([self])[0]
         return {a: obs[self._index[a]] for a in agents}
 
     def _outcome_basics(

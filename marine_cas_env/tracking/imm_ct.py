@@ -119,6 +119,8 @@ class BatchedIMMCT:
         self.P = np.zeros((0, m, NX, NX))
         self.log_mu = np.zeros((0, m))
         self.groups: NDArray[np.intp] | None = None
+        # Per-track fix variance sigma^2 (m^2), as BatchedIMM.measurement_variances.
+        self.measurement_variances: FloatArray | None = None
 
     # ------------------------------------------------------------------ bookkeeping
     @property
@@ -132,7 +134,12 @@ class BatchedIMMCT:
         return self.x.shape[1]
 
     def add_tracks(
-        self, x0: ArrayLike, P0: ArrayLike, mu0: ArrayLike | None = None, group: ArrayLike | None = None
+        self,
+        x0: ArrayLike,
+        P0: ArrayLike,
+        mu0: ArrayLike | None = None,
+        group: ArrayLike | None = None,
+        measurement_variance: ArrayLike | None = None,
     ) -> NDArray[np.intp]:
         """Append tracks from ``[x, y, theta, v]`` states; every model starts from the same state
         with ``omega = 0`` of variance ``turn_rate_sigma^2``, uncorrelated.
@@ -169,6 +176,12 @@ class BatchedIMMCT:
             old = self.groups if self.groups is not None else np.zeros(start, dtype=np.intp)
             new = np.broadcast_to(np.asarray(0 if group is None else group, dtype=np.intp), (n,))
             self.groups = np.concatenate([old, new])
+        if measurement_variance is not None or self.measurement_variances is not None:
+            old_r = self.measurement_variances if self.measurement_variances is not None else np.full(start, self._r)
+            new_r = np.broadcast_to(
+                np.asarray(self._r if measurement_variance is None else measurement_variance, dtype=float), (n,)
+            )
+            self.measurement_variances = np.concatenate([old_r, new_r])
         return np.arange(start, start + n)
 
     def remove_tracks(self, remove: ArrayLike) -> None:
@@ -186,6 +199,15 @@ class BatchedIMMCT:
         self.log_mu = self.log_mu[keep]
         if self.groups is not None:
             self.groups = self.groups[keep]
+        if self.measurement_variances is not None:
+            self.measurement_variances = self.measurement_variances[keep]
+
+    def _r_of(self, idx: NDArray[np.intp] | None) -> float | FloatArray:
+        """Fix variance of the rows ``idx`` (all when None): a scalar, or (t, 1, 1, 1) per track."""
+        if self.measurement_variances is None:
+            return self._r
+        r = self.measurement_variances if idx is None else self.measurement_variances[idx]
+        return r[:, None, None, None]
 
     # ------------------------------------------------------------------ IMM cycle
     def _check_dt(self, dt: float | ArrayLike) -> FloatArray:
@@ -277,7 +299,8 @@ class BatchedIMMCT:
         if idx.size == 0:
             return accepted
         x, p = self.x[idx], self.P[idx]
-        s = p[..., :2, :2] + self._r * np.eye(2)
+        r = self._r_of(idx)
+        s = p[..., :2, :2] + r * np.eye(2)
         det = s[..., 0, 0] * s[..., 1, 1] - s[..., 0, 1] * s[..., 1, 0]
         s_inv = np.empty_like(s)
         s_inv[..., 0, 0] = s[..., 1, 1] / det
@@ -292,6 +315,8 @@ class BatchedIMMCT:
         accepted[idx] = True
         if idx.size == 0:
             return accepted
+        if not isinstance(r, float):
+            r = r[keep]
         x, p, nu, s_inv, s_inv_nu, d2, det = (
             x[keep], p[keep], nu[keep], s_inv[keep], s_inv_nu[keep], d2[keep], det[keep]
         )
@@ -302,7 +327,7 @@ class BatchedIMMCT:
         wrap_angles_inplace(x_new[..., 2], groups)
         a = np.broadcast_to(np.eye(NX), p.shape).copy()
         a[..., :, :2] -= k
-        p_new = a @ p @ a.transpose(0, 1, 3, 2) + self._r * (k @ k.transpose(0, 1, 3, 2))
+        p_new = a @ p @ a.transpose(0, 1, 3, 2) + r * (k @ k.transpose(0, 1, 3, 2))
         p_new = 0.5 * (p_new + p_new.transpose(0, 1, 3, 2))
         log_mu = self.log_mu[idx] - 0.5 * (d2 + np.log(det))
         log_mu = log_mu - np.logaddexp.reduce(log_mu, axis=1, keepdims=True)
@@ -361,7 +386,8 @@ class BatchedIMMCT:
         zh = (mu[..., None] * zj).sum(axis=1)
         dz = zj - zh[:, None, :]
         s = (mu[..., None, None] * (self.P[..., :2, :2] + dz[..., :, None] * dz[..., None, :])).sum(axis=1)
-        return zh, s + self._r * np.eye(2)
+        r = self._r_of(None)
+        return zh, s + (r[:, 0] if not isinstance(r, float) else r) * np.eye(2)
 
     def predict_trajectory(self, horizon: float, dt: float) -> FloatArray:
         """Positions (T, K, 2) by model (1) from the combined state with ``omega_hat``, as BatchedIMM's."""

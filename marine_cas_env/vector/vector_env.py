@@ -23,12 +23,17 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from marine_cas_env.core.world_batch import WorldBatch, step_worlds
 from marine_cas_env.env.actions import non_real_problem
 from marine_cas_env.env.config import EnvConfig
-from marine_cas_env.env.parallel_env import MarineCASParallelEnv
-from marine_cas_env.env.rewards import REWARD_TERMS
+from marine_cas_env.env.observe import observation_rows
+from marine_cas_env.env.parallel_env import PROJECTION_WINDOW, MarineCASParallelEnv
+from marine_cas_env.env.rewards import REWARD_TERMS, weighted_reward_terms
+from marine_cas_env.guidance.projection import project_many
 from marine_cas_env.scenarios.random_gen import RandomScenarioParams
 from marine_cas_env.scenarios.spec import Scenario
+from marine_cas_env.tracking.bank import BankSlice, IMMTrackerBank
+from marine_cas_env.tracking.registry import TrackerContext, make_tracker_bank
 from marine_cas_env.vector.samplers import as_sampler, resolve_scenario
 
 try:  # Gymnasium >= 1.1 names the auto-reset modes
@@ -99,14 +104,15 @@ class MarineCASVectorEnv:
         self.num_agents = int(largest)
         self.scenario_source = scenario
         # Envs of fixed scenarios are built once; sampled ones at every episode.
+        self._shared_bank: IMMTrackerBank | None = None  # the tracker bank of all envs (a bank tracker)
         self.envs: list[MarineCASParallelEnv | None] = (
-            [self._make_env(s) for s in self._fixed[: len(resolved)]]
+            [self._make_env(s, b) for b, s in enumerate(self._fixed[: len(resolved)])]
             if self._fixed is not None
             else [None] * self.num_envs
         )
         if self._fixed is not None:  # envs of the same scenario share its (read-only) paths
             for b in range(len(self.envs), self.num_envs):
-                self.envs.append(self._make_env(self._fixed[b], paths=self.envs[b % len(resolved)]._paths))
+                self.envs.append(self._make_env(self._fixed[b], b, paths=self.envs[b % len(resolved)]._paths))
         probe = self.envs[0] if self.envs[0] is not None else MarineCASParallelEnv("paper_fig1", **self._env_kwargs)
         self.observation_space: spaces.Box = probe.observation_space("asc_0")
         self.action_space: spaces.Box = probe.action_space("asc_0")
@@ -120,14 +126,62 @@ class MarineCASVectorEnv:
         self.episode_counts = np.zeros(b, dtype=np.int64)
         self._sampler_rngs: list[np.random.Generator] = []
         self._needs_reset = True
+        self._world_batches: dict[tuple[int, ...], WorldBatch] = {}  # the batched world step's layouts
         self.closed = False
 
     # ------------------------------------------------------------------ episodes
-    def _make_env(self, scenario: Scenario, paths: Any = None) -> MarineCASParallelEnv:
-        """A lone env in lean mode (no EpisodeMetrics; outcome arrays instead of info dicts)."""
+    def _make_env(self, scenario: Scenario, b: int, paths: Any = None) -> MarineCASParallelEnv:
+        """Env b as a lone env in lean mode (no EpisodeMetrics; outcome arrays instead of info
+        dicts) whose tracker bank is its slice of the batch's shared banks."""
         env = MarineCASParallelEnv(scenario, _paths=paths, **self._env_kwargs)
         env._lean = True
+        env._batched_sensing = True
+        env._bank_factory = lambda context, n: self._bank_slice(b, context, n)
         return env
+
+    def _bank_slice(self, b: int, context: TrackerContext, n: int) -> BankSlice | None:
+        """Env b's craft rows ``b N .. b N + n - 1`` of the bank shared by all envs (None: no bank).
+
+        The bank has ``B N`` craft rows; env b's rows past its team are cleared (its previous
+        episode may have had a larger team), and its slice carries its radar's range and sigma.
+        """
+        bank = self._shared_bank
+        if bank is None:
+            bank = make_tracker_bank(self.config.tracker, context, self.num_envs * self.num_agents)
+            if bank is None:
+                return None
+            self._shared_bank = bank
+        lo = b * self.num_agents
+        for craft in range(lo + n, lo + self.num_agents):
+            bank.reset_craft(craft)
+        return bank.slice(lo, n, context.sensor_range, context.filter_sigma)
+
+    def _update_trackers(self, envs: list[MarineCASParallelEnv]) -> None:
+        """Every env's tracker update of this step, one batched bank update per shared bank."""
+        requests: dict[int, tuple[IMMTrackerBank, list, list, list, list]] = {}
+        for env in envs:
+            view = env._bank
+            if not isinstance(view, BankSlice):
+                continue
+            bank = view.bank
+            req = requests.get(id(bank))
+            if req is None:
+                total = bank.n_craft
+                req = requests[id(bank)] = (bank, [0.0] * total, [()] * total, [None] * total, [False] * total)
+            _, times, contacts, positions, live = req
+            world = env.world
+            xy = world.eta[:, :2]
+            t = world.time
+            lo = view.offset
+            for i in range(world.n):
+                times[lo + i] = t
+                contacts[lo + i] = env._contacts[i]
+                positions[lo + i] = xy[i]
+                live[lo + i] = bool(env._alive[i])
+        for bank, times, contacts, positions, live in requests.values():
+            bank.update(times, contacts, positions, live)
+        for env in envs:
+            env._track_and_broadcast()
 
     def _start(self, b: int, seed: int | None) -> tuple[dict, dict]:
         """Start env b's next episode: with ``seed`` (a seeded reset) or continuing its generator."""
@@ -150,7 +204,7 @@ class MarineCASVectorEnv:
             master = None if env is None else env._master_rng
             if env is not None:
                 env.close()
-            env = self._make_env(scenario)
+            env = self._make_env(scenario, b)
             self.envs[b] = env
             if fixed_seed is not None:
                 seed = int(fixed_seed)
@@ -284,18 +338,35 @@ class MarineCASVectorEnv:
         reset_infos: dict[int, dict] = {}
         final_obs = np.zeros_like(obs)
         ended = np.zeros(b_count, dtype=bool)
-        for b, env in enumerate(self.envs):
-            assert env is not None
-            live = env.agents
-            o, r, te, tr, _ = env.step({a: act[b, env._index[a]] for a in live})
+        envs = [self._env(b) for b in range(b_count)]
+        refs = [env._begin_step_rows(act[b, : env.world.n]) for b, env in enumerate(envs)]
+        reports = step_worlds(
+            [env.world for env in envs], [u for u, _ in refs], [r for _, r in refs], self._world_batches
+        )
+        paths = [p for env in envs for p in env.vessel_paths]
+        projections = project_many(
+            paths,
+            np.concatenate([env.world.eta[:, :2] for env in envs]),
+            np.concatenate([env._gamma for env in envs]),
+            PROJECTION_WINDOW,
+        )
+        starts = np.cumsum([0] + [env.world.n for env in envs]).tolist()
+        inputs = [
+            env._after_world_step(reports[b], projections.rows(starts[b], starts[b + 1])) for b, env in enumerate(envs)
+        ]
+        for env, (terms, total) in zip(envs, weighted_reward_terms(inputs, self.config.reward_weights), strict=True):
+            env._after_rewards(terms, total)
+        self._update_trackers(envs)
+        rows = observation_rows(envs)
+        for b, env in enumerate(envs):
+            acting, o, r, te, tr = env._end_step_rows(rows[b])
             inf = env.outcome
-            for a, row in o.items():
-                i = env._index[a]
-                obs[b, i] = row
-                rew[b, i] = r[a]
-                term[b, i] = te[a]
-                trunc[b, i] = tr[a]
-            new_mask[b, [env._index[a] for a in env.agents]] = True
+            n_b = len(acting)
+            obs[b, :n_b][acting] = o[acting]
+            rew[b, :n_b][acting] = r[acting]
+            term[b, :n_b][acting] = te[acting]
+            trunc[b, :n_b][acting] = tr[acting]
+            new_mask[b, :n_b] = env._alive
             step_infos.append(inf)
             if not env.agents:
                 ended[b] = True
@@ -349,12 +420,17 @@ class MarineCASVectorEnv:
         out["time"] = np.zeros(b_count)
         out["mission_completed"] = np.zeros(b_count, dtype=bool)
         keys = (*AGENT_FLOAT_KEYS, *AGENT_BOOL_KEYS, *AGENT_INT_KEYS, "own_state")
-        for b, outcome in enumerate(per_env):
-            m = rows[b, : len(outcome["gamma"])]
-            for k in keys:
-                out[k][b, : len(m)][m] = outcome[k][m]
-            out["time"][b] = outcome["time"]
-            out["mission_completed"][b] = outcome["mission_completed"]
+        # Each env's craft rows are the first n_b of its N: stack them once per key and
+        # scatter the selected ones into the (B, N) arrays.
+        sizes = [len(outcome["gamma"]) for outcome in per_env]
+        slot = np.concatenate([np.arange(b * n, b * n + size) for b, size in enumerate(sizes)])
+        keep = rows.reshape(-1)[slot]
+        target = slot[keep]
+        for k in keys:
+            stacked = np.concatenate([outcome[k] for outcome in per_env])
+            out[k].reshape(b_count * n, *out[k].shape[2:])[target] = stacked[keep]
+        out["time"][:] = [outcome["time"] for outcome in per_env]
+        out["mission_completed"][:] = [outcome["mission_completed"] for outcome in per_env]
         out["agent_mask"] = self.agent_mask.copy()
         out["team_size"] = self.team_sizes.copy()
         return out
