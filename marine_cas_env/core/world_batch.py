@@ -324,7 +324,9 @@ class WorldBatch:
             surface = np.sqrt((dx * dx + dy * dy).min(axis=0)) - r_obs
             if not self._single:
                 surface = np.where(self._obs_valid, surface, np.inf)
-            near_obs = np.where(self._obs_valid[:, 0], surface.argmin(axis=1), -1).astype(np.int64)
+            near_obs = surface.argmin(axis=1).astype(np.int64)
+            if not self._single:
+                near_obs = np.where(self._obs_valid[:, 0], near_obs, -1)
             clearance_obs = surface.min(axis=1) - self.radii
         # Other craft of the same world.
         clearance_ves = inf
@@ -338,14 +340,28 @@ class WorldBatch:
             dx = samples[:, :, None, 0] - jx  # (K, F, slots)
             dy = samples[:, :, None, 1] - jy
             gap = np.sqrt((dx * dx + dy * dy).min(axis=0)) - self.radii[:, None] - r_j
-            pair_ok = self._ves_valid & active[:, None] & active[self._ves_slots]
+            pair_ok = self._ves_valid & active[:, None] & (active[None, :] if self._single else active[self._ves_slots])
             gap = np.where(pair_ok, gap, np.inf)
             clearance_ves = gap.min(axis=1)
             near_ves = np.where(np.isfinite(clearance_ves), gap.argmin(axis=1), -1).astype(np.int64)
         # Static polygons: only the edges of polygons that can be reached this step.
         clearance_sta = inf
         near_sta = none
-        if self._sta_craft.shape[0]:
+        if self._single and self._edge_a.shape[0]:
+            # One world: its dense (craft, edge) arrays, the same per-pair arithmetic.
+            w = self.worlds[0]
+            reach = self.max_speed * self.dt + self.radii + 1.0
+            cx = samples[0, :, None, 0] - w._static_centroids[None, :, 0]
+            cy = samples[0, :, None, 1] - w._static_centroids[None, :, 1]
+            near = np.sqrt(cx * cx + cy * cy) - w._static_radii[None] <= reach[:, None]  # (N, S)
+            if near.any():
+                edge_mask = near[:, w._edge_owner]  # (N, E)
+                d = point_segment_distance(samples[:, :, None, :], w._edge_a[None, None], w._edge_b[None, None])
+                d = np.where(edge_mask[None], d, np.inf).min(axis=0)  # (N, E)
+                clearance_sta = d.min(axis=1) - self.radii
+                owner = w._edge_owner[d.argmin(axis=1)]
+                near_sta = np.where(np.isfinite(clearance_sta), owner, -1).astype(np.int64)
+        elif self._sta_craft.shape[0]:
             sc, sp = self._sta_craft, self._sta_poly
             reach = self.max_speed * self.dt + self.radii + 1.0
             cx = samples[0, sc, 0] - self._centroids[sp, 0]

@@ -136,32 +136,47 @@ def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
     """
     layout: ObservationLayout = envs[0].observation_layout
     single = len(envs) == 1
-    worlds = [env.world for env in envs]
-    sizes = [w.n for w in worlds]
-    f = sum(sizes)
-    offsets = np.array([0, f], dtype=np.intp) if single else np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
+    if single:  # a lone env: its own arrays, no stacking
+        env0 = envs[0]
+        worlds = [env0.world]
+        sizes = [env0.world.n]
+        f = sizes[0]
+        offsets = np.array([0, f], dtype=np.intp)
+        w0 = env0.world
+        eta, nu, velocities = w0.eta, w0.nu, w0.velocities()
+        gamma, path_length, heading_error = env0._gamma, env0._path_length, env0._heading_error
+        action, limits, cross, curv, speed_factor = (
+            env0._action, env0._own_limits, env0._cross_track, env0._curvature, env0._speed_factor
+        )
+        mission_speed: float | FloatArray = env0.scenario.mission_speed
+    else:
+        worlds = [env.world for env in envs]
+        sizes = [w.n for w in worlds]
+        f = sum(sizes)
+        offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
 
-    def stack(name: str, source: Sequence[Any]) -> FloatArray:
-        if single:
-            return getattr(source[0], name)
-        return np.concatenate([getattr(x, name) for x in source])
+        def stack(name: str, source: Sequence[Any]) -> FloatArray:
+            return np.concatenate([getattr(x, name) for x in source])
 
-    eta = stack("eta", worlds)
+        eta, nu = stack("eta", worlds), stack("nu", worlds)
+        velocities = np.concatenate([w.velocities() for w in worlds])
+        gamma, path_length, heading_error = stack("_gamma", envs), stack("_path_length", envs), stack("_heading_error", envs)
+        action, limits, cross, curv, speed_factor = (
+            stack("_action", envs), stack("_own_limits", envs), stack("_cross_track", envs),
+            stack("_curvature", envs), stack("_speed_factor", envs),
+        )
+        mission_speed = np.repeat([env.scenario.mission_speed for env in envs], sizes)
     xy = eta[:, :2]
     headings = eta[:, 2]
-    velocities = worlds[0].velocities() if single else np.concatenate([w.velocities() for w in worlds])
-    gamma = stack("_gamma", envs)
-    path_length = stack("_path_length", envs)
-    heading_error = stack("_heading_error", envs)
     obs = np.zeros((f, layout.size))
     own = obs[:, layout.own]
-    own[:, 0:3] = stack("nu", worlds)
-    own[:, 3:5] = stack("_action", envs)
-    own[:, 5:8] = stack("_own_limits", envs)
-    own[:, 8] = stack("_cross_track", envs)
+    own[:, 0:3] = nu
+    own[:, 3:5] = action
+    own[:, 5:8] = limits
+    own[:, 8] = cross
     own[:, 9] = np.sin(heading_error)
     own[:, 10] = np.cos(heading_error)
-    own[:, 11] = stack("_curvature", envs)
+    own[:, 11] = curv
     own[:, 12] = [
         float(p.curvature(min(g + CURVATURE_LOOKAHEAD, p.length)))
         for env in envs
@@ -169,8 +184,8 @@ def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
     ]
     own[:, 13] = path_length - gamma
     own[:, 14] = gamma / path_length
-    own[:, 16] = np.repeat([env.scenario.mission_speed for env in envs], sizes) if not single else envs[0].scenario.mission_speed
-    own[:, 17] = stack("_speed_factor", envs)
+    own[:, 16] = mission_speed
+    own[:, 17] = speed_factor
     # Teammates, from each craft's inbox only.
     inboxes = [list(inbox.values()) for w in worlds for inbox in w.comms.inbox[: w.n]]
     width = max((len(b) for b in inboxes), default=0)

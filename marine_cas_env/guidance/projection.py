@@ -56,6 +56,8 @@ def project_many(paths: Sequence[Path], points: FloatArray, hints: FloatArray, w
         window: half-width of the search window in path parameter (m), >= 0.
     """
     f = len(paths)
+    if f <= ONE_BY_ONE:
+        return _project_each(paths, points, hints, window)
     s = np.empty(f)
     heading = np.empty(f)
     cross = np.empty(f)
@@ -113,6 +115,23 @@ def _segment_table(path: SampledPath) -> FloatArray:
         table.flags.writeable = False
         _TABLES[path] = table
     return table
+
+
+ONE_BY_ONE = 4
+"""Up to this many craft (a lone env's team) the projections are made one by one: the batched
+pass has a fixed cost of a few dozen array operations that only pays off for more craft."""
+
+
+def _project_each(paths: Sequence[Path], points: FloatArray, hints: FloatArray, window: float) -> Projections:
+    """:func:`project_many` as one :meth:`Path.project` call per craft."""
+    out = [p.project(points[i], s_hint=float(hints[i]), window=window) for i, p in enumerate(paths)]
+    return Projections(
+        np.array([q.s for q in out]),
+        np.array([q.heading for q in out]),
+        np.array([q.cross_track for q in out]),
+        np.array([q.curvature for q in out]),
+        np.array([q.speed_factor for q in out]),
+    )
 
 
 def _project_sampled(

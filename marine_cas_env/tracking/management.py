@@ -183,17 +183,27 @@ def make_estimates(
     """
     x, p, mu, omega_hat = estimates
     order = sorted(rows, key=ids.__getitem__)  # stable: equal ids keep their order
-    # One copy of each output array for these rows (a bank may hold many craft's rows); each
-    # estimate gets its own row (a view).
-    pick = np.array(order, dtype=np.intp)
-    positions = x[pick, :2]
-    position_covs = p[pick, :2, :2]
-    state_covs = p[pick]
-    mus = mu[pick]
-    heading_speed = x[pick, 2:4].tolist()
-    turn_rates = omega_hat[pick].tolist()
+    # One copy of each output array; each estimate gets its own row (a view). A bank holding
+    # many other craft's rows (the vector env's) copies only these rows; a small one all of them.
+    if 4 * len(order) >= x.shape[0]:
+        slot = order
+        positions = x[:, :2].copy()
+        position_covs = p[:, :2, :2].copy()
+        state_covs = p.copy()
+        mus = mu.copy()
+        heading_speed = x[:, 2:4].tolist()
+        turn_rates = omega_hat.tolist()
+    else:
+        slot = list(range(len(order)))
+        pick = np.array(order, dtype=np.intp)
+        positions = x[pick, :2]
+        position_covs = p[pick, :2, :2]
+        state_covs = p[pick]
+        mus = mu[pick]
+        heading_speed = x[pick, 2:4].tolist()
+        turn_rates = omega_hat[pick].tolist()
     out = []
-    for j, k in enumerate(order):
+    for j, k in zip(slot, order, strict=True):
         th, v = heading_speed[j]
         out.append(
             TrackEstimate(
