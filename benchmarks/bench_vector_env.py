@@ -6,7 +6,7 @@ Usage::
 
     python benchmarks/bench_vector_env.py [--batches 1,16,64,256,1024] [--seconds 3]
         [--trackers imm,kf,truth] [--repeats 3] [--main-ref /path/to/a/checkout/of/main]
-        [--leak-steps 2000]
+        [--leak-steps 2000] [--sampled 64,256]
 
 Every measurement steps ``paper_fig1`` with pre-drawn random actions in [-1, 1] for at least
 ``--seconds`` of this process's CPU time (``time.process_time``: the machines are shared, and
@@ -17,7 +17,9 @@ medians. ``--main-ref`` also times the lone env of another checkout (a subproces
 checkout first on ``PYTHONPATH``, right after this branch's lone env in every round), so "the
 lone env is not slower than main" is a same-run ratio. Peak memory: the process's peak resident set (``ru_maxrss``) after each B, largest B
 last. The leak check steps B=16 for ``--leak-steps`` vector steps twice and reports the
-resident-set change over each half. One process, one core (single-threaded BLAS).
+resident-set change over each half. ``--sampled B,...`` instead times the vector env on random
+scenarios (``RandomScenarioSampler()``, IMM) against ``--main-ref``'s vector env, alternating
+rounds. One process, one core (single-threaded BLAS).
 """
 
 from __future__ import annotations
@@ -119,6 +121,35 @@ def main_ref_rate(path: str, tracker: str, seconds: float, repeats: int) -> floa
     return float(json.loads(out.stdout.strip().splitlines()[-1]))
 
 
+def sampled_rate(batch: int, seconds: float) -> float:
+    """Agent-steps per CPU-second of a vector env of random scenarios (``RandomScenarioSampler``, IMM)."""
+    import marine_cas_env
+    from marine_cas_env.vector.samplers import RandomScenarioSampler
+
+    venv = marine_cas_env.vector_env(RandomScenarioSampler(), num_envs=batch, tracker="imm")
+    venv.reset(seed=0)
+    rng = np.random.default_rng(0)
+    draws = [rng.uniform(-1, 1, (batch, venv.num_agents, 2)).astype(np.float32) for _ in range(4)]
+    rate = time_vector(venv, draws, seconds)
+    venv.close()
+    return rate
+
+
+def main_ref_sampled_rate(path: str, batch: int, seconds: float) -> float:
+    """:func:`sampled_rate` in a checkout at ``path`` (a subprocess)."""
+    code = (
+        "import sys, json; sys.path.insert(0, sys.argv[1]); sys.path.insert(0, sys.argv[2]);"
+        "import marine_cas_env; assert marine_cas_env.__file__.startswith(sys.argv[1]), marine_cas_env.__file__;"
+        "from bench_vector_env import sampled_rate;"
+        "print(json.dumps(sampled_rate(int(sys.argv[3]), float(sys.argv[4]))))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code, path, str(Path(__file__).resolve().parent), str(batch), str(seconds)],
+        check=True, capture_output=True, text=True, env={**os.environ, "PYTHONPATH": path}, cwd=path,
+    )
+    return float(json.loads(out.stdout.strip().splitlines()[-1]))
+
+
 def leak_check(steps: int) -> tuple[float, float]:
     """Resident-set change (MiB) over the first and the second ``steps`` vector steps at B=16."""
     import marine_cas_env
@@ -143,7 +174,15 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--main-ref", default=None, help="a checkout of main to time its lone env")
     parser.add_argument("--leak-steps", type=int, default=0)
+    parser.add_argument(
+        "--sampled",
+        default="",
+        help="batch sizes (e.g. 64,256) to also time on random scenarios, against --main-ref's vector env",
+    )
     args = parser.parse_args()
+    if args.sampled:
+        sampled_table(args)
+        return
     import marine_cas_env
 
     batches = sorted(int(b) for b in args.batches.split(","))
@@ -212,6 +251,25 @@ def main() -> None:
             f"{16 * args.leak_steps:,} env-steps per half): resident set {first:+.1f} MiB over the first "
             f"half, {second:+.1f} MiB over the second."
         )
+
+
+def sampled_table(args: argparse.Namespace) -> None:
+    """Random scenarios: this checkout's vector env against --main-ref's, alternating rounds."""
+    if not args.main_ref:
+        raise SystemExit("--sampled needs --main-ref (the reference the ratio is taken against)")
+    print(
+        f"Random scenarios (`RandomScenarioSampler()`, IMM), median of {args.repeats} alternating rounds of "
+        f"{args.seconds:g} CPU-s.\n"
+    )
+    print("| B | this checkout, agent-steps per CPU-s | main-ref vector env | ratio |")
+    print("|---:|---:|---:|---:|")
+    for b in sorted(int(x) for x in args.sampled.split(",")):
+        mine, ref = [], []
+        for _ in range(args.repeats):
+            mine.append(sampled_rate(b, args.seconds))
+            ref.append(main_ref_sampled_rate(args.main_ref, b, args.seconds))
+        m, r = statistics.median(mine), statistics.median(ref)
+        print(f"| {b} | {m:,.0f} | {r:,.0f} | {m / r:.2f}x |")
 
 
 if __name__ == "__main__":
