@@ -54,6 +54,7 @@ from baselines.cas_params import (
 from baselines.cas_replan import ReplanMixin
 from baselines.cas_reporting import ReportingMixin
 from baselines.cas_state import CASInputs, Maneuver
+from baselines.cas_team_guard import TeammateContact, teammate_contacts
 from marine_cas_env.cas.prediction import (
     ConflictPrediction,
     OwnPlan,
@@ -121,12 +122,17 @@ class CASController(ReplanMixin, ReportingMixin):
         self._lane_velocity = np.zeros(2)
         self._rate_now = 0.0
         self._escape = (
-            EmergencyEscape(mission, horizon=2.0 * self.params.emergency_horizon)
+            EmergencyEscape(
+                mission,
+                horizon=2.0 * self.params.emergency_horizon,
+                static_hard_horizon=self.params.emergency_horizon if self.params.escape_static_hard else 0.0,
+            )
             if self.params.emergency
             else None
         )
         self._emergency_until = -math.inf
         self.in_emergency = False
+        self._team_stop = False
         self.n_emergency = 0
         self.emergency_time = 0.0
 
@@ -152,6 +158,7 @@ class CASController(ReplanMixin, ReportingMixin):
         self._rate_now = 0.0
         self._emergency_until = -math.inf
         self.in_emergency = False
+        self._team_stop = False
         self.n_emergency = 0
         self.emergency_time = 0.0
         if self._escape is not None:
@@ -377,8 +384,11 @@ class CASController(ReplanMixin, ReportingMixin):
         if self.params.emergency:
             now_vs = now_vs + self._motion_conflicts(t, own, tracks)
         if self.params.emergency and self._emergency_needed(t, now_vs, now_team, too_close):
+            close = self._close_mates(t, own, float(own[3]), inputs)
             assert self._escape is not None
-            surge, yaw_rate = self._escape.command(own, t, tracks, inputs.broadcasts, inputs.statics)
+            surge, yaw_rate = self._escape.command(
+                own, t, tracks, inputs.broadcasts, inputs.statics, reciprocal=any(c.both for c in close)
+            )
             self.decision_times.append(time.perf_counter() - started)
             return encode_action(vessel, surge, yaw_rate)
         state = self.supervisor.state
@@ -404,8 +414,46 @@ class CASController(ReplanMixin, ReportingMixin):
         if self.team_yield is not None:
             h = float(self.mission.path.speed_factor(gamma))
             surge = min(surge, h * self.team_yield.rate(t, gamma))
+        yaw_rate = cmd.yaw_rate
+        contacts = self._close_mates(t, own, surge, inputs)
+        stopping = bool(contacts) and all(c.stop_clears for c in contacts)
+        if contacts and not self._team_stop:
+            self.n_emergency += 1
+        self._team_stop = stopping
+        if stopping:
+            # Contact with a teammate imminent on the motion about to be commanded, and a stop
+            # clears it (docs/cas_additions.md, "Last resort for teammates").
+            surge = 0.0
+            self.emergency_time += float(self.mission.decision_period)
+        elif contacts:
+            # It does not: the escape starts and holds for emergency_hold, like the vessels' one.
+            self.in_emergency = True
+            self._emergency_until = t + self.params.emergency_hold
+            self.emergency_time += float(self.mission.decision_period)
+            assert self._escape is not None
+            surge, yaw_rate = self._escape.command(
+                own, t, tracks, inputs.broadcasts, inputs.statics, reciprocal=any(c.both for c in contacts)
+            )
         self.decision_times.append(time.perf_counter() - started)
-        return encode_action(vessel, surge, cmd.yaw_rate)
+        return encode_action(vessel, surge, yaw_rate)
+
+    def _close_mates(self, t: float, own: FloatArray, surge: float, inputs: CASInputs) -> list[TeammateContact]:
+        """Teammates with contact imminent on the motion about to be commanded at ``surge``
+        (m/s) (:func:`~baselines.cas_team_guard.teammate_contacts`; none with ``team_emergency``
+        or ``emergency`` off)."""
+        if not (self.params.emergency and self.params.team_emergency) or not inputs.broadcasts:
+            return []
+        vessel = self.mission.vessel
+        return teammate_contacts(
+            own,
+            surge,
+            t,
+            inputs.broadcasts,
+            vessel.radius,
+            vessel.max_deceleration,
+            self.params.team_emergency_horizon,
+            self.params.team_emergency_margin,
+        )
 
     def _held_course(self, tracks: list[TrackEstimate]) -> list[TrackEstimate]:
         """``tracks`` with the vessel being overtaken in a lane (``overtake_lane``) predicted on

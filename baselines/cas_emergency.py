@@ -9,11 +9,19 @@ maximum yaw rate then a straight run; the one outside every vessel's, teammate's
 polygon's velocity obstacle that is nearest to the mission velocity, with a small starboard
 preference; the least-bad one by time to collision when none is free). The tracks are the CAS's
 own IMM tracks, so the escape uses only what the craft itself knows.
+
+The known polygons are a hard constraint of the escape (``static_hard_horizon``, the
+``escape_static_hard`` switch of ``CASParams``; docs/cas_additions.md, "Last resort"): a
+velocity whose manoeuvre (the turn, then the straight run) enters a polygon inflated by
+``R_vh + 0.5 m`` plus the run-out of a stop from the current speed, ``u_0^2 / (2 a)``, within
+that horizon is never chosen, not even as the least-bad one; the zero velocity always stays, so
+with every other velocity blocked the craft stops rather than enter.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from typing import Any
 
 from baselines.velocity_obstacle import VelocityObstacleController, VOParams
@@ -33,16 +41,28 @@ class EmergencyEscape:
         horizon: velocity-obstacle horizon for vessels (s) when ``params`` is not given: the
             escape is about the imminent threat; a long horizon closes every velocity in
             traffic and leaves only the least-bad choice.
+        static_hard_horizon: when ``params`` is not given, the horizon (s) of the polygons' hard
+            constraint (:attr:`VOParams.static_hard_horizon`; 0: off).
     """
 
-    def __init__(self, mission: MissionInfo, params: VOParams | None = None, horizon: float = 24.0) -> None:
+    def __init__(
+        self,
+        mission: MissionInfo,
+        params: VOParams | None = None,
+        horizon: float = 24.0,
+        static_hard_horizon: float = 0.0,
+    ) -> None:
         if params is None:
-            params = VOParams(reciprocal=False, dynamic_horizon=horizon)
+            params = VOParams(
+                reciprocal=False, dynamic_horizon=horizon, static_hard_horizon=static_hard_horizon
+            )
         self._vo = VelocityObstacleController(mission, params)
+        self._rvo = VelocityObstacleController(mission, replace(params, reciprocal=True))
 
     def reset(self) -> None:
         """Forget the escape's commitments and filters."""
         self._vo.reset(None)
+        self._rvo.reset(None)
 
     def command(
         self,
@@ -51,12 +71,15 @@ class EmergencyEscape:
         tracks: Sequence[TrackEstimate],
         broadcasts: Mapping[str, Any],
         static_obstacles: Mapping[int, Any],
+        reciprocal: bool = False,
     ) -> tuple[float, float]:
         """(surge reference m/s, yaw-rate reference rad/s) of the escape at ``time`` (s).
 
         ``own_state`` is the craft's state ``[x, y, theta, u, v, r]``, ``tracks`` its own
         tracks, ``broadcasts`` its teammates' messages and ``static_obstacles`` the polygons it
-        knows (id -> (V, 2) vertices).
+        knows (id -> (V, 2) vertices). ``reciprocal``: reciprocal velocity obstacles for the
+        teammates (each craft takes half of the avoidance), for when both craft of a pair
+        escape at once (:mod:`baselines.cas_team_guard`); plain ones otherwise.
         """
         view = {
             "own_state": own_state,
@@ -65,4 +88,4 @@ class EmergencyEscape:
             "broadcasts": broadcasts,
             "static_obstacles": static_obstacles,
         }
-        return self._vo.decide(view)
+        return (self._rvo if reciprocal else self._vo).decide(view)

@@ -115,6 +115,18 @@ class CASParams:
         emergency: when contact is predicted within ``emergency_horizon`` on the plan being
             executed (after any new decision of this step), the velocity-space escape of
             :mod:`baselines.cas_emergency` is commanded instead, for at least ``emergency_hold``.
+        escape_static_hard: with ``emergency``, the escape never takes a velocity whose
+            manoeuvre enters a known polygon (inflated by ``R_vh``, a 0.5 m margin and the
+            run-out of a stop) within ``emergency_horizon``, not even as the least-bad one; with
+            every velocity but zero blocked it stops (:mod:`baselines.cas_emergency`).
+        team_emergency: with ``emergency``, the escape also starts when contact with a
+            teammate is imminent on the motion about to be commanded (constant velocity from
+            its broadcast, within ``team_emergency_horizon``, closer than ``2 R_vh +
+            team_emergency_margin``): the craft that gives way by right of way escapes, the other
+            holds its plan unless contact is within half that horizon
+            (:mod:`baselines.cas_team_guard`).
+        team_emergency_horizon: see ``team_emergency`` (s).
+        team_emergency_margin: see ``team_emergency`` (m).
         replan_iterations: see ``multi_vessel``.
         close_quarters_closing: the close-quarters stop needs the range to close faster than this
             (m/s); at 0 (the value of ``cas_paper``) two craft stopped nose to nose, their
@@ -158,6 +170,10 @@ class CASParams:
     overtake_clearance: float = 5.0
     continue_length: float = 300.0
     emergency: bool = True
+    escape_static_hard: bool = True
+    team_emergency: bool = True
+    team_emergency_horizon: float = 6.0
+    team_emergency_margin: float = 3.0
     replan_iterations: int = 2
     team_clearance: float = 4.0
     close_quarters_closing: float = 0.05
@@ -175,6 +191,7 @@ class CASParams:
             "rejoin_join_distance": self.rejoin_join_distance,
             "rejoin_lead": self.rejoin_lead,
             "emergency_horizon": self.emergency_horizon,
+            "team_emergency_horizon": self.team_emergency_horizon,
         }
         for name, value in positive.items():
             if not (math.isfinite(value) and value > 0.0):
@@ -187,6 +204,7 @@ class CASParams:
             "overtake_clearance",
             "continue_length",
             "close_quarters_closing",
+            "team_emergency_margin",
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
@@ -210,6 +228,8 @@ PAPER_SWITCHES_OFF: dict[str, Any] = {
     "overtake_reach": False,
     "overtake_lane": False,
     "emergency": False,
+    "escape_static_hard": False,
+    "team_emergency": False,
     "close_quarters_closing": 0.0,
 }
 """The additions beyond the paper, all off: ``cas_paper`` is ``CASParams(**PAPER_SWITCHES_OFF)``."""

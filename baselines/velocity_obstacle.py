@@ -130,6 +130,13 @@ class VOParams:
         colreg_clearance: the starboard bias applies to passes with ``DCPA < R + colreg_clearance`` (m).
         head_on_sector: half-width (rad) of the bow sectors of the head-on test.
         ttc_weight: ``w_tau`` (m), weight of ``1 / tau`` in the no-free-candidate fallback.
+        static_hard_horizon: ``T_h`` (s): a candidate whose manoeuvre enters a polygon inflated
+            by ``R_hard = R_vh + static_hard_margin + u_0^2 / (2 a)`` (``u_0`` the current speed,
+            ``a`` the braking deceleration: the run-out of a stop) within ``T_h`` is excluded,
+            also from the no-free-candidate fallback, which otherwise trades a polygon's time
+            to collision against the desired velocity; the zero velocity is never excluded
+            (the craft stops rather than enter). 0 (the default of ``velocity_obstacle``): off.
+        static_hard_margin: see ``static_hard_horizon`` (m).
         yaw_gain: ``k`` (1/s), gain from the course error to the yaw-rate reference.
         follower: gains of the cooperative path follower that gives the desired velocity.
     """
@@ -155,6 +162,8 @@ class VOParams:
     colreg_clearance: float = 20.0
     head_on_sector: float = math.radians(10.0)
     ttc_weight: float = 10.0
+    static_hard_horizon: float = 0.0
+    static_hard_margin: float = 0.5
     yaw_gain: float = 0.8
     follower: FollowerParams = field(default_factory=FollowerParams)
 
@@ -177,6 +186,8 @@ class VOParams:
             "colreg_clearance",
             "head_on_sector",
             "ttc_weight",
+            "static_hard_horizon",
+            "static_hard_margin",
         )
         for name in non_negative:
             value = getattr(self, name)
@@ -185,6 +196,11 @@ class VOParams:
         if self.n_speeds < 2 or self.n_courses < 3:
             raise ValueError(
                 f"VOParams needs n_speeds >= 2 and n_courses >= 3, got {self.n_speeds}, {self.n_courses}"
+            )
+        if self.static_hard_horizon > self.static_horizon:
+            raise ValueError(
+                f"VOParams.static_hard_horizon ({self.static_hard_horizon}) must not exceed "
+                f"static_horizon ({self.static_horizon})"
             )
         if self.teammate_radius is not None and not (self.teammate_radius > 0.0):
             raise ValueError(f"VOParams.teammate_radius must be > 0 or None, got {self.teammate_radius!r}")
@@ -329,6 +345,54 @@ def manoeuvre_time(tau_turn: FloatArray, tau_after: FloatArray, t_turn: FloatArr
     """
     t = t_turn[:, None]
     return np.where((t > 0.0) & (tau_turn <= t), tau_turn, t + tau_after)
+
+
+def arc_polygon_time(
+    heading: float,
+    speed: float,
+    yaw_rate: float,
+    offsets: FloatArray,
+    velocities: FloatArray,
+    vertices: FloatArray,
+    seg_a: FloatArray,
+    seg_b: FloatArray,
+    radius: float,
+    pieces: int = 6,
+) -> FloatArray:
+    """(C,) time (s) until each manoeuvre, flown on its true arc, enters the inflated polygons.
+
+    The turn of ``D = offsets`` (rad) at ``r = yaw_rate`` (rad/s, > 0) and ``u_0 = speed`` (m/s)
+    from ``heading`` follows ``p(t) = (u_0 / r) sigma (sin(theta + sigma r t) - sin theta,
+    cos theta - cos(theta + sigma r t))``, ``sigma = sign(D)``, for ``t_D = |D| / r``; it is cut
+    into ``pieces`` chords (a chord of the whole turn, as in the velocity obstacles, misses the
+    arc by up to its sagitta ``(u_0 / r)(1 - cos(D / 2))``, 3 m for a 90 deg turn at 1.8 m/s and
+    10 deg/s), then the straight run at ``velocities``. Polygon geometry relative to the craft
+    (m), as in :func:`polygon_time_to_collision`.
+    """
+    d = np.asarray(offsets, dtype=float)
+    sigma = np.where(d >= 0.0, 1.0, -1.0)
+    t_turn = np.abs(d) / yaw_rate
+    rho = speed / yaw_rate
+    tau = np.full(d.shape[0], np.inf)
+    start = np.zeros((d.shape[0], 2))
+    for k in range(1, pieces + 1):
+        t_k = t_turn * k / pieces
+        ang = heading + sigma * yaw_rate * t_k
+        end = rho * sigma[:, None] * np.stack(
+            [np.sin(ang) - math.sin(heading), math.cos(heading) - np.cos(ang)], axis=1
+        )
+        dt = t_turn / pieces
+        w = (end - start) / np.maximum(dt, _EPS)[:, None]
+        sh = start[:, None, :]
+        hit = polygon_time_to_collision(w, vertices[None] - sh, seg_a[None] - sh, seg_b[None] - sh, radius)
+        t0 = t_turn * (k - 1) / pieces
+        tau = np.where(np.isinf(tau) & (dt > 0.0) & (hit <= dt), t0 + hit, tau)
+        start = end
+    sh = start[:, None, :]
+    after = polygon_time_to_collision(
+        np.asarray(velocities, dtype=float), vertices[None] - sh, seg_a[None] - sh, seg_b[None] - sh, radius
+    )
+    return np.where(np.isinf(tau), t_turn + after, tau)
 
 
 @dataclass(frozen=True)
@@ -627,6 +691,7 @@ class VelocityObstacleController:
 
         # Static polygons: zero-velocity capsules around the edges within reach of the horizon.
         n_edges = 0
+        blocked = np.zeros(n_c, dtype=bool)
         seg_a, seg_b, prev_edge = self._polygon_edges(info.get("static_obstacles", {}))
         if seg_a.shape[0]:
             r_static = vessel.radius + p.static_margin
@@ -649,16 +714,26 @@ class VelocityObstacleController:
                 tau = manoeuvre_time(tau_turn[:, None], tau_after[:, None], t_turn)[:, 0]
                 free &= tau > p.static_horizon
                 tau_min = np.minimum(tau_min, tau)
+                if p.static_hard_horizon > 0.0:
+                    run_out = state[3] ** 2 / (2.0 * vessel.max_deceleration) if state[3] > 0.0 else 0.0
+                    r_hard = vessel.radius + p.static_hard_margin + run_out
+                    u_0 = math.hypot(v_own[0], v_own[1])
+                    hard = arc_polygon_time(
+                        heading, u_0, vessel.max_yaw_rate, offsets, vel, verts, a_n, b_n, r_hard
+                    )
+                    blocked = (hard <= p.static_hard_horizon) & (speeds > 0.0)
 
         desired_in_window = abs(offsets[-1]) <= self._half_window + 1e-9
         desired_free = bool(free[-1] and desired_in_window)
         if not desired_in_window:
             free[-1] = False
             cost[-1] = np.inf
+        free &= ~blocked
         if np.any(free):
             idx = int(np.argmin(np.where(free, cost, np.inf)))
         else:
-            idx = int(np.argmin(cost + p.ttc_weight / np.maximum(tau_min, 1e-3)))
+            fallback = cost + p.ttc_weight / np.maximum(tau_min, 1e-3)
+            idx = int(np.argmin(np.where(blocked, np.inf, fallback)))
         chosen = vel[idx]
         self._previous = chosen
         if pending is not None:
