@@ -1,0 +1,139 @@
+"""The last resort of ``cas`` (docs/cas_additions.md, "Last resort"): the escape never steers into
+a known polygon, and imminent contact with a teammate is acted on by the craft that gives way.
+
+Scenes are built here, outside every suite.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from baselines.cas_emergency import EmergencyEscape
+from baselines.cas_team_guard import teammate_contacts
+from baselines.velocity_obstacle import VOParams, arc_polygon_time, polygon_time_to_collision
+from marine_cas_env import parallel_env
+from marine_cas_env.core.comms import Broadcast
+from marine_cas_env.env.info import info_view
+from marine_cas_env.scenarios.spec import PathSpec, Scenario, VesselSpec
+from marine_cas_env.tracking.base import TrackEstimate
+
+WALL = {0: np.array([[6.0, -60.0], [60.0, -60.0], [60.0, 60.0], [6.0, 60.0]])}
+"""A coast 6 m ahead of a craft at the origin heading east (+x), along the whole path."""
+
+
+def _mission():
+    sc = Scenario(
+        name="unit",
+        description="unit",
+        path=PathSpec(waypoints=((0.0, 0.0), (400.0, 0.0))),
+        vessels=(VesselSpec(),),
+        max_steps=5,
+    )
+    _, infos = parallel_env(sc).reset(seed=0)
+    return info_view(infos["asc_0"])["mission"]
+
+
+def _boxed_in_tracks() -> list[TrackEstimate]:
+    """Five vessels closing on the craft from astern and both beams: no velocity is free."""
+
+    def track(i: int, x: float, y: float, vx: float, vy: float) -> TrackEstimate:
+        return TrackEstimate(i, 0.0, np.array([x, y]), np.array([vx, vy]), np.eye(2) * 0.01, 2.0)
+
+    return [
+        track(0, -25, 0, 2.5, 0),
+        track(1, 0, 25, 0, -1.5),
+        track(2, 0, -25, 0, 1.5),
+        track(3, -20, 20, 1.5, -1.5),
+        track(4, -20, -20, 1.5, 1.5),
+    ]
+
+
+def test_escape_never_steers_into_a_known_polygon() -> None:
+    """Boxed in by vessels with a coast ahead, no velocity is free: the least-bad choice of the
+    plain fallback heads into the coast; with the hard constraint the escape stops instead."""
+    mission = _mission()
+    own = np.array([0.0, 0.0, 0.0, 1.5, 0.0, 0.0])
+    vessel = mission.vessel
+
+    soft = EmergencyEscape(mission, horizon=24.0)
+    soft.command(own, 0.0, _boxed_in_tracks(), {}, WALL)
+    v_soft = soft._vo.last_decision.chosen_velocity
+    hard = EmergencyEscape(mission, horizon=24.0, static_hard_horizon=12.0)
+    u, _ = hard.command(own, 0.0, _boxed_in_tracks(), {}, WALL)
+    v_hard = hard._vo.last_decision.chosen_velocity
+
+    verts = WALL[0] - own[:2]
+    edges = (verts, np.roll(verts, -1, axis=0))
+    tau_soft = polygon_time_to_collision(v_soft[None], verts, *edges, vessel.radius)[0]
+    assert tau_soft < 15.0  # the fallback without the constraint heads into the coast (R_vh)
+    assert u == 0.0 and np.allclose(v_hard, 0.0)  # stops rather than enter
+
+
+def test_hard_constraint_keeps_free_velocities_that_stay_clear() -> None:
+    """With room to turn (the coast 20 m ahead, a turn radius of 8.6 m) and no vessels, the
+    escape still moves, turned away from the coast (6 m ahead it could only stop)."""
+    mission = _mission()
+    own = np.array([0.0, 0.0, 0.0, 1.5, 0.0, 0.0])
+    esc = EmergencyEscape(mission, horizon=24.0, static_hard_horizon=12.0)
+    u, _ = esc.command(own, 0.0, [], {}, {0: WALL[0] + [14.0, 0.0]})
+    assert u > 0.0
+    v = esc._vo.last_decision.chosen_velocity
+    assert v[0] < 0.5 * math.hypot(*v)  # turned away from the coast
+
+
+def test_arc_time_sees_what_the_chord_misses() -> None:
+    """A 90 deg port turn at 1.8 m/s and 10 deg/s bulges about 3 m to starboard of its chord: a
+    polygon just to starboard of the chord is entered on the arc."""
+    r_max = math.radians(10.0)
+    rho = 1.8 / r_max
+    # Chord of the turn from heading 0 to pi/2: from (0, 0) to (rho, rho); the arc passes
+    # through (rho sin 45, rho (1 - cos 45)) ~ (7.3, 3.0). A small box 1.5 m to starboard of the
+    # chord's midpoint, on the arc side.
+    mid = np.array([0.5 * rho, 0.5 * rho])
+    normal = np.array([math.sqrt(0.5), -math.sqrt(0.5)])
+    c = mid + 2.7 * normal
+    box = np.array([c + [-0.3, -0.3], c + [0.3, -0.3], c + [0.3, 0.3], c + [-0.3, 0.3]])
+    edges = (box, np.roll(box, -1, axis=0))
+    offsets = np.array([0.5 * math.pi])
+    v_after = np.array([[0.0, 1.8]])
+    on_arc = arc_polygon_time(0.0, 1.8, r_max, offsets, v_after, box, *edges, 0.5)[0]
+    chord_velocity = np.array([[rho, rho]]) / (0.5 * math.pi / r_max)
+    on_chord = polygon_time_to_collision(chord_velocity, box, *edges, 0.5)[0]
+    assert on_arc < 0.5 * math.pi / r_max
+    assert on_chord > 0.5 * math.pi / r_max
+
+
+def test_bad_hard_horizon_is_rejected() -> None:
+    with pytest.raises(ValueError, match="static_hard_horizon"):
+        VOParams(static_hard_horizon=30.0)
+    with pytest.raises(ValueError, match="static_hard_horizon"):
+        VOParams(static_hard_horizon=-1.0)
+
+
+def _msg(sender: int, x: float, y: float, heading: float, speed: float) -> Broadcast:
+    return Broadcast(sender, 0.0, 0.0, speed, (x, y), heading, speed)
+
+
+def test_teammate_guard_acts_for_the_craft_that_gives_way() -> None:
+    """A teammate crossing from starboard 12 m ahead: the own craft (it sees the mate to
+    starboard) gives way and stops, the mate (stand-on) holds its course until contact is
+    within half the horizon; a mate that is itself stopped is escaped, not waited for."""
+    own = np.array([0.0, 0.0, 0.0, 1.5, 0.0, 0.0])
+    mate = _msg(1, 9.0, -9.0, 0.5 * math.pi, 1.5)  # to starboard, heading north: meets in ~6 s
+    contacts = teammate_contacts(own, 1.5, 0.0, {"asc_1": mate}, 1.2, 0.5, 6.0, 3.0)
+    assert [c.agent for c in contacts] == ["asc_1"]
+    assert contacts[0].stop_clears
+    # The same geometry seen from the mate: the own craft is on its port side, it stands on.
+    mate_state = np.array([9.0, -9.0, 0.5 * math.pi, 1.5, 0.0, 0.0])
+    back = _msg(0, 0.0, 0.0, 0.0, 1.5)
+    assert teammate_contacts(mate_state, 1.5, 0.0, {"asc_0": back}, 1.2, 0.5, 6.0, 3.0) == []
+    # Far apart, or opening: nothing.
+    far = _msg(1, 90.0, -90.0, 0.5 * math.pi, 1.5)
+    assert teammate_contacts(own, 1.5, 0.0, {"asc_1": far}, 1.2, 0.5, 6.0, 3.0) == []
+    # A stopped mate dead ahead: a stop does not settle it (both would wait), escape instead.
+    stopped = _msg(1, 6.0, 0.0, math.pi, 0.0)
+    contacts = teammate_contacts(own, 1.5, 0.0, {"asc_1": stopped}, 1.2, 0.5, 6.0, 3.0)
+    assert len(contacts) == 1 and not contacts[0].stop_clears
