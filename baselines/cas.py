@@ -505,21 +505,34 @@ class CASController(ReplanMixin, ReportingMixin):
     def _motion_conflicts(
         self, t: float, own: FloatArray, tracks: list[TrackEstimate]
     ) -> list[ConflictPrediction]:
-        """Conflicts of the craft's actual motion (straight on at its current speed and heading)
-        within half the emergency horizon, against the vessels within reach and the polygons.
+        """Conflicts of the craft's actual motion within half the emergency horizon, against the
+        vessels within reach and the polygons.
 
         The plan's prediction assumes the craft follows its plan; while it turns onto a new plan,
         or when following lags it, the two differ, and only the actual motion tells that contact
-        is seconds away.
+        is seconds away. The actual motion is straight on at the current speed ``u`` and heading
+        ``theta``; with ``motion_arc``, at the current yaw rate ``r`` too (the arc
+        ``p(tau) = p_0 + (u / r)(sin(theta + r tau) - sin theta, cos theta - cos(theta + r tau))``):
+        a craft turning onto a new plan at full rate is then not predicted straight into what
+        it is turning away from.
         """
         speed = max(float(own[3]), 0.0)
         horizon = 0.5 * self.params.emergency_horizon
         reach = speed * horizon + 1.0
-        c, s = math.cos(float(own[2])), math.sin(float(own[2]))
+        theta = float(own[2])
+        c, s = math.cos(theta), math.sin(theta)
         near = [tr for tr in tracks if math.hypot(*(np.asarray(tr.position) - own[:2])) < reach + 60.0]
         if not near and not self._raw_polygons:
             return []
-        line = SampledPath(np.array([own[:2], own[:2] + reach * np.array([c, s])]))
+        r = float(own[5]) if self.params.motion_arc else 0.0
+        if abs(r) * horizon > math.radians(2.0) and speed > 0.05:
+            tau = np.linspace(0.0, reach / speed, 13)
+            arc = (speed / r) * np.stack(
+                [np.sin(theta + r * tau) - s, c - np.cos(theta + r * tau)], axis=1
+            )
+            line = SampledPath(own[:2] + arc)
+        else:
+            line = SampledPath(np.array([own[:2], own[:2] + reach * np.array([c, s])]))
         preds, _ = self._predict(OwnPlan(line, 0.0, speed), t, speed, near, [])
         return [
             p for p in preds if p.collision and p.t_collision is not None and p.t_collision - t <= horizon

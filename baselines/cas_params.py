@@ -119,6 +119,9 @@ class CASParams:
             manoeuvre enters a known polygon (inflated by ``R_vh``, a 0.5 m margin and the
             run-out of a stop) within ``emergency_horizon``, not even as the least-bad one; with
             every velocity but zero blocked it stops (:mod:`baselines.cas_emergency`).
+        motion_arc: with ``emergency``, the craft's actual motion in the last-resort trigger is
+            predicted at its current yaw rate as well as speed and heading (an arc), not
+            straight on (:meth:`CASController._motion_conflicts`).
         team_emergency: with ``emergency``, the escape also starts when contact with a
             teammate is imminent on the motion about to be commanded (constant velocity from
             its broadcast, within ``team_emergency_horizon``, closer than ``2 R_vh +
@@ -171,6 +174,7 @@ class CASParams:
     continue_length: float = 300.0
     emergency: bool = True
     escape_static_hard: bool = True
+    motion_arc: bool = True
     team_emergency: bool = True
     team_emergency_horizon: float = 6.0
     team_emergency_margin: float = 3.0
@@ -230,6 +234,7 @@ PAPER_SWITCHES_OFF: dict[str, Any] = {
     "emergency": False,
     "escape_static_hard": False,
     "team_emergency": False,
+    "motion_arc": False,
     "close_quarters_closing": 0.0,
 }
 """The additions beyond the paper, all off: ``cas_paper`` is ``CASParams(**PAPER_SWITCHES_OFF)``."""
