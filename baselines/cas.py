@@ -384,11 +384,8 @@ class CASController(ReplanMixin, ReportingMixin):
         if self.params.emergency:
             now_vs = now_vs + self._motion_conflicts(t, own, tracks)
         if self.params.emergency and self._emergency_needed(t, now_vs, now_team, too_close):
-            close = self._close_mates(t, own, float(own[3]), inputs)
             assert self._escape is not None
-            surge, yaw_rate = self._escape.command(
-                own, t, tracks, inputs.broadcasts, inputs.statics, reciprocal=any(c.both for c in close)
-            )
+            surge, yaw_rate = self._escape.command(own, t, tracks, inputs.broadcasts, inputs.statics)
             self.decision_times.append(time.perf_counter() - started)
             return encode_action(vessel, surge, yaw_rate)
         state = self.supervisor.state
@@ -416,24 +413,21 @@ class CASController(ReplanMixin, ReportingMixin):
             surge = min(surge, h * self.team_yield.rate(t, gamma))
         yaw_rate = cmd.yaw_rate
         contacts = self._close_mates(t, own, surge, inputs)
-        stopping = bool(contacts) and all(c.stop_clears for c in contacts)
         if contacts and not self._team_stop:
             self.n_emergency += 1
-        self._team_stop = stopping
-        if stopping:
-            # Contact with a teammate imminent on the motion about to be commanded, and a stop
-            # clears it (docs/cas_additions.md, "Last resort for teammates").
-            surge = 0.0
-            self.emergency_time += float(self.mission.decision_period)
-        elif contacts:
-            # It does not: the escape starts and holds for emergency_hold, like the vessels' one.
+        self._team_stop = bool(contacts)
+        if any(c.go_round for c in contacts):
+            # A stopped teammate in the way of a craft that moves on: round it, and hold.
             self.in_emergency = True
             self._emergency_until = t + self.params.emergency_hold
             self.emergency_time += float(self.mission.decision_period)
             assert self._escape is not None
-            surge, yaw_rate = self._escape.command(
-                own, t, tracks, inputs.broadcasts, inputs.statics, reciprocal=any(c.both for c in contacts)
-            )
+            surge, yaw_rate = self._escape.command(own, t, tracks, inputs.broadcasts, inputs.statics)
+        elif contacts:
+            # Contact with a teammate imminent on the motion about to be commanded: stop
+            # (docs/cas_additions.md, "Last resort for teammates").
+            surge = 0.0
+            self.emergency_time += float(self.mission.decision_period)
         self.decision_times.append(time.perf_counter() - started)
         return encode_action(vessel, surge, yaw_rate)
 
@@ -443,14 +437,13 @@ class CASController(ReplanMixin, ReportingMixin):
         or ``emergency`` off)."""
         if not (self.params.emergency and self.params.team_emergency) or not inputs.broadcasts:
             return []
-        vessel = self.mission.vessel
         return teammate_contacts(
             own,
+            self.mission.index,
             surge,
             t,
             inputs.broadcasts,
-            vessel.radius,
-            vessel.max_deceleration,
+            self.mission.vessel.radius,
             self.params.team_emergency_horizon,
             self.params.team_emergency_margin,
         )

@@ -21,7 +21,6 @@ with every other velocity blocked the craft stops rather than enter.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import replace
 from typing import Any
 
 from baselines.velocity_obstacle import VelocityObstacleController, VOParams
@@ -43,6 +42,8 @@ class EmergencyEscape:
             traffic and leaves only the least-bad choice.
         static_hard_horizon: when ``params`` is not given, the horizon (s) of the polygons' hard
             constraint (:attr:`VOParams.static_hard_horizon`; 0: off).
+        teammate_margin: when ``params`` is not given, the margin (m) added to the teammates'
+            radii (:attr:`VOParams.teammate_margin`).
     """
 
     def __init__(
@@ -51,18 +52,20 @@ class EmergencyEscape:
         params: VOParams | None = None,
         horizon: float = 24.0,
         static_hard_horizon: float = 0.0,
+        teammate_margin: float = 2.0,
     ) -> None:
         if params is None:
             params = VOParams(
-                reciprocal=False, dynamic_horizon=horizon, static_hard_horizon=static_hard_horizon
+                reciprocal=False,
+                dynamic_horizon=horizon,
+                static_hard_horizon=static_hard_horizon,
+                teammate_margin=teammate_margin,
             )
         self._vo = VelocityObstacleController(mission, params)
-        self._rvo = VelocityObstacleController(mission, replace(params, reciprocal=True))
 
     def reset(self) -> None:
         """Forget the escape's commitments and filters."""
         self._vo.reset(None)
-        self._rvo.reset(None)
 
     def command(
         self,
@@ -71,15 +74,12 @@ class EmergencyEscape:
         tracks: Sequence[TrackEstimate],
         broadcasts: Mapping[str, Any],
         static_obstacles: Mapping[int, Any],
-        reciprocal: bool = False,
     ) -> tuple[float, float]:
         """(surge reference m/s, yaw-rate reference rad/s) of the escape at ``time`` (s).
 
         ``own_state`` is the craft's state ``[x, y, theta, u, v, r]``, ``tracks`` its own
         tracks, ``broadcasts`` its teammates' messages and ``static_obstacles`` the polygons it
-        knows (id -> (V, 2) vertices). ``reciprocal``: reciprocal velocity obstacles for the
-        teammates (each craft takes half of the avoidance), for when both craft of a pair
-        escape at once (:mod:`baselines.cas_team_guard`); plain ones otherwise.
+        knows (id -> (V, 2) vertices).
         """
         view = {
             "own_state": own_state,
@@ -88,4 +88,4 @@ class EmergencyEscape:
             "broadcasts": broadcasts,
             "static_obstacles": static_obstacles,
         }
-        return (self._rvo if reciprocal else self._vo).decide(view)
+        return self._vo.decide(view)

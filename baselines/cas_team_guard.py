@@ -23,14 +23,24 @@ right of way (:func:`~marine_cas_env.cas.right_of_way.team_priority`: the one th
 other to starboard, overtaking, or both in head-on) acts once ``t_c <= T``; the stand-on craft
 holds its plan unless ``t_c <= T / 2``, when contact is so close that both act.
 
-How it acts: it **stops** (surge 0) when that clears the contact, i.e. when the teammate, on
-its constant velocity, stays at least ``L`` from the point where the own craft comes to rest,
-``p_o + (u^2 / (2 a)) (cos theta, sin theta)`` (``a`` the braking deceleration), over ``T``, and
-the teammate is under way (faster than ``moving``): on these slow craft a stop settles within
-metres and leaves the stand-on craft a still obstacle to pass, while a turn at 10 deg/s takes
-most of the horizon. Otherwise (stopping does not clear, or the teammate is itself stopped, so
-that two stopped craft would wait for each other forever) it takes the velocity-space escape
-(:mod:`baselines.cas_emergency`), with reciprocal velocity obstacles for teammates when both act.
+How it acts: it **stops** (surge 0). On these slow craft a stop settles within metres (the
+run-out ``u^2 / (2 a)``, ``a`` the braking deceleration), while a turn at 10 deg/s takes most
+of the horizon; and since both craft of a pair run the same test, a teammate that keeps coming
+meets the test itself within ``T / 2`` and stops as well: two stopped craft do not touch. The
+one exception is a teammate that is already stopped (slower than ``moving``) when the own craft
+is the one that should move on: a stand-on craft, or, when both give way to each other (head-on
+or mutual port crossings), the craft of the higher index; it then goes round the stopped
+teammate with the velocity-space escape (:mod:`baselines.cas_emergency`), whose velocity
+obstacle for a craft that stays where it is is exact, and the teammate waits. Without that, two
+craft stopped for each other would wait until the step limit.
+
+In development runs an escape in velocity space for teammates that were both under way did
+worse than stopping: each step's choice skims the edge of the other's velocity obstacle, both
+turn at once, and the pair met more often than with no guard at all.
+
+The test uses the surge about to be commanded, not only the current speed: a craft stopped
+next to a teammate and released for one step surges a metre closer each time (seen in
+development runs as a creep into the teammate), and it is that command the guard withholds.
 """
 
 from __future__ import annotations
@@ -69,23 +79,22 @@ class TeammateContact:
     Attributes:
         agent: the teammate's agent name.
         time: ``t_c`` (s from now).
-        both: ``t_c <= T / 2``: both craft act.
-        stop_clears: stopping clears the contact and the teammate is under way.
+        go_round: the teammate is stopped and the own craft moves on round it (escape);
+            otherwise the own craft stops.
     """
 
     agent: str
     time: float
-    both: bool
-    stop_clears: bool
+    go_round: bool
 
 
 def teammate_contacts(
     own: FloatArray,
+    own_index: int,
     commanded_surge: float,
     time: float,
     broadcasts: Mapping[str, Any],
     radius: float,
-    max_deceleration: float,
     horizon: float,
     margin: float,
     moving: float = 0.1,
@@ -94,30 +103,32 @@ def teammate_contacts(
 
     Args:
         own: own state ``[x, y, theta, u, v, r]``.
+        own_index: the own craft's index (breaks the tie when both give way).
         commanded_surge: the surge reference (m/s) the craft is about to command.
         time: now (s).
         broadcasts: the teammates' latest messages by agent name.
         radius: ``R_vh`` (m), the same for every craft of the team.
-        max_deceleration: ``a`` (m/s^2, > 0).
         horizon: ``T`` (s).
         margin: ``m`` (m).
         moving: a teammate slower than this (m/s) is stopped.
     """
-    u = max(float(own[3]), 0.0)
-    speed = max(u, float(commanded_surge))
-    c, s = math.cos(float(own[2])), math.sin(float(own[2]))
-    v_own = np.array([speed * c, speed * s])
-    rest = (u * u / (2.0 * max_deceleration)) * np.array([c, s])
+    speed = max(float(own[3]), float(commanded_surge), 0.0)
+    heading = float(own[2])
+    v_own = np.array([speed * math.cos(heading), speed * math.sin(heading)])
     limit = 2.0 * radius + margin
     out = []
     for agent, msg in broadcasts.items():
         v_mate = np.array([msg.speed * math.cos(msg.heading), msg.speed * math.sin(msg.heading)])
-        p = np.asarray(msg.position, dtype=float) + v_mate * max(time - float(msg.time), 0.0) - own[:2]
+        mate = np.asarray(msg.position, dtype=float) + v_mate * max(time - float(msg.time), 0.0)
+        p = mate - own[:2]
         t_contact = _contact_time(p, v_own - v_mate, limit)
         if t_contact > horizon:
             continue
-        both = t_contact <= 0.5 * horizon
-        if both or team_priority(own[:2], float(own[2]), p + own[:2], float(msg.heading)):
-            stop_clears = msg.speed > moving and _contact_time(p - rest, -v_mate, limit) > horizon
-            out.append(TeammateContact(agent, t_contact, both, stop_clears))
+        yields = team_priority(own[:2], heading, mate, float(msg.heading))
+        if not (yields or t_contact <= 0.5 * horizon):
+            continue
+        stopped = msg.speed <= moving
+        mate_yields = team_priority(mate, float(msg.heading), own[:2], heading)
+        moves_on = not yields or (mate_yields and own_index > int(msg.sender))
+        out.append(TeammateContact(agent, t_contact, stopped and moves_on))
     return out
