@@ -543,10 +543,12 @@ class CASController(ReplanMixin, ReportingMixin):
         Counts the vessels and polygons of ``predictions`` (against the plan executed from now
         on, i.e. after this step's decision, and the craft's actual motion). Once on, the escape
         holds for ``emergency_hold`` seconds after the last such prediction; when it ends the
-        plan is re-decided at the next step. Teammates (``team``) are not a trigger: the teammate
-        yield and the close-quarters stop handle them, and an escape triggered by a teammate's
-        predicted track (often by both craft at once) steered into the other craft of the
-        formation more often than it helped. The escape itself keeps clear of teammates.
+        plan is re-decided at the next step. Teammates' predicted tracks (``team``) are not a
+        trigger: an escape triggered by them (often by both craft at once) steered into the
+        other craft of the formation more often than it helped; imminent contact with a
+        teammate on the actual motion has its own last resort, a stop
+        (:mod:`baselines.cas_team_guard`, ``team_emergency``). The escape itself keeps clear of
+        teammates.
         """
         horizon = self.params.emergency_horizon
         soon = any(

@@ -119,21 +119,61 @@ def _msg(sender: int, x: float, y: float, heading: float, speed: float) -> Broad
 
 def test_teammate_guard_acts_for_the_craft_that_gives_way() -> None:
     """A teammate crossing from starboard 12 m ahead: the own craft (it sees the mate to
-    starboard) gives way and stops, the mate (stand-on) holds its course until contact is
-    within half the horizon; a mate that is itself stopped is escaped, not waited for."""
+    starboard) gives way and stops; the mate (stand-on) holds its course until contact is
+    within half the horizon. A stopped teammate ahead of a stand-on craft is gone round."""
     own = np.array([0.0, 0.0, 0.0, 1.5, 0.0, 0.0])
-    mate = _msg(1, 9.0, -9.0, 0.5 * math.pi, 1.5)  # to starboard, heading north: meets in ~6 s
-    contacts = teammate_contacts(own, 1.5, 0.0, {"asc_1": mate}, 1.2, 0.5, 6.0, 3.0)
+    mate = _msg(1, 9.0, -9.0, 0.5 * math.pi, 1.5)  # to starboard, heading north: meets in ~4 s
+    contacts = teammate_contacts(own, 0, 1.5, 0.0, {"asc_1": mate}, 1.2, 6.0, 3.0)
     assert [c.agent for c in contacts] == ["asc_1"]
-    assert contacts[0].stop_clears
+    assert not contacts[0].go_round  # it stops
     # The same geometry seen from the mate: the own craft is on its port side, it stands on.
     mate_state = np.array([9.0, -9.0, 0.5 * math.pi, 1.5, 0.0, 0.0])
     back = _msg(0, 0.0, 0.0, 0.0, 1.5)
-    assert teammate_contacts(mate_state, 1.5, 0.0, {"asc_0": back}, 1.2, 0.5, 6.0, 3.0) == []
+    assert teammate_contacts(mate_state, 1, 1.5, 0.0, {"asc_0": back}, 1.2, 6.0, 3.0) == []
     # Far apart, or opening: nothing.
     far = _msg(1, 90.0, -90.0, 0.5 * math.pi, 1.5)
-    assert teammate_contacts(own, 1.5, 0.0, {"asc_1": far}, 1.2, 0.5, 6.0, 3.0) == []
-    # A stopped mate dead ahead: a stop does not settle it (both would wait), escape instead.
-    stopped = _msg(1, 6.0, 0.0, math.pi, 0.0)
-    contacts = teammate_contacts(own, 1.5, 0.0, {"asc_1": stopped}, 1.2, 0.5, 6.0, 3.0)
-    assert len(contacts) == 1 and not contacts[0].stop_clears
+    assert teammate_contacts(own, 0, 1.5, 0.0, {"asc_1": far}, 1.2, 6.0, 3.0) == []
+    behind = _msg(1, -8.0, 0.0, math.pi, 1.5)
+    assert teammate_contacts(own, 0, 1.5, 0.0, {"asc_1": behind}, 1.2, 6.0, 3.0) == []
+    # A stopped craft about to start towards a teammate that is stopped 7 m ahead: the surge
+    # about to be commanded counts. Head-on, both give way: the higher index goes round.
+    still = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    ahead = _msg(1, 7.0, 0.0, math.pi, 0.0)
+    assert teammate_contacts(still, 0, 0.0, 0.0, {"asc_1": ahead}, 1.2, 6.0, 3.0) == []
+    (low,) = teammate_contacts(still, 0, 1.8, 0.0, {"asc_1": ahead}, 1.2, 6.0, 3.0)
+    (high,) = teammate_contacts(still, 2, 1.8, 0.0, {"asc_1": ahead}, 1.2, 6.0, 3.0)
+    assert not low.go_round and high.go_round
+
+
+def test_two_teammates_head_on_both_under_cas_do_not_touch() -> None:
+    """Two craft of one team on lanes 4 m apart, one turned round 30 m ahead of the other:
+    head-on, both under ``cas``. The guard stops them before contact (it is engaged), they do
+    not touch and keep more than ``2 R_vh + 3 m`` apart."""
+    from baselines import make_policy
+
+    team = (VesselSpec(lateral_offset=2.0), VesselSpec(lateral_offset=-2.0))
+    sc = Scenario(
+        name="teammates_head_on",
+        description="teammates head-on",
+        path=PathSpec(waypoints=((0.0, 0.0), (300.0, 0.0))),
+        vessels=team,
+        max_steps=120,
+    )
+    env = parallel_env(sc)
+    policy = make_policy("cas", env)
+    obs, infos = env.reset(seed=3)
+    policy.reset(3)
+    world = env.world
+    world.eta[0, :3] = (20.0, 0.0, 0.0)
+    world.eta[1, :3] = (50.0, 2.0, math.pi)
+    min_sep, engaged = math.inf, False
+    while env.agents:
+        actions = policy.act(obs, infos)
+        engaged |= any(policy.controller(a)._team_stop for a in env.agents)
+        obs, _, _, _, infos = env.step(actions)
+        if len(env.agents) == 2:
+            min_sep = min(min_sep, float(np.hypot(*(world.eta[0, :2] - world.eta[1, :2]))))
+    m = env.metrics.summary()
+    assert m["collisions"] == 0, m["contacts"]
+    assert engaged
+    assert min_sep > 2 * 1.2 + 3.0
