@@ -30,6 +30,7 @@ class ReportingMixin:
             "n_replans": self.supervisor.n_replans,
             "n_speed_corrections": self.supervisor.n_speed_corrections,
             "emergency": self.in_emergency,
+            "teammate_stop": self._team_stop,
             "n_emergency": self.n_emergency,
             "conflicts": [p.track_id for p in self.last_predictions if p.collision],
             "yielding_to_teammate": None
@@ -41,7 +42,8 @@ class ReportingMixin:
         """What the controller knew at its last decision, for a collision record.
 
         Keys: ``state`` (supervisor state), ``maneuver`` (``"speed"``, ``"replan"``,
-        ``"emergency"`` or None), ``last_transition`` (its plain-data form, or None),
+        ``"emergency"`` or None), ``teammate_stop`` (the teammate guard stopped the craft,
+        :mod:`baselines.cas_team_guard`), ``last_transition`` (its plain-data form, or None),
         ``yielding_to_teammate`` (index or None), and ``conflicts``: the predictions with a
         collision against the plan then executed, each ``{"track_id", "kind"`` (``"vessel"``,
         ``"static"`` or ``"teammate"``), ``"id"`` (radar contact id, polygon id or teammate
@@ -76,6 +78,7 @@ class ReportingMixin:
         return {
             "state": self.supervisor.state.value,
             "maneuver": "emergency" if self.in_emergency else (None if m is None else m.kind),
+            "teammate_stop": self._team_stop,
             "last_transition": None if tr is None else tr.as_dict(),
             "yielding_to_teammate": None
             if self._yield_to is None
