@@ -416,18 +416,15 @@ class CASController(ReplanMixin, ReportingMixin):
         if contacts and not self._team_stop:
             self.n_emergency += 1
         self._team_stop = bool(contacts)
-        if any(c.go_round for c in contacts):
-            # A stopped teammate in the way of a craft that moves on: round it, and hold.
-            self.in_emergency = True
-            self._emergency_until = t + self.params.emergency_hold
-            self.emergency_time += float(self.mission.decision_period)
-            assert self._escape is not None
-            surge, yaw_rate = self._escape.command(own, t, tracks, inputs.broadcasts, inputs.statics)
-        elif contacts:
-            # Contact with a teammate imminent on the motion about to be commanded: stop
+        if contacts:
+            # Contact with a teammate imminent on the motion about to be commanded: stop; a
+            # craft that moves on round a stopped teammate turns away on the spot
             # (docs/cas_additions.md, "Last resort for teammates").
             surge = 0.0
             self.emergency_time += float(self.mission.decision_period)
+            if all(c.go_round for c in contacts):
+                nearest = min(contacts, key=lambda c: c.time)
+                yaw_rate = -math.copysign(vessel.max_yaw_rate, nearest.bearing)
         self.decision_times.append(time.perf_counter() - started)
         return encode_action(vessel, surge, yaw_rate)
 

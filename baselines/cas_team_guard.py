@@ -29,10 +29,13 @@ of the horizon; and since both craft of a pair run the same test, a teammate tha
 meets the test itself within ``T / 2`` and stops as well: two stopped craft do not touch. The
 one exception is a teammate that is already stopped (slower than ``moving``) when the own craft
 is the one that should move on: a stand-on craft, or, when both give way to each other (head-on
-or mutual port crossings), the craft of the higher index; it then goes round the stopped
-teammate with the velocity-space escape (:mod:`baselines.cas_emergency`), whose velocity
-obstacle for a craft that stays where it is is exact, and the teammate waits. Without that, two
-craft stopped for each other would wait until the step limit.
+or mutual port crossings), the craft of the higher index; it then turns away on the spot (surge
+0, full yaw rate away from the teammate's bearing, to starboard when it is dead ahead) until
+the motion it is about to command no longer meets the test, and moves on, while the teammate
+waits. Without that, two craft stopped for each other would wait until the step limit. (The
+velocity-space escape was tried for this and left out: its manoeuvre model flies the turn at the
+current speed, zero here, while the craft gathers way during the turn, straight at the
+teammate.)
 
 In development runs an escape in velocity space for teammates that were both under way did
 worse than stopping: each step's choice skims the edge of the other's velocity obstacle, both
@@ -79,13 +82,16 @@ class TeammateContact:
     Attributes:
         agent: the teammate's agent name.
         time: ``t_c`` (s from now).
-        go_round: the teammate is stopped and the own craft moves on round it (escape);
-            otherwise the own craft stops.
+        go_round: the teammate is stopped and the own craft moves on round it (it turns away
+            on the spot); otherwise the own craft stops.
+        bearing: the teammate's bearing relative to the own heading (rad, counter-clockwise,
+            in ``[-pi, pi)``).
     """
 
     agent: str
     time: float
     go_round: bool
+    bearing: float
 
 
 def teammate_contacts(
@@ -130,5 +136,6 @@ def teammate_contacts(
         stopped = msg.speed <= moving
         mate_yields = team_priority(mate, float(msg.heading), own[:2], heading)
         moves_on = not yields or (mate_yields and own_index > int(msg.sender))
-        out.append(TeammateContact(agent, t_contact, stopped and moves_on))
+        bearing = (math.atan2(p[1], p[0]) - heading + math.pi) % (2.0 * math.pi) - math.pi
+        out.append(TeammateContact(agent, t_contact, stopped and moves_on, bearing))
     return out

@@ -143,6 +143,7 @@ def test_teammate_guard_acts_for_the_craft_that_gives_way() -> None:
     (low,) = teammate_contacts(still, 0, 1.8, 0.0, {"asc_1": ahead}, 1.2, 6.0, 3.0)
     (high,) = teammate_contacts(still, 2, 1.8, 0.0, {"asc_1": ahead}, 1.2, 6.0, 3.0)
     assert not low.go_round and high.go_round
+    assert abs(high.bearing) < 1e-9  # dead ahead: the higher index turns away to starboard
 
 
 def test_two_teammates_head_on_both_under_cas_do_not_touch() -> None:
