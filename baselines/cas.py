@@ -132,7 +132,6 @@ class CASController(ReplanMixin, ReportingMixin):
         )
         self._emergency_until = -math.inf
         self.in_emergency = False
-        self._emergency_tracks: set[int] = set()
         self._team_stop = False
         self.n_emergency = 0
         self.emergency_time = 0.0
@@ -159,7 +158,6 @@ class CASController(ReplanMixin, ReportingMixin):
         self._rate_now = 0.0
         self._emergency_until = -math.inf
         self.in_emergency = False
-        self._emergency_tracks = set()
         self._team_stop = False
         self.n_emergency = 0
         self.emergency_time = 0.0
@@ -385,7 +383,7 @@ class CASController(ReplanMixin, ReportingMixin):
                 now_vs, now_team = self._predict(plan, t, speed, self._held_course(tracks), mate_tracks)
         if self.params.emergency:
             now_vs = now_vs + self._motion_conflicts(t, own, tracks)
-        if self.params.emergency and self._emergency_needed(t, now_vs, now_team, too_close, own):
+        if self.params.emergency and self._emergency_needed(t, now_vs, now_team, too_close):
             assert self._escape is not None
             surge, yaw_rate = self._escape.command(own, t, tracks, inputs.broadcasts, inputs.statics)
             self.decision_times.append(time.perf_counter() - started)
@@ -530,34 +528,19 @@ class CASController(ReplanMixin, ReportingMixin):
             p for p in preds if p.collision and p.t_collision is not None and p.t_collision - t <= horizon
         ]
 
-    def _threats_harmless(self, own: FloatArray | None) -> bool:
-        """With ``emergency_until_harmless``: every vessel that started or renewed the escape is
-        harmless now (:func:`~marine_cas_env.cas.supervisor.is_harmless`: its CPA passed and
-        the range opening, or far) or no longer tracked; always True with the switch off."""
-        if not self.params.emergency_until_harmless or own is None:
-            return True
-        velocity = np.array([own[3] * math.cos(own[2]), own[3] * math.sin(own[2])])
-        by_id = {tr.track_id: tr for tr in self._tracks_now}
-        return all(
-            by_id.get(k) is None or is_harmless(own[:2], velocity, by_id[k]) for k in self._emergency_tracks
-        )
-
     def _emergency_needed(
         self,
         t: float,
         predictions: list[ConflictPrediction],
         team: list[ConflictPrediction],
         too_close: bool = False,
-        own: FloatArray | None = None,
     ) -> bool:
         """Contact predicted within ``emergency_horizon`` on the executed plan (last resort).
 
         Counts the vessels and polygons of ``predictions`` (against the plan executed from now
         on, i.e. after this step's decision, and the craft's actual motion). Once on, the escape
-        holds for ``emergency_hold`` seconds after the last such prediction and, with
-        ``emergency_until_harmless``, until the vessels it was started for are harmless
-        (handing back to a plan while the vessel still closes, then escaping again, left
-        craft stopped in a vessel's way); when it ends the plan is re-decided at the next step. Teammates' predicted tracks (``team``) are not a
+        holds for ``emergency_hold`` seconds after the last such prediction; when it ends the
+        plan is re-decided at the next step. Teammates' predicted tracks (``team``) are not a
         trigger: an escape triggered by them (often by both craft at once) steered into the
         other craft of the formation more often than it helped; imminent contact with a
         teammate on the actual motion has its own last resort, a stop
@@ -565,18 +548,16 @@ class CASController(ReplanMixin, ReportingMixin):
         teammates.
         """
         horizon = self.params.emergency_horizon
-        soon = [
-            p for p in predictions if p.collision and p.t_collision is not None and p.t_collision - t <= horizon
-        ]
+        soon = any(
+            p.collision and p.t_collision is not None and p.t_collision - t <= horizon for p in predictions
+        )
         del team
         if soon:
             if not self.in_emergency:
                 self.n_emergency += 1
-                self._emergency_tracks = set()
             self.in_emergency = True
             self._emergency_until = t + self.params.emergency_hold
-            self._emergency_tracks |= {p.track_id for p in soon if 0 <= p.track_id < TEAMMATE_TRACK_OFFSET}
-        elif self.in_emergency and t >= self._emergency_until and self._threats_harmless(own):
+        elif self.in_emergency and t >= self._emergency_until:
             self.in_emergency = False
             self._last_decision = -math.inf
         if self.in_emergency:

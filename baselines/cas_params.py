@@ -119,9 +119,6 @@ class CASParams:
             manoeuvre enters a known polygon (inflated by ``R_vh``, a 0.5 m margin and the
             run-out of a stop) within ``emergency_horizon``, not even as the least-bad one; with
             every velocity but zero blocked it stops (:mod:`baselines.cas_emergency`).
-        emergency_until_harmless: with ``emergency``, the escape also holds until every vessel
-            it was started for is harmless (CPA passed and range opening, or far), not only for
-            ``emergency_hold`` seconds after the last prediction of contact.
         motion_arc: with ``emergency``, the craft's actual motion in the last-resort trigger is
             predicted at its current yaw rate as well as speed and heading (an arc), not
             straight on (:meth:`CASController._motion_conflicts`).
@@ -178,7 +175,6 @@ class CASParams:
     emergency: bool = True
     escape_static_hard: bool = True
     motion_arc: bool = True
-    emergency_until_harmless: bool = True
     team_emergency: bool = True
     team_emergency_horizon: float = 6.0
     team_emergency_margin: float = 3.0
@@ -239,7 +235,6 @@ PAPER_SWITCHES_OFF: dict[str, Any] = {
     "escape_static_hard": False,
     "team_emergency": False,
     "motion_arc": False,
-    "emergency_until_harmless": False,
     "close_quarters_closing": 0.0,
 }
 """The additions beyond the paper, all off: ``cas_paper`` is ``CASParams(**PAPER_SWITCHES_OFF)``."""

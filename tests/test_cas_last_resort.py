@@ -178,30 +178,3 @@ def test_two_teammates_head_on_both_under_cas_do_not_touch() -> None:
     assert m["collisions"] == 0, m["contacts"]
     assert engaged
     assert min_sep > 2 * 1.2 + 3.0
-
-
-def test_escape_holds_until_the_vessel_is_harmless() -> None:
-    """``emergency_until_harmless``: past ``emergency_hold`` the escape ends only once the
-    vessel it was started for has passed its CPA with the range opening."""
-    from baselines import make_policy
-
-    sc = Scenario(
-        name="unit",
-        description="unit",
-        path=PathSpec(waypoints=((0.0, 0.0), (400.0, 0.0))),
-        vessels=(VesselSpec(),),
-        max_steps=5,
-    )
-    env = parallel_env(sc)
-    obs, infos = env.reset(seed=0)
-    policy = make_policy("cas", env)
-    policy.reset(0)
-    policy.act(obs, infos)
-    ctrl = policy.controller("asc_0")
-    own = np.array([0.0, 0.0, 0.0, 1.5, 0.0, 0.0])
-    closing = TrackEstimate(7, 5.0, np.array([30.0, 5.0]), np.array([-1.5, 0.0]), np.eye(2), 3.0)
-    opening = TrackEstimate(7, 5.0, np.array([-30.0, 5.0]), np.array([-1.5, 0.0]), np.eye(2), 3.0)
-    for track, held in ((closing, True), (opening, False)):
-        ctrl.in_emergency, ctrl._emergency_until, ctrl._emergency_tracks = True, 0.0, {7}
-        ctrl._tracks_now = [track]
-        assert ctrl._emergency_needed(5.0, [], [], False, own) is held
