@@ -157,7 +157,8 @@ def plan_local_path(
         notes.append(f"rejoin goal moved {gamma_used - g0:.1f} m along the path out of the obstacles")
     try:
         fld = HarmonicField(polys, goal, params, start=p_start)
-    except ValueError as exc:
+    except (ValueError, RuntimeError) as exc:
+        # RuntimeError: a degenerate panel system (harmonic_field.py); no field, no path.
         return fail(f"field not built: {exc}", gamma_used, goal, None)
     prefix = [p_start]
     origin = p_start
