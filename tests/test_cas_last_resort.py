@@ -178,3 +178,20 @@ def test_two_teammates_head_on_both_under_cas_do_not_touch() -> None:
     assert m["collisions"] == 0, m["contacts"]
     assert engaged
     assert min_sep > 2 * 1.2 + 3.0
+
+
+def test_degenerate_field_is_a_failed_plan_not_a_crash(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A degenerate panel system (``RuntimeError`` of the harmonic field, met once in a
+    development run) gives a failed local plan, so the CAS falls back instead of ending the
+    episode with an exception."""
+    from marine_cas_env.cas import local_planner
+
+    def degenerate(*args: object, **kwargs: object) -> None:
+        raise RuntimeError("panel system is degenerate (sum L_j x_1j <= 0)")
+
+    monkeypatch.setattr(local_planner, "HarmonicField", degenerate)
+    path = np.array([[0.0, 0.0], [200.0, 0.0]])
+    box = np.array([[40.0, -10.0], [60.0, -10.0], [60.0, 10.0], [40.0, 10.0]])
+    plan = local_planner.plan_local_path((0.0, 0.0), 0.0, path, np.array([0.0, 200.0]), 100.0, [box])
+    assert plan.fallback and not plan.reached
+    assert "degenerate" in plan.reason
