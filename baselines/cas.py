@@ -54,6 +54,7 @@ from baselines.cas_params import (
 from baselines.cas_replan import ReplanMixin
 from baselines.cas_reporting import ReportingMixin
 from baselines.cas_state import CASInputs, Maneuver
+from baselines.cas_team_guard import TeammateContact, teammate_contacts
 from marine_cas_env.cas.prediction import (
     ConflictPrediction,
     OwnPlan,
@@ -121,12 +122,17 @@ class CASController(ReplanMixin, ReportingMixin):
         self._lane_velocity = np.zeros(2)
         self._rate_now = 0.0
         self._escape = (
-            EmergencyEscape(mission, horizon=2.0 * self.params.emergency_horizon)
+            EmergencyEscape(
+                mission,
+                horizon=2.0 * self.params.emergency_horizon,
+                static_hard_horizon=self.params.emergency_horizon if self.params.escape_static_hard else 0.0,
+            )
             if self.params.emergency
             else None
         )
         self._emergency_until = -math.inf
         self.in_emergency = False
+        self._team_stop = False
         self.n_emergency = 0
         self.emergency_time = 0.0
 
@@ -152,6 +158,7 @@ class CASController(ReplanMixin, ReportingMixin):
         self._rate_now = 0.0
         self._emergency_until = -math.inf
         self.in_emergency = False
+        self._team_stop = False
         self.n_emergency = 0
         self.emergency_time = 0.0
         if self._escape is not None:
@@ -404,8 +411,39 @@ class CASController(ReplanMixin, ReportingMixin):
         if self.team_yield is not None:
             h = float(self.mission.path.speed_factor(gamma))
             surge = min(surge, h * self.team_yield.rate(t, gamma))
+        yaw_rate = cmd.yaw_rate
+        contacts = self._close_mates(t, own, surge, inputs)
+        if contacts and not self._team_stop:
+            self.n_emergency += 1
+        self._team_stop = bool(contacts)
+        if contacts:
+            # Contact with a teammate imminent on the motion about to be commanded: stop; a
+            # craft that moves on round a stopped teammate turns away on the spot
+            # (docs/cas_additions.md, "Last resort for teammates").
+            surge = 0.0
+            self.emergency_time += float(self.mission.decision_period)
+            if all(c.go_round for c in contacts):
+                nearest = min(contacts, key=lambda c: c.time)
+                yaw_rate = -math.copysign(vessel.max_yaw_rate, nearest.bearing)
         self.decision_times.append(time.perf_counter() - started)
-        return encode_action(vessel, surge, cmd.yaw_rate)
+        return encode_action(vessel, surge, yaw_rate)
+
+    def _close_mates(self, t: float, own: FloatArray, surge: float, inputs: CASInputs) -> list[TeammateContact]:
+        """Teammates with contact imminent on the motion about to be commanded at ``surge``
+        (m/s) (:func:`~baselines.cas_team_guard.teammate_contacts`; none with ``team_emergency``
+        or ``emergency`` off)."""
+        if not (self.params.emergency and self.params.team_emergency) or not inputs.broadcasts:
+            return []
+        return teammate_contacts(
+            own,
+            self.mission.index,
+            surge,
+            t,
+            inputs.broadcasts,
+            self.mission.vessel.radius,
+            self.params.team_emergency_horizon,
+            self.params.team_emergency_margin,
+        )
 
     def _held_course(self, tracks: list[TrackEstimate]) -> list[TrackEstimate]:
         """``tracks`` with the vessel being overtaken in a lane (``overtake_lane``) predicted on
@@ -457,21 +495,34 @@ class CASController(ReplanMixin, ReportingMixin):
     def _motion_conflicts(
         self, t: float, own: FloatArray, tracks: list[TrackEstimate]
     ) -> list[ConflictPrediction]:
-        """Conflicts of the craft's actual motion (straight on at its current speed and heading)
-        within half the emergency horizon, against the vessels within reach and the polygons.
+        """Conflicts of the craft's actual motion within half the emergency horizon, against the
+        vessels within reach and the polygons.
 
         The plan's prediction assumes the craft follows its plan; while it turns onto a new plan,
         or when following lags it, the two differ, and only the actual motion tells that contact
-        is seconds away.
+        is seconds away. The actual motion is straight on at the current speed ``u`` and heading
+        ``theta``; with ``motion_arc``, at the current yaw rate ``r`` too (the arc
+        ``p(tau) = p_0 + (u / r)(sin(theta + r tau) - sin theta, cos theta - cos(theta + r tau))``):
+        a craft turning onto a new plan at full rate is then not predicted straight into what
+        it is turning away from.
         """
         speed = max(float(own[3]), 0.0)
         horizon = 0.5 * self.params.emergency_horizon
         reach = speed * horizon + 1.0
-        c, s = math.cos(float(own[2])), math.sin(float(own[2]))
+        theta = float(own[2])
+        c, s = math.cos(theta), math.sin(theta)
         near = [tr for tr in tracks if math.hypot(*(np.asarray(tr.position) - own[:2])) < reach + 60.0]
         if not near and not self._raw_polygons:
             return []
-        line = SampledPath(np.array([own[:2], own[:2] + reach * np.array([c, s])]))
+        r = float(own[5]) if self.params.motion_arc else 0.0
+        if abs(r) * horizon > math.radians(2.0) and speed > 0.05:
+            tau = np.linspace(0.0, reach / speed, 13)
+            arc = (speed / r) * np.stack(
+                [np.sin(theta + r * tau) - s, c - np.cos(theta + r * tau)], axis=1
+            )
+            line = SampledPath(own[:2] + arc)
+        else:
+            line = SampledPath(np.array([own[:2], own[:2] + reach * np.array([c, s])]))
         preds, _ = self._predict(OwnPlan(line, 0.0, speed), t, speed, near, [])
         return [
             p for p in preds if p.collision and p.t_collision is not None and p.t_collision - t <= horizon
@@ -489,10 +540,12 @@ class CASController(ReplanMixin, ReportingMixin):
         Counts the vessels and polygons of ``predictions`` (against the plan executed from now
         on, i.e. after this step's decision, and the craft's actual motion). Once on, the escape
         holds for ``emergency_hold`` seconds after the last such prediction; when it ends the
-        plan is re-decided at the next step. Teammates (``team``) are not a trigger: the teammate
-        yield and the close-quarters stop handle them, and an escape triggered by a teammate's
-        predicted track (often by both craft at once) steered into the other craft of the
-        formation more often than it helped. The escape itself keeps clear of teammates.
+        plan is re-decided at the next step. Teammates' predicted tracks (``team``) are not a
+        trigger: an escape triggered by them (often by both craft at once) steered into the
+        other craft of the formation more often than it helped; imminent contact with a
+        teammate on the actual motion has its own last resort, a stop
+        (:mod:`baselines.cas_team_guard`, ``team_emergency``). The escape itself keeps clear of
+        teammates.
         """
         horizon = self.params.emergency_horizon
         soon = any(

@@ -9,6 +9,13 @@ maximum yaw rate then a straight run; the one outside every vessel's, teammate's
 polygon's velocity obstacle that is nearest to the mission velocity, with a small starboard
 preference; the least-bad one by time to collision when none is free). The tracks are the CAS's
 own IMM tracks, so the escape uses only what the craft itself knows.
+
+The known polygons are a hard constraint of the escape (``static_hard_horizon``, the
+``escape_static_hard`` switch of ``CASParams``; docs/cas_additions.md, "Last resort"): a
+velocity whose manoeuvre (the turn, then the straight run) enters a polygon inflated by
+``R_vh + 0.5 m`` plus the run-out of a stop from the current speed, ``u_0^2 / (2 a)``, within
+that horizon is never chosen, not even as the least-bad one; the zero velocity always stays, so
+with every other velocity blocked the craft stops rather than enter.
 """
 
 from __future__ import annotations
@@ -33,11 +40,27 @@ class EmergencyEscape:
         horizon: velocity-obstacle horizon for vessels (s) when ``params`` is not given: the
             escape is about the imminent threat; a long horizon closes every velocity in
             traffic and leaves only the least-bad choice.
+        static_hard_horizon: when ``params`` is not given, the horizon (s) of the polygons' hard
+            constraint (:attr:`VOParams.static_hard_horizon`; 0: off).
+        teammate_margin: when ``params`` is not given, the margin (m) added to the teammates'
+            radii (:attr:`VOParams.teammate_margin`).
     """
 
-    def __init__(self, mission: MissionInfo, params: VOParams | None = None, horizon: float = 24.0) -> None:
+    def __init__(
+        self,
+        mission: MissionInfo,
+        params: VOParams | None = None,
+        horizon: float = 24.0,
+        static_hard_horizon: float = 0.0,
+        teammate_margin: float = 2.0,
+    ) -> None:
         if params is None:
-            params = VOParams(reciprocal=False, dynamic_horizon=horizon)
+            params = VOParams(
+                reciprocal=False,
+                dynamic_horizon=horizon,
+                static_hard_horizon=static_hard_horizon,
+                teammate_margin=teammate_margin,
+            )
         self._vo = VelocityObstacleController(mission, params)
 
     def reset(self) -> None:
