@@ -43,7 +43,13 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from marine_cas_env.tracking.imm_filter import LOG_MU_FLOOR, BatchedIMM
+from marine_cas_env.tracking.imm_filter import (
+    LOG_MU_FLOOR,
+    BatchedIMM,
+    TrackRows,
+    checked_starts,
+    initial_log_mu,
+)
 from marine_cas_env.tracking.imm_models import (
     IMMParams,
     arc_positions,
@@ -77,7 +83,7 @@ def fold_negative_speed5(x: FloatArray, P: FloatArray) -> None:
     P[..., 3, 3] = diag
 
 
-class BatchedIMMCT:
+class BatchedIMMCT(TrackRows):
     """IMM of a CV model and one or two coordinated turns with estimated turn rate, batched.
 
     The interface is that of :class:`~marine_cas_env.tracking.imm_filter.BatchedIMM` (tracks
@@ -146,21 +152,9 @@ class BatchedIMMCT:
 
         Args and returns as :meth:`BatchedIMM.add_tracks`.
         """
-        x0a = np.asarray(x0, dtype=float)
-        p0a = np.asarray(P0, dtype=float)
-        if x0a.ndim != 2 or x0a.shape[1] != 4 or p0a.shape != (x0a.shape[0], 4, 4):
-            raise ValueError(f"x0 must be (N, 4) and P0 (N, 4, 4), got {x0a.shape} and {p0a.shape}")
-        if not (np.all(np.isfinite(x0a)) and np.all(np.isfinite(p0a))):
-            raise ValueError("x0 and P0 must be finite")
-        n, m = x0a.shape[0], self.n_models
-        if mu0 is None:
-            log_mu0 = np.full((n, m), -math.log(m))
-        else:
-            mu = np.broadcast_to(np.asarray(mu0, dtype=float), (n, m))
-            if np.any(mu < 0.0) or np.any(np.abs(mu.sum(axis=1) - 1.0) > 1e-9):
-                raise ValueError("mu0 must be >= 0 and sum to 1 per track")
-            with np.errstate(divide="ignore"):
-                log_mu0 = np.maximum(np.log(mu), LOG_MU_FLOOR)
+        x0a, p0a = checked_starts(x0, P0)
+        n = x0a.shape[0]
+        log_mu0 = initial_log_mu(mu0, n, self.n_models)
         xs = np.zeros((n, NX))
         xs[:, :4] = x0a
         xs[:, 2] = wrap_angles(xs[:, 2])
@@ -168,39 +162,7 @@ class BatchedIMMCT:
         ps[:, :4, :4] = 0.5 * (p0a + p0a.transpose(0, 2, 1))
         ps[:, 4, 4] = self._w_var
         fold_negative_speed5(xs, ps)
-        start = self.n_tracks
-        self.x = np.concatenate([self.x, np.repeat(xs[:, None, :], m, axis=1)])
-        self.P = np.concatenate([self.P, np.repeat(ps[:, None, :, :], m, axis=1)])
-        self.log_mu = np.concatenate([self.log_mu, log_mu0])
-        if group is not None or self.groups is not None:
-            old = self.groups if self.groups is not None else np.zeros(start, dtype=np.intp)
-            new = np.broadcast_to(np.asarray(0 if group is None else group, dtype=np.intp), (n,))
-            self.groups = np.concatenate([old, new])
-        if measurement_variance is not None or self.measurement_variances is not None:
-            old_r = self.measurement_variances if self.measurement_variances is not None else np.full(start, self._r)
-            new_r = np.broadcast_to(
-                np.asarray(self._r if measurement_variance is None else measurement_variance, dtype=float), (n,)
-            )
-            self.measurement_variances = np.concatenate([old_r, new_r])
-        return np.arange(start, start + n)
-
-    def remove_tracks(self, remove: ArrayLike) -> None:
-        """Delete tracks by boolean mask (T,) or integer indices; the others keep their order."""
-        r = np.asarray(remove)
-        if r.dtype == np.bool_:
-            if r.shape != (self.n_tracks,):
-                raise ValueError(f"boolean mask must have shape ({self.n_tracks},), got {r.shape}")
-            keep = ~r
-        else:
-            keep = np.ones(self.n_tracks, dtype=bool)
-            keep[r.astype(np.intp)] = False
-        self.x = self.x[keep]
-        self.P = self.P[keep]
-        self.log_mu = self.log_mu[keep]
-        if self.groups is not None:
-            self.groups = self.groups[keep]
-        if self.measurement_variances is not None:
-            self.measurement_variances = self.measurement_variances[keep]
+        return self._append_rows(xs, ps, log_mu0, group, measurement_variance)
 
     def _r_of(self, idx: NDArray[np.intp] | None) -> float | FloatArray:
         """Fix variance of the rows ``idx`` (all when None): a scalar, or (t, 1, 1, 1) per track."""
@@ -336,18 +298,8 @@ class BatchedIMMCT:
         self.x[idx], self.P[idx], self.log_mu[idx] = x_new, p_new, log_mu
         return accepted
 
-    def step(self, dt: float | ArrayLike, z: ArrayLike, has_fix: ArrayLike | None = None) -> BoolArray:
-        """One IMM cycle: :meth:`predict` by ``dt`` then :meth:`update`; returns accepted (T,)."""
-        self.predict(dt)
-        return self.update(z, has_fix)
-
-    # ------------------------------------------------------------------ outputs
-    @property
-    def mode_probabilities(self) -> FloatArray:
-        """Mode probabilities ``mu_j``, shape (T, M)."""
-        mu = np.exp(self.log_mu)
-        return mu / mu.sum(axis=1, keepdims=True)
-
+    # ------------------------------------------------------------------ outputs (step and
+    # mode_probabilities: TrackRows)
     @property
     def omega_hat(self) -> FloatArray:
         """Turn-rate estimate ``sum_j mu_j omega_j`` (rad/s), shape (T,)."""

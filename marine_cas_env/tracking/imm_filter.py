@@ -97,7 +97,108 @@ class _Work:
         )
 
 
-class BatchedIMM:
+def checked_starts(x0: ArrayLike, P0: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """``(x0, P0)`` of new tracks as float arrays (N, 4) and (N, 4, 4); raises on bad shapes or values."""
+    x0a = np.asarray(x0, dtype=float)
+    p0a = np.asarray(P0, dtype=float)
+    if x0a.ndim != 2 or x0a.shape[1] != 4 or p0a.shape != (x0a.shape[0], 4, 4):
+        raise ValueError(f"x0 must be (N, 4) and P0 (N, 4, 4), got {x0a.shape} and {p0a.shape}")
+    if not (np.all(np.isfinite(x0a)) and np.all(np.isfinite(p0a))):
+        raise ValueError("x0 and P0 must be finite")
+    return x0a, p0a
+
+
+def initial_log_mu(mu0: ArrayLike | None, n: int, m: int) -> FloatArray:
+    """(n, m) log mode probabilities of new tracks: uniform, or ``log mu0`` (checked, floored)."""
+    if mu0 is None:
+        return np.full((n, m), -math.log(m))
+    mu = np.broadcast_to(np.asarray(mu0, dtype=float), (n, m))
+    if np.any(mu < 0.0) or np.any(np.abs(mu.sum(axis=1) - 1.0) > 1e-9):
+        raise ValueError("mu0 must be >= 0 and sum to 1 per track")
+    with np.errstate(divide="ignore"):
+        return np.maximum(np.log(mu), LOG_MU_FLOOR)
+
+
+class TrackRows:
+    """Row bookkeeping of the IMM filters (:class:`BatchedIMM`, ``BatchedIMMCT``): tracks are
+    rows of ``x``, ``P`` and ``log_mu``, with optional per-row ``groups`` labels and fix
+    variances ``measurement_variances``, appended and deleted together."""
+
+    x: FloatArray
+    P: FloatArray
+    log_mu: FloatArray
+    groups: NDArray[np.intp] | None
+    measurement_variances: FloatArray | None
+    _r: float
+
+    def _append_rows(
+        self,
+        xs: FloatArray,
+        ps: FloatArray,
+        log_mu0: FloatArray,
+        group: ArrayLike | None,
+        measurement_variance: ArrayLike | None,
+    ) -> NDArray[np.intp]:
+        """Append tracks with states ``xs`` (N, X) and covariances ``ps`` (N, X, X), every model
+        starting there; returns the new rows' indices."""
+        n, m = xs.shape[0], log_mu0.shape[1]
+        start = self.x.shape[0]
+        self.x = np.concatenate([self.x, np.repeat(xs[:, None, :], m, axis=1)])
+        self.P = np.concatenate([self.P, np.repeat(ps[:, None, :, :], m, axis=1)])
+        self.log_mu = np.concatenate([self.log_mu, log_mu0])
+        if group is not None or self.groups is not None:
+            old = self.groups if self.groups is not None else np.zeros(start, dtype=np.intp)
+            new = np.broadcast_to(np.asarray(0 if group is None else group, dtype=np.intp), (n,))
+            self.groups = np.concatenate([old, new])
+        if measurement_variance is not None or self.measurement_variances is not None:
+            old_r = self.measurement_variances if self.measurement_variances is not None else np.full(start, self._r)
+            new_r = np.broadcast_to(
+                np.asarray(self._r if measurement_variance is None else measurement_variance, dtype=float), (n,)
+            )
+            self.measurement_variances = np.concatenate([old_r, new_r])
+        return np.arange(start, start + n)
+
+    def predict(self, dt: float | ArrayLike) -> None:  # pragma: no cover - every filter defines it
+        raise NotImplementedError
+
+    def update(self, z: ArrayLike, has_fix: ArrayLike | None = None) -> BoolArray:  # pragma: no cover
+        raise NotImplementedError
+
+    def step(self, dt: float | ArrayLike, z: ArrayLike, has_fix: ArrayLike | None = None) -> BoolArray:
+        """One IMM cycle: :meth:`predict` by ``dt`` then :meth:`update` with the fixes.
+
+        Returns:
+            Which tracks had a fix accepted, shape (T,).
+        """
+        self.predict(dt)
+        return self.update(z, has_fix)
+
+    @property
+    def mode_probabilities(self) -> FloatArray:
+        """Mode probabilities ``mu_j``, shape (T, M)."""
+        mu = np.exp(self.log_mu)
+        return mu / mu.sum(axis=1, keepdims=True)
+
+    def remove_tracks(self, remove: ArrayLike) -> None:
+        """Delete tracks by boolean mask (T,) or integer indices; the others keep their order."""
+        r = np.asarray(remove)
+        if r.dtype == np.bool_:
+            if r.shape != (self.x.shape[0],):
+                raise ValueError(f"boolean mask must have shape ({self.x.shape[0]},), got {r.shape}")
+            keep = ~r
+        else:
+            keep = np.ones(self.x.shape[0], dtype=bool)
+            keep[r.astype(np.intp)] = False
+        self.x = self.x[keep]
+        self.P = self.P[keep]
+        self.log_mu = self.log_mu[keep]
+        if self.groups is not None:
+            self.groups = self.groups[keep]
+        if self.measurement_variances is not None:
+            self.measurement_variances = self.measurement_variances[keep]
+
+
+class BatchedIMM(TrackRows):
     """IMM of EKFs for ``T`` tracks and ``M`` models as arrays, one numpy pass per step.
 
     See the module docstring for the equations. The state lives in :attr:`x` ``(T, M, 4)``,
@@ -183,58 +284,13 @@ class BatchedIMM:
         Returns:
             Indices of the new tracks, shape (N,).
         """
-        x0a = np.asarray(x0, dtype=float)
-        p0a = np.asarray(P0, dtype=float)
-        if x0a.ndim != 2 or x0a.shape[1] != 4 or p0a.shape != (x0a.shape[0], 4, 4):
-            raise ValueError(f"x0 must be (N, 4) and P0 (N, 4, 4), got {x0a.shape} and {p0a.shape}")
-        if not (np.all(np.isfinite(x0a)) and np.all(np.isfinite(p0a))):
-            raise ValueError("x0 and P0 must be finite")
-        n, m = x0a.shape[0], self.n_models
-        if mu0 is None:
-            log_mu0 = np.full((n, m), -math.log(m))
-        else:
-            mu = np.broadcast_to(np.asarray(mu0, dtype=float), (n, m))
-            if np.any(mu < 0.0) or np.any(np.abs(mu.sum(axis=1) - 1.0) > 1e-9):
-                raise ValueError("mu0 must be >= 0 and sum to 1 per track")
-            with np.errstate(divide="ignore"):
-                log_mu0 = np.maximum(np.log(mu), LOG_MU_FLOOR)
+        x0a, p0a = checked_starts(x0, P0)
+        log_mu0 = initial_log_mu(mu0, x0a.shape[0], self.n_models)
         xs = x0a.copy()
         xs[:, 2] = wrap_angles(xs[:, 2])
         ps = 0.5 * (p0a + p0a.transpose(0, 2, 1))
         fold_negative_speed(xs, ps)
-        start = self.n_tracks
-        self.x = np.concatenate([self.x, np.repeat(xs[:, None, :], m, axis=1)])
-        self.P = np.concatenate([self.P, np.repeat(ps[:, None, :, :], m, axis=1)])
-        self.log_mu = np.concatenate([self.log_mu, log_mu0])
-        if group is not None or self.groups is not None:
-            old = self.groups if self.groups is not None else np.zeros(start, dtype=np.intp)
-            new = np.broadcast_to(np.asarray(0 if group is None else group, dtype=np.intp), (n,))
-            self.groups = np.concatenate([old, new])
-        if measurement_variance is not None or self.measurement_variances is not None:
-            old_r = self.measurement_variances if self.measurement_variances is not None else np.full(start, self._r)
-            new_r = np.broadcast_to(
-                np.asarray(self._r if measurement_variance is None else measurement_variance, dtype=float), (n,)
-            )
-            self.measurement_variances = np.concatenate([old_r, new_r])
-        return np.arange(start, start + n)
-
-    def remove_tracks(self, remove: ArrayLike) -> None:
-        """Delete tracks by boolean mask (T,) or integer indices; the others keep their order."""
-        r = np.asarray(remove)
-        if r.dtype == np.bool_:
-            if r.shape != (self.n_tracks,):
-                raise ValueError(f"boolean mask must have shape ({self.n_tracks},), got {r.shape}")
-            keep = ~r
-        else:
-            keep = np.ones(self.n_tracks, dtype=bool)
-            keep[r.astype(np.intp)] = False
-        self.x = self.x[keep]
-        self.P = self.P[keep]
-        self.log_mu = self.log_mu[keep]
-        if self.groups is not None:
-            self.groups = self.groups[keep]
-        if self.measurement_variances is not None:
-            self.measurement_variances = self.measurement_variances[keep]
+        return self._append_rows(xs, ps, log_mu0, group, measurement_variance)
 
     def _r_terms(self, idx: NDArray[np.intp] | None) -> tuple[float | FloatArray, FloatArray]:
         """``R = sigma^2 I`` of the rows ``idx`` (all when None): the variance as a scalar or
@@ -443,22 +499,8 @@ class BatchedIMM:
         out = log_mu - np.logaddexp.reduce(log_mu, axis=1, keepdims=True)
         return np.maximum(out, LOG_MU_FLOOR, out=out)
 
-    def step(self, dt: float | ArrayLike, z: ArrayLike, has_fix: ArrayLike | None = None) -> BoolArray:
-        """One IMM cycle: :meth:`predict` by ``dt`` then :meth:`update` with the fixes.
-
-        Returns:
-            Which tracks had a fix accepted, shape (T,).
-        """
-        self.predict(dt)
-        return self.update(z, has_fix)
-
-    # ------------------------------------------------------------------ outputs
-    @property
-    def mode_probabilities(self) -> FloatArray:
-        """Mode probabilities ``mu_j``, shape (T, M)."""
-        mu = np.exp(self.log_mu)
-        return mu / mu.sum(axis=1, keepdims=True)
-
+    # ------------------------------------------------------------------ outputs (step and
+    # mode_probabilities: TrackRows)
     @property
     def omega_hat(self) -> FloatArray:
         """Turn-rate estimate ``omega_hat = sum_j mu_j omega_j`` (rad/s), shape (T,)."""
