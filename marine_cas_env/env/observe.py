@@ -23,7 +23,7 @@ size and composition.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -128,6 +128,27 @@ def _zero_beyond_env_width(block: FloatArray, counts: Sequence[int], sizes: Sequ
     block[width[:, None] <= np.arange(block.shape[1])[None, :]] = 0.0
 
 
+def _padded_slots(
+    rows: Sequence[Sequence[Any]], fields: Callable[[Any], tuple[Any, Any, float]]
+) -> tuple[int, FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
+    """Each row's items (broadcasts or tracks) as padded slot arrays.
+
+    ``fields(item)`` gives its world-frame position and velocity (2,) and one scalar. Returns
+    the width (the longest row), positions and velocities (F, width, 2), scalars (F, width) and
+    the mask of the slots that hold an item (F, width); padding is zeros.
+    """
+    width = max((len(r) for r in rows), default=0)
+    pos = np.zeros((len(rows), width, 2))
+    vel = np.zeros((len(rows), width, 2))
+    scalar = np.zeros((len(rows), width))
+    ok = np.zeros((len(rows), width), dtype=bool)
+    for i, items in enumerate(rows):
+        for j, item in enumerate(items):
+            pos[i, j], vel[i, j], scalar[i, j] = fields(item)
+            ok[i, j] = True
+    return width, pos, vel, scalar, ok
+
+
 def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
     """The (n_b, obs_dim) float32 observation rows of each env's craft (all envs share one layout).
 
@@ -188,17 +209,10 @@ def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
     own[:, 17] = speed_factor
     # Teammates, from each craft's inbox only.
     inboxes = [list(inbox.values()) for w in worlds for inbox in w.comms.inbox[: w.n]]
-    width = max((len(b) for b in inboxes), default=0)
-    m_pos = np.zeros((f, width, 2))
-    m_vel = np.zeros((f, width, 2))
-    m_gam = np.zeros((f, width))
-    m_ok = np.zeros((f, width), dtype=bool)
-    for i, msgs in enumerate(inboxes):
-        for j, msg in enumerate(msgs):
-            m_pos[i, j] = msg.position
-            m_vel[i, j] = (msg.speed * math.cos(msg.heading), msg.speed * math.sin(msg.heading))
-            m_gam[i, j] = msg.gamma
-            m_ok[i, j] = True
+    width, m_pos, m_vel, m_gam, m_ok = _padded_slots(
+        inboxes,
+        lambda msg: (msg.position, (msg.speed * math.cos(msg.heading), msg.speed * math.sin(msg.heading)), msg.gamma),
+    )
     # Coordination error: the sum over a craft's broadcasts. numpy sums fewer than 8 terms in
     # order, so the padding's trailing zeros leave it unchanged; from 8 on it sums pairwise in
     # blocks that depend on the width, so each env's rows are then summed at its own width.
@@ -216,17 +230,7 @@ def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
     obs[:, layout.teammates] = mates.reshape(f, -1)
     # Tracked obstacles, from each craft's own tracker.
     tracks = [t for env in envs for t in env._tracks]
-    width = max((len(t) for t in tracks), default=0)
-    t_pos = np.zeros((f, width, 2))
-    t_vel = np.zeros((f, width, 2))
-    t_rad = np.zeros((f, width))
-    t_ok = np.zeros((f, width), dtype=bool)
-    for i, craft_tracks in enumerate(tracks):
-        for j, tr in enumerate(craft_tracks):
-            t_pos[i, j] = tr.position
-            t_vel[i, j] = tr.velocity
-            t_rad[i, j] = tr.radius
-            t_ok[i, j] = True
+    width, t_pos, t_vel, t_rad, t_ok = _padded_slots(tracks, lambda tr: (tr.position, tr.velocity, tr.radius))
     slots = obstacle_block(xy, headings, velocities, t_pos, t_vel, t_rad, t_ok, layout.k)
     if not single and width:
         _zero_beyond_env_width(slots, [len(t) for t in tracks], sizes)

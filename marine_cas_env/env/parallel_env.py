@@ -352,32 +352,29 @@ class MarineCASParallelEnv(ParallelEnv):
         return self._end_step(observation_rows([self])[0])
 
     def _begin_step(self, actions: dict[str, Any]) -> tuple[FloatArray, FloatArray]:
-        """First half of :meth:`step`: take the actions; returns the world's (u_ref, r_ref).
-
-        The vector env calls this, steps the worlds of all its envs at once
-        (:func:`~marine_cas_env.core.world_batch.step_worlds`) and then :meth:`_finish_step`.
-        """
-        world = self._world
-        assert world is not None
-        if not self._lean:  # the vector env has checked the whole batch already
-            self._validate_actions(actions)
+        """First part of :meth:`step`: check and take the actions; returns the world's (u_ref, r_ref)."""
+        self._validate_actions(actions)
         for a in self.agents:
             if a in actions:
                 # Saturated to [-1, 1] (np.minimum/maximum: np.clip's values, less call overhead).
                 self._action[self._index[a]] = np.minimum(
                     np.maximum(np.asarray(actions[a], dtype=float).reshape(2), -1.0), 1.0
                 )
-        self._step_start = (list(self.agents), self._gamma.copy(), self._schedule(world.time))
-        return decode_actions(self._action, world.max_speed, world.max_yaw_rate)
+        return self._references()
 
     def _begin_step_rows(self, actions: NDArray[np.floating]) -> tuple[FloatArray, FloatArray]:
-        """Lean mode's :meth:`_begin_step` with the actions as (n, 2) rows (rows of craft that
-        are gone are ignored), checked by the vector env."""
-        world = self._world
-        assert world is not None
+        """The vector env's :meth:`_begin_step`: the actions as (n, 2) rows, checked by the vector
+        env (rows of craft that are gone are ignored). The vector env then steps the worlds of
+        all its envs at once (:func:`~marine_cas_env.core.world_batch.step_worlds`)."""
         live = self._alive
         # Saturated to [-1, 1] (np.minimum/maximum: np.clip's values, less call overhead).
         self._action[live] = np.minimum(np.maximum(np.asarray(actions, dtype=float)[live], -1.0), 1.0)
+        return self._references()
+
+    def _references(self) -> tuple[FloatArray, FloatArray]:
+        """Note the step's start (acting agents, gamma, schedule); the actions decoded to (u_ref, r_ref)."""
+        world = self._world
+        assert world is not None
         self._step_start = (list(self.agents), self._gamma.copy(), self._schedule(world.time))
         return decode_actions(self._action, world.max_speed, world.max_yaw_rate)
 
@@ -468,9 +465,10 @@ class MarineCASParallelEnv(ParallelEnv):
     def _end_step_rows(
         self, obs: NDArray[np.float32]
     ) -> tuple[NDArray[np.bool_], NDArray[np.float32], FloatArray, NDArray[np.bool_], NDArray[np.bool_]]:
-        """Lean mode's :meth:`_end_step` with per-craft rows instead of per-agent dicts.
+        """Last part of :meth:`step` with per-craft rows (the vector env's form of :meth:`_end_step`).
 
-        Returns ``(acting, obs, rewards, terminated, truncated)``, each with one row per craft;
+        Records the step's infos (lean mode: the outcome arrays), retires the craft whose episode
+        ended, and returns ``(acting, obs, rewards, terminated, truncated)``, one row per craft;
         only the ``acting`` rows (the craft that acted this step) are meaningful.
         """
         world = self._world
@@ -478,7 +476,12 @@ class MarineCASParallelEnv(ParallelEnv):
         acting = self._alive.copy()  # the live craft = the agents that acted
         report, terms, total, clearance, collided, terminated, truncated, finished = self._step_state
         trunc = ~terminated & truncated
-        self._outcome(report, terms, clearance, finished)
+        if self._lean:
+            self._step_infos = self._outcome(report, terms, clearance, finished)
+        else:
+            self._step_infos = self._infos(
+                self._step_start[0], report=report, terms=terms, clearance=clearance, finished=finished
+            )
         gone = acting & (terminated | trunc)
         if self.config.collision_ends == "agent":
             world.deactivate(collided)
@@ -488,29 +491,18 @@ class MarineCASParallelEnv(ParallelEnv):
         return acting, obs, total, terminated, trunc
 
     def _end_step(self, obs: NDArray[np.float32]) -> tuple[dict, dict, dict, dict, dict]:
-        """Last part of :meth:`step`, given every craft's observation rows (n, obs_dim)."""
-        world = self._world
-        assert world is not None
+        """Last part of :meth:`step`, given every craft's observation rows (n, obs_dim): the
+        per-agent dicts of :meth:`_end_step_rows`."""
         acting = self._step_start[0]
-        report, terms, total, clearance, collided, terminated, truncated, finished = self._step_state
-        observations = {a: obs[self._index[a]] for a in acting}
-        rewards = {a: float(total[self._index[a]]) for a in acting}
-        terminations = {a: bool(terminated[self._index[a]]) for a in acting}
-        truncations = {a: bool(truncated and not terminated[self._index[a]]) for a in acting}
-        if self._lean:
-            infos = self._outcome(report, terms, clearance, finished)
-        else:
-            infos = self._infos(acting, report=report, terms=terms, clearance=clearance, finished=finished)
-        gone = np.array([terminations[a] or truncations[a] for a in acting])
-        if self.config.collision_ends == "agent":
-            world.deactivate(collided)
-        for a, done in zip(acting, gone, strict=True):
-            if done:
-                self._alive[self._index[a]] = False
-        self.agents = [a for a, done in zip(acting, gone, strict=True) if not done]
+        _, obs, total, terminated, trunc = self._end_step_rows(obs)
+        index = self._index
+        observations = {a: obs[index[a]] for a in acting}
+        rewards = {a: float(total[index[a]]) for a in acting}
+        terminations = {a: bool(terminated[index[a]]) for a in acting}
+        truncations = {a: bool(trunc[index[a]]) for a in acting}
         if self.render_mode == "human":
             self.render()
-        return observations, rewards, terminations, truncations, infos
+        return observations, rewards, terminations, truncations, self._step_infos
 
     def _schedule(self, time: float) -> FloatArray:
         """The coordinated schedule ``gamma_s(t) = gamma_s(0) + v_L t`` of every craft (m).

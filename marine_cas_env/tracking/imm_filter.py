@@ -36,6 +36,7 @@ outlier (e.g. 40 sigma) lies outside every model's gate.
 
 from __future__ import annotations
 
+import abc
 import math
 from dataclasses import dataclass
 
@@ -119,7 +120,7 @@ def initial_log_mu(mu0: ArrayLike | None, n: int, m: int) -> FloatArray:
         return np.maximum(np.log(mu), LOG_MU_FLOOR)
 
 
-class TrackRows:
+class TrackRows(abc.ABC):
     """Row bookkeeping of the IMM filters (:class:`BatchedIMM`, ``BatchedIMMCT``): tracks are
     rows of ``x``, ``P`` and ``log_mu``, with optional per-row ``groups`` labels and fix
     variances ``measurement_variances``, appended and deleted together."""
@@ -158,11 +159,13 @@ class TrackRows:
             self.measurement_variances = np.concatenate([old_r, new_r])
         return np.arange(start, start + n)
 
-    def predict(self, dt: float | ArrayLike) -> None:  # pragma: no cover - every filter defines it
-        raise NotImplementedError
+    @abc.abstractmethod
+    def predict(self, dt: float | ArrayLike) -> None:
+        """Mixing and the model-matched predictions by ``dt`` (s), defined by each filter."""
 
-    def update(self, z: ArrayLike, has_fix: ArrayLike | None = None) -> BoolArray:  # pragma: no cover
-        raise NotImplementedError
+    @abc.abstractmethod
+    def update(self, z: ArrayLike, has_fix: ArrayLike | None = None) -> BoolArray:
+        """Gating and the model-matched updates with the fixes ``z``; returns accepted (T,)."""
 
     def step(self, dt: float | ArrayLike, z: ArrayLike, has_fix: ArrayLike | None = None) -> BoolArray:
         """One IMM cycle: :meth:`predict` by ``dt`` then :meth:`update` with the fixes.
