@@ -178,10 +178,15 @@ class ActorSpec:
         return shapes
 
 
-def _activation(name: str) -> Any:
+def activation_class(name: str) -> Any:
+    """The torch module class of an activation name of :data:`ACTIVATIONS`.
+
+    Raises:
+        ValueError: an unknown name (the message lists the valid ones).
+    """
     from torch import nn
 
-    return {
+    classes = {
         "tanh": nn.Tanh,
         "relu": nn.ReLU,
         "elu": nn.ELU,
@@ -189,7 +194,28 @@ def _activation(name: str) -> Any:
         "gelu": nn.GELU,
         "silu": nn.SiLU,
         "sigmoid": nn.Sigmoid,
-    }[name]()
+    }
+    if name not in classes:
+        raise ValueError(f"unknown activation {name!r}; expected one of {list(ACTIVATIONS)}")
+    return classes[name]
+
+
+def _activation(name: str) -> Any:
+    return activation_class(name)()
+
+
+def sb3_ppo_kwargs(ppo: Mapping[str, Any]) -> dict[str, Any]:
+    """A config's ``ppo`` section as SB3 ``PPO(...)`` keywords.
+
+    ``policy_kwargs.activation_fn`` may be given in YAML as an activation name of
+    :data:`ACTIVATIONS` (``relu``, ``tanh``, ...); it becomes the torch class SB3 expects.
+    """
+    out = dict(ppo)
+    kwargs = dict(out.get("policy_kwargs") or {})
+    if isinstance(kwargs.get("activation_fn"), str):
+        kwargs["activation_fn"] = activation_class(kwargs["activation_fn"])
+    out["policy_kwargs"] = kwargs
+    return out
 
 
 def _make_actor_class() -> type:

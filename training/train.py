@@ -63,6 +63,8 @@ import numpy as np
 import yaml
 
 from marine_cas_env.scenarios.suites import check_training_seeds
+from training.imitation import ImitationConfig
+from training.policy_format import sb3_ppo_kwargs
 from training.vec_env import (
     AgentVecMonitor,
     CurriculumStage,
@@ -133,6 +135,8 @@ class TrainConfig:
     eval_seeds: tuple[int, ...] = ()
     eval_env: dict[str, Any] = field(default_factory=dict)
     init_from: WarmStart | None = None
+    imitation: ImitationConfig | None = None
+    critic_warmup_agent_steps: int = 0
     raw: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
@@ -158,6 +162,8 @@ class TrainConfig:
             "checkpoint",
             "evaluation",
             "init_from",
+            "imitation",
+            "critic_warmup_agent_steps",
         }
         unknown = sorted(set(raw) - known)
         if unknown:
@@ -208,6 +214,8 @@ class TrainConfig:
             eval_seeds=eval_seeds,
             eval_env=dict(ev.get("env") or {}),
             init_from=None if raw.get("init_from") is None else WarmStart.from_raw(raw["init_from"]),
+            imitation=None if raw.get("imitation") is None else ImitationConfig.from_raw(raw["imitation"]),
+            critic_warmup_agent_steps=int(raw.get("critic_warmup_agent_steps", 0)),
             raw=dict(raw),
         )
         cfg.check()
@@ -228,9 +236,32 @@ class TrainConfig:
         Raises:
             ValueError: a bad value, or seeds that meet the evaluation block or the training range.
         """
-        for name in ("budget_agent_steps", "n_envs", "n_processes", "max_agents", "torch_threads"):
+        for name in ("n_envs", "n_processes", "max_agents", "torch_threads"):
             if getattr(self, name) < 1:
                 raise ValueError(f"training config {name} must be >= 1, got {getattr(self, name)}")
+        if self.budget_agent_steps < (0 if self.imitation is not None else 1):
+            raise ValueError(
+                f"training config budget_agent_steps must be >= 1 (>= 0 with an imitation stage), "
+                f"got {self.budget_agent_steps}"
+            )
+        activation = (self.ppo.get("policy_kwargs") or {}).get("activation_fn")
+        if activation is not None:
+            from training.policy_format import ACTIVATIONS
+
+            if activation not in ACTIVATIONS:
+                raise ValueError(
+                    f"ppo.policy_kwargs.activation_fn {activation!r} is unknown; expected one of {list(ACTIVATIONS)}"
+                )
+        if not 0 <= self.critic_warmup_agent_steps < max(self.budget_agent_steps, 1):
+            raise ValueError(
+                f"critic_warmup_agent_steps must lie in [0, budget_agent_steps), got {self.critic_warmup_agent_steps}"
+            )
+        if self.critic_warmup_agent_steps and self.init_from is None and self.imitation is None:
+            raise ValueError("critic_warmup_agent_steps needs a starting actor (init_from or an imitation stage)")
+        if self.imitation is not None and self.init_from is not None:
+            raise ValueError(
+                "a config has either init_from or an imitation stage (which starts PPO itself), not both"
+            )
         if self.checkpoint_every < 1 or self.checkpoint_keep < 1:
             raise ValueError("checkpoint.every_agent_steps and checkpoint.keep must be >= 1")
         if self.eval_every < 0:
@@ -291,12 +322,22 @@ def _write_safe_format(model: Any, folder: Path, normalizer_file: str | None) ->
         model.policy,
         folder,
         normalizer_file,
-        extra={"source": "model.zip", "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__},
+        extra={
+            "source": "model.zip",
+            "stable_baselines3": stable_baselines3.__version__,
+            "torch": torch.__version__,
+        },
     )
 
 
-def save_checkpoint(target: Path, model: Any, venv: Any, state: Mapping[str, Any]) -> Path:
+def save_checkpoint(
+    target: Path, model: Any, venv: Any, state: Mapping[str, Any], normalizer: Any = None
+) -> Path:
     """Write ``model.zip``, ``vecnormalize.pkl``, the safe format and ``state.json`` into ``target`` atomically.
+
+    The observation normaliser comes from ``venv`` (a :class:`MaskedVecNormalize`) or, when
+    ``venv`` is None, from ``normalizer`` (an :class:`~training.ppo_policy.ObservationNormalizer`,
+    e.g. the frozen one of the imitation stage; no ``vecnormalize.pkl`` is then written).
 
     The safe format (``policy.json``, ``policy_weights.pt``, ``normalizer.json``;
     ``docs/checkpoints.md``) is what ``ppo:DIR`` loads without unpickling; ``model.zip`` and
@@ -319,6 +360,11 @@ def save_checkpoint(target: Path, model: Any, venv: Any, state: Mapping[str, Any
             if normalizer is not None:
                 normalizer.to_json(tmp / NORMALIZER_JSON)  # what inference loads: no unpickling
                 normalizer_file = NORMALIZER_JSON
+        elif normalizer is not None:
+            from training.ppo_policy import NORMALIZER_JSON
+
+            normalizer.to_json(tmp / NORMALIZER_JSON)
+            normalizer_file = NORMALIZER_JSON
         _write_safe_format(model, tmp, normalizer_file)
         _write_json(tmp / STATE_FILE, dict(state))
         if target.exists():
@@ -362,6 +408,20 @@ def agent_step_logger(folder: Path, agent_steps: Any) -> Any:
     return AgentStepLogger(str(folder), [make_output_format(f, str(folder)) for f in ("tensorboard", "csv")])
 
 
+def freeze_actor(model: Any, frozen: bool) -> None:
+    """Hold (or release) the actor's weights and ``log_std`` during PPO updates.
+
+    ``critic_warmup_agent_steps``: a run that starts from a trained actor (``init_from`` or the
+    imitation stage) but a fresh critic first learns the critic alone. Until the critic has
+    learnt the actor's values, its advantages are noise, and PPO steps on them would undo what
+    the actor knows. Frozen parameters get no gradient, so Adam leaves them unchanged; the
+    rollouts still sample from the (fixed) Gaussian, and the value loss trains the critic.
+    """
+    policy = model.policy
+    for param in [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters(), policy.log_std]:
+        param.requires_grad_(not frozen)
+
+
 def make_training_callback(
     cfg: TrainConfig,
     out_dir: Path,
@@ -394,6 +454,7 @@ def make_training_callback(
 
         def _on_rollout_start(self) -> None:
             venv = unwrap_multi_agent(self.training_env)
+            freeze_actor(self.model, venv.agent_steps < cfg.critic_warmup_agent_steps)
             progress = min(1.0, venv.agent_steps / cfg.budget_agent_steps)
             venv.set_progress(progress)
             self.logger.record("train/curriculum_progress", progress)
@@ -577,6 +638,14 @@ def train(
         state = json.loads((latest / STATE_FILE).read_text())
     segment = int(state["segment"]) + 1
     start_agent_steps = int(state["agent_steps"])
+    init_from = cfg.init_from
+    if cfg.imitation is not None and latest is None:
+        from training.imitation import run_imitation
+
+        started = run_imitation(cfg, out, progress, evaluate=evaluate_held_out, save=save_checkpoint)
+        if cfg.budget_agent_steps == 0:
+            return _finish_without_ppo(cfg, out, started)
+        init_from = WarmStart(checkpoint=str(started))
     if start_agent_steps >= cfg.budget_agent_steps:
         summary = (
             json.loads((out / "train_summary.json").read_text())
@@ -601,11 +670,15 @@ def train(
                 device="cpu",
                 verbose=0,
                 tensorboard_log=str(out / "tb"),
-                **cfg.ppo,
+                **sb3_ppo_kwargs(cfg.ppo),
             )
-            if cfg.init_from is not None:
-                warm_record = apply_warm_start(cfg.init_from, model, venv)
-        model.set_logger(agent_step_logger(out / "tb" / f"{cfg.name}_{segment}", lambda: unwrap_multi_agent(venv).agent_steps))
+            if init_from is not None:
+                warm_record = apply_warm_start(init_from, model, venv)
+        model.set_logger(
+            agent_step_logger(
+                out / "tb" / f"{cfg.name}_{segment}", lambda: unwrap_multi_agent(venv).agent_steps
+            )
+        )
         t0 = time.time()
         callback = make_training_callback(
             cfg, out, segment, t0 - float(state.get("wall_time_s", 0.0)), start_agent_steps, progress=progress
@@ -656,6 +729,33 @@ def train(
         plot_training_curve(out, out / "training_curve.png", title=cfg.name)
     except (ValueError, OSError) as exc:  # a run too short to plot still trains
         summary["plot_error"] = str(exc)
+    return summary
+
+
+def _finish_without_ppo(cfg: TrainConfig, out: Path, started: Path) -> dict[str, Any]:
+    """``budget_agent_steps: 0``: the imitation stage's student is the run's ``final``."""
+    final = out / "final"
+    tmp = out / ".final.copy.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    shutil.copytree(started, tmp)
+    if final.exists():
+        shutil.rmtree(final)
+    os.replace(tmp, final)
+    if cfg.eval_seeds:
+        from training.ppo_policy import load_model
+
+        final_model, normalizer = load_model(final)
+        result = evaluate_held_out(final_model, normalizer, cfg)
+        result.update(agent_steps=0, final=True)
+        with open(out / "eval.jsonl", "a") as fh:
+            fh.write(json.dumps(result, sort_keys=True) + "\n")
+    summary = {
+        "name": cfg.name,
+        "agent_steps": 0,
+        "imitation": str(started),
+        "note": "imitation only (budget_agent_steps: 0)",
+    }
+    _write_json(out / "train_summary.json", summary)
     return summary
 
 
