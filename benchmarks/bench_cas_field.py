@@ -11,10 +11,12 @@ between a start and a goal 60 m apart. Rows:
 * one streamline from the start to the goal (RK2, 0.5 m step, resampled);
 * 100 streamlines integrated as one batch;
 * :func:`plan_local_path`: goal search on the path, field build and streamline;
-* polygon operations, hand-written (``cas/polygon_ops.py``) against shapely 2 (GEOS) doing the
-  same job in the same run, with their ratio: inflating a concave polygon, sweeping a disk
-  along a predicted track, the union boundary of overlapping obstacles, a convex hull. Shapely
-  is called as the hot path would call it (from vertex arrays to vertex arrays).
+* polygon operations as the CAS runs them (``cas/polygon_ops.py``: the offsets as a GEOS union
+  of pieces with circumscribed chords, the convex hull by GEOS, the union boundary of
+  overlapping obstacles hand-written) against the plain shapely 2 call for the same job in the
+  same run, with their ratio: inflating a concave polygon, sweeping a disk along a predicted
+  track, the union boundary of overlapping obstacles, a convex hull. Shapely is called as the
+  hot path would call it (from vertex arrays to vertex arrays).
 
 Each figure is the median over ``--repeats`` timings of ``--number`` calls. BLAS runs on one
 thread (``OPENBLAS_NUM_THREADS=1`` etc., set before numpy loads unless already set): the CAS
@@ -116,7 +118,7 @@ def main() -> None:
     for label, sec in rows:
         print(f"| {label} | {sec * 1e3:.3f} ms |")
     print()
-    print("| polygon operation | hand-written | shapely 2 | shapely / hand-written |")
+    print("| polygon operation | marine_cas_env | plain shapely 2 call | shapely / marine_cas_env |")
     print("|---|---:|---:|---:|")
     for label, ours, theirs in polygon_rows(obstacles, r, n):
         print(f"| {label} | {ours * 1e3:.3f} ms | {theirs * 1e3:.3f} ms | {theirs / ours:.3f} |")
@@ -125,9 +127,9 @@ def main() -> None:
 def polygon_rows(obstacles: list[np.ndarray], r: int, n: int) -> list[tuple[str, float, float]]:
     """(operation, hand-written seconds, shapely seconds): each pair does the same job.
 
-    The round joins use the same angular step (pi / 8, ``quad_segs=4``). The hand-written
+    The round joins use the same angular step (pi / 8, ``quad_segs=4``). The package's
     offsets put their chords tangent to the circles, so they contain every point within the
-    margin; GEOS puts its vertices on the circle, so its chords cut up to
+    margin; GEOS's buffer puts its vertices on the circle, so its chords cut up to
     ``margin (1 - cos(pi / 16))`` (2 % of the margin) inside it (docs/architecture.md §4).
     """
     import shapely

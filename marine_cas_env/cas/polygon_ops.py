@@ -1,21 +1,23 @@
 """Polygon operations for the field (docs/design.md §4.4): cleaning, edges, segment crossings,
 the union boundary of overlapping obstacles, rays, and obstacle preparation (polygons inflated
 by a margin, the disk swept along a vessel's predicted track) as simple polygons.
+
+The offsets and the convex hull run on shapely 2 (GEOS); the union boundary of overlapping
+obstacles stays hand-written because it also returns which obstacle each boundary piece comes
+from, which the panel method needs (docs/architecture.md §4).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from marine_cas_env.core.geometry import (
-    point_segment_distance,
     points_in_polygon,
     polygon_area,
-    polygon_distance,
 )
 
 FloatArray = NDArray[np.float64]
@@ -178,159 +180,81 @@ def segments_cross(p: FloatArray, q: FloatArray, ea: FloatArray, eb: FloatArray)
     return hit.any(axis=1)
 
 
-def _offset_raw(loop: FloatArray, margin: float, arc_step: float) -> FloatArray:
-    """Raw outward offset curve of a closed loop traversed with the outside on its right.
+def _offset_pieces(loop: FloatArray, margin: float, arc_step: float) -> NDArray[np.object_]:
+    """The pieces whose union, with the core, is the outward offset region of a closed loop.
 
-    Edges are shifted by ``margin`` along their right normals; convex corners (left turns,
-    and U-turns) get circumscribed arcs (chords tangent to the radius-``margin`` circle, so the
-    result contains the true offset); concave corners get the mitre point when it lies on both
-    shifted edges, otherwise a detour through the vertex that the clean-up removes.
+    The loop is traversed with the outside on its right. Every edge contributes the rectangle
+    between it and its copy shifted by ``margin`` along its right normal; every convex corner
+    (a left turn, or a U-turn) of turn angle ``tau`` contributes the fan from the vertex over
+    ``k = ceil(tau / arc_step)`` chords tangent to the radius-``margin`` circle (vertices at
+    radius ``margin / cos(tau / 2k)``, so the fan contains the circular sector). Concave corners
+    need nothing: the two rectangles overlap there and their union ends at the mitre point.
+    Returns shapely polygons (GEOS geometries).
     """
-    e = np.roll(loop, -1, axis=0) - loop
-    lengths = np.hypot(e[:, 0], e[:, 1])
-    t = e / lengths[:, None]
+    import shapely
+
+    nxt = next_vertices(loop)
+    t, _, _ = unit_and_left(loop, nxt)
     n_out = np.column_stack([t[:, 1], -t[:, 0]])
-    pts: list[FloatArray] = []
-    for i in range(len(loop)):
-        tp, tn = t[i - 1], t[i]
-        npv, nn = n_out[i - 1], n_out[i]
-        v = loop[i]
-        cross = tp[0] * tn[1] - tp[1] * tn[0]
-        dot = tp[0] * tn[0] + tp[1] * tn[1]
-        tau = math.atan2(cross, dot)
-        if dot < 0.0 and abs(cross) <= 1e-12:
-            tau = math.pi
-        if tau > 1e-9:
-            k = max(1, int(math.ceil(tau / arc_step - 1e-9)))
-            delta = tau / k
-            theta0 = math.atan2(npv[1], npv[0])
-            ang = theta0 + (np.arange(k) + 0.5) * delta
-            r = margin / math.cos(0.5 * delta)
-            pts.append((v + margin * npv)[None])
-            pts.append(v + r * np.column_stack([np.cos(ang), np.sin(ang)]))
-            pts.append((v + margin * nn)[None])
-        elif tau < -1e-9:
-            reach = margin * math.tan(min(-0.5 * tau, 0.5 * math.pi - 1e-9))
-            if reach <= 0.5 * min(lengths[i - 1], lengths[i]):
-                pts.append((v + margin * (npv + nn) / (1.0 + float(npv @ nn)))[None])
-            else:
-                pts.append(np.vstack([v + margin * npv, v, v + margin * nn]))
-        else:
-            pts.append((v + margin * nn)[None])
-    return np.vstack(pts)
+    rectangles = shapely.polygons(np.stack([loop, nxt, nxt + margin * n_out, loop + margin * n_out], axis=1))
+    t_prev = np.concatenate([t[-1:], t[:-1]])
+    n_prev = np.concatenate([n_out[-1:], n_out[:-1]])
+    cross = t_prev[:, 0] * t[:, 1] - t_prev[:, 1] * t[:, 0]
+    dot = np.einsum("ij,ij->i", t_prev, t)
+    tau = np.where((dot < 0.0) & (np.abs(cross) <= 1e-12), math.pi, np.arctan2(cross, dot))
+    convex = np.flatnonzero(tau > 1e-9)
+    if len(convex) == 0:
+        return rectangles
+    k = np.maximum(1, np.ceil(tau[convex] / arc_step - 1e-9).astype(int))
+    delta = tau[convex] / k
+    # Fans of fewer chords repeat their last arc vertex, so all have the same length.
+    j = np.minimum(np.arange(int(k.max()))[None, :], (k - 1)[:, None])
+    ang = np.arctan2(n_prev[convex, 1], n_prev[convex, 0])[:, None] + (j + 0.5) * delta[:, None]
+    radius = margin / np.cos(0.5 * delta)
+    v = loop[convex]
+    arc = v[:, None, :] + radius[:, None, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+    fans = np.concatenate(
+        [v[:, None], (v + margin * n_prev[convex])[:, None], arc, (v + margin * n_out[convex])[:, None]], axis=1
+    )
+    return np.concatenate([rectangles, shapely.polygons(fans)])
 
 
-def _clean_offset(
-    curve: FloatArray, core_distance: Callable[[FloatArray], FloatArray], margin: float
-) -> FloatArray:
-    """Outer boundary of ``{x : core_distance(x) <= margin}`` from a raw offset curve.
+def _offset_region(loop: FloatArray, margin: float, arc_step: float, core: FloatArray | None) -> FloatArray:
+    """Outer boundary of the union of ``core`` (a polygon, or None) and :func:`_offset_pieces`.
 
-    The curve's edges are cut at its self-crossings; pieces whose outer side (right) is closer
-    than ``margin`` to the core are inside the region and dropped; the rest are chained into
-    loops and the largest one is returned counter-clockwise (enclosed holes are filled: this
-    only ever adds area).
+    Holes are filled (this only ever adds area), and of several parts (which a union of
+    connected pieces never gives) the largest is kept. The union is GEOS's (shapely 2), which
+    keeps the input vertices as they are and adds the crossings of the pieces. The result is
+    counter-clockwise and starts at the vertex nearest the first convex-corner tangent point
+    (the start the hand-written offset of earlier versions had).
     """
-    curve = clean_polygon(curve)
-    a = curve
-    b = np.roll(curve, -1, axis=0)
-    n_e = len(a)
-    s, _, hit = segment_intersections(a, b, a, b)
-    idx = np.arange(n_e)
-    adjacent = (np.abs(idx[:, None] - idx[None, :]) <= 1) | (np.abs(idx[:, None] - idx[None, :]) == n_e - 1)
-    hit &= ~adjacent
-    scale = float(np.ptp(curve, axis=0).max()) + margin + 1.0
-    delta = 1e-7 * scale
-    pa_list, pb_list = [], []
-    for i in range(n_e):
-        cuts = np.sort(s[i, hit[i]])
-        knots = np.concatenate([[0.0], cuts, [1.0]])
-        knots = knots[np.concatenate([[True], np.diff(knots) > 1e-12])]
-        knots[-1] = 1.0
-        pts = a[i] + knots[:, None] * (b[i] - a[i])
-        pts[-1] = b[i]
-        pa_list.append(pts[:-1])
-        pb_list.append(pts[1:])
-    pa = np.concatenate(pa_list)
-    pb = np.concatenate(pb_list)
-    d = pb - pa
-    seg_len = np.hypot(d[:, 0], d[:, 1])
-    ok = seg_len > 1e-12 * scale
-    pa, pb, d, seg_len = pa[ok], pb[ok], d[ok], seg_len[ok]
-    right = np.column_stack([d[:, 1], -d[:, 0]]) / seg_len[:, None]
-    probe = 0.5 * (pa + pb) + delta * right
-    keep = core_distance(probe) > margin + 0.5 * delta
-    if not hit.any() and keep.all():
-        return _ccw(curve)
-    pa, pb = pa[keep], pb[keep]
-    if len(pa) < 3:
-        return convex_hull_points(curve)
-    tol = 1e-6 * scale
-    # Prune dead ends (spurs left by near-tangent contacts): pieces without successor or
-    # predecessor cannot be on a closed boundary.
-    links = (
-        np.hypot(pa[None, :, 0] - pb[:, None, 0], pa[None, :, 1] - pb[:, None, 1]) < tol
-    )  # end k -> start j
-    np.fill_diagonal(links, False)
-    alive = np.ones(len(pa), dtype=bool)
-    while True:
-        ok = alive & (links[:, alive].any(axis=1)) & (links[alive, :].any(axis=0))
-        if np.array_equal(ok, alive):
-            break
-        alive = ok
-    pa, pb = pa[alive], pb[alive]
-    if len(pa) < 3:
-        return convex_hull_points(curve)
-    used = np.zeros(len(pa), dtype=bool)
-    loops: list[tuple[FloatArray, bool]] = []
-    for first in range(len(pa)):
-        if used[first]:
-            continue
-        used[first] = True
-        chain = [pa[first]]
-        cur = first
-        for _ in range(len(pa)):
-            gap = np.hypot(*(pa - pb[cur]).T)
-            cand = np.flatnonzero((gap < tol) & ~used)
-            if len(cand) == 0:
-                break
-            if len(cand) > 1:
-                din = pb[cur] - pa[cur]
-                dout = pb[cand] - pa[cand]
-                turn = np.arctan2(din[0] * dout[:, 1] - din[1] * dout[:, 0], dout @ din)
-                cand = cand[np.argsort(turn)]
-            cur = int(cand[0])
-            used[cur] = True
-            chain.append(pa[cur])
-        if len(chain) >= 3:
-            closes = bool(np.hypot(*(pb[cur] - chain[0])) < tol)
-            loops.append((np.array(chain), closes))
-    closed = [lp for lp, ok in loops if ok]
-    if not closed:
-        return convex_hull_points(curve)  # degenerate arrangement: fall back to a safe superset
-    best = max(closed, key=lambda lp: abs(polygon_area(lp)))
-    return _ccw(clean_polygon(best))
+    import shapely
+
+    pieces = _offset_pieces(loop, margin, arc_step)
+    if core is not None:
+        pieces = np.concatenate([[shapely.Polygon(core)], pieces])
+    region = shapely.union_all(pieces)
+    if region.geom_type == "MultiPolygon":
+        region = max(region.geoms, key=lambda g: g.area)
+    ring = _ccw(clean_polygon(shapely.get_coordinates(region.exterior)[:-1]))
+    t, _, _ = unit_and_left(loop[-1:], loop[:1])
+    anchor = loop[0] + margin * np.array([t[0, 1], -t[0, 0]])
+    start = int(np.argmin(np.hypot(ring[:, 0] - anchor[0], ring[:, 1] - anchor[1])))
+    return np.concatenate([ring[start:], ring[:start]])
 
 
 def convex_hull_points(points: FloatArray) -> FloatArray:
-    """Counter-clockwise convex hull (Andrew's monotone chain) of points (P, 2)."""
-    pts = np.unique(points, axis=0)
+    """Counter-clockwise convex hull (V, 2) of points (P, 2), without a repeated closing point
+    (GEOS's hull, shapely 2); fewer than 3 distinct points are returned as they are."""
+    import shapely
+
+    pts = np.unique(np.asarray(points, dtype=float), axis=0)
     if len(pts) < 3:
         return pts
-
-    def half(seq: FloatArray) -> list[FloatArray]:
-        out: list[FloatArray] = []
-        for p in seq:
-            while len(out) >= 2:
-                o, a = out[-2], out[-1]
-                if (a[0] - o[0]) * (p[1] - o[1]) - (a[1] - o[1]) * (p[0] - o[0]) > 0.0:
-                    break
-                out.pop()
-            out.append(p)
-        return out
-
-    lower = half(pts)
-    upper = half(pts[::-1])
-    return np.array(lower[:-1] + upper[:-1])
+    hull = shapely.convex_hull(shapely.multipoints(pts))
+    if hull.geom_type != "Polygon":  # collinear points: the two extremes
+        return shapely.get_coordinates(hull)
+    return _ccw(shapely.get_coordinates(hull.exterior)[:-1])
 
 
 def _ccw(poly: FloatArray) -> FloatArray:
@@ -344,9 +268,10 @@ def inflate_polygon(vertices: ArrayLike, margin: float, arc_step: float = math.p
     ``margin`` of the input: edges shifted outward by ``margin``; convex corners rounded by
     arcs of radius ``margin`` sampled every ``arc_step`` rad as chords tangent to the circle
     (so at most ``margin / cos(arc_step / 2)`` out); concave corners joined by mitres (the
-    shifted edges' intersection). Where the margin exceeds a feature (a cavity narrower than
-    ``2 margin``, a concave corner between short edges), the self-crossings of the offset curve
-    are cut and the parts inside the region removed; a cavity whose mouth closes is filled.
+    shifted edges' intersection). The region is the union of the polygon, one rectangle per
+    edge and one fan per convex corner (:func:`_offset_pieces`), computed by GEOS (shapely 2),
+    so a margin that exceeds a feature (a cavity narrower than ``2 margin``, a concave corner
+    between short edges) needs no special case; a cavity whose mouth closes is filled.
     ``margin = 0`` returns the polygon (counter-clockwise). Typical margin: ``R_vh`` + a safety
     margin for static obstacles.
     """
@@ -359,12 +284,7 @@ def inflate_polygon(vertices: ArrayLike, margin: float, arc_step: float = math.p
     poly = _ccw(poly)
     if margin == 0.0:
         return poly.copy()
-    raw = _offset_raw(poly, margin, arc_step)
-
-    def core(x: FloatArray) -> FloatArray:
-        return np.maximum(polygon_distance(x, poly), 0.0)
-
-    return _clean_offset(raw, core, margin)
+    return _offset_region(poly, margin, arc_step, poly)
 
 
 def swept_disk_polygon(points: ArrayLike, radius: float, arc_step: float = math.pi / 8.0) -> FloatArray:
@@ -372,9 +292,11 @@ def swept_disk_polygon(points: ArrayLike, radius: float, arc_step: float = math.
 
     The static virtual obstacle of docs/design.md §4.4: pass the obstacle's predicted positions over
     ``[t_i, t_f]`` and ``radius = eps``. The polyline is traversed forth and back and offset
-    like :func:`inflate_polygon`: a "stadium" for a straight track, semicircular caps at the
-    ends, arcs on the outside and mitres on the inside of bends; on a tight turn (turn radius
-    below ``radius``) or a track crossing itself the inner offset folds and is cut away.
+    like :func:`inflate_polygon` (the union of a rectangle on each side of every segment and
+    the fans of the convex corners): a "stadium" for a straight track, semicircular caps at the
+    ends, arcs on the outside and mitres on the inside of bends; a tight turn (turn radius
+    below ``radius``) or a track crossing itself needs no special case, and enclosed holes are
+    filled.
     Returns counter-clockwise vertices that contain the swept region (chords are tangent to
     the circles). One point gives a circumscribed circle polygon.
     """
@@ -394,11 +316,4 @@ def swept_disk_polygon(points: ArrayLike, radius: float, arc_step: float = math.
         r = radius / math.cos(math.pi / k)
         return pts[0] + r * np.column_stack([np.cos(ang), np.sin(ang)])
     loop = np.vstack([pts, pts[-2:0:-1]])
-    raw = _offset_raw(loop, radius, arc_step)
-    seg_a = pts[:-1]
-    seg_b = pts[1:]
-
-    def core(x: FloatArray) -> FloatArray:
-        return point_segment_distance(x[:, None, :], seg_a[None], seg_b[None]).min(axis=1)
-
-    return _clean_offset(raw, core, radius)
+    return _offset_region(loop, radius, arc_step, None)
