@@ -214,7 +214,7 @@ def test_budget_zero_needs_an_imitation_stage_and_init_from_excludes_it() -> Non
 
 def test_shipped_dagger_config_parses() -> None:
     cfg = TrainConfig.from_yaml(REPO / "training" / "configs" / "ppo_dagger.yaml")
-    assert cfg.imitation is not None and cfg.imitation.expert == "sbmpc"
+    assert cfg.imitation is not None and cfg.imitation.expert == "velocity_obstacle"
     assert json.dumps(cfg.raw)  # plain YAML values only
 
 
@@ -230,6 +230,8 @@ def test_critic_warmup_keeps_the_students_actor(tmp_path: Path) -> None:
     student = torch.load(str(tmp_path / "run" / "imitation" / "final" / "policy_weights.pt"), weights_only=True)
     after = torch.load(str(tmp_path / "run" / "final" / "policy_weights.pt"), weights_only=True)
     assert all(torch.equal(student[k], after[k]) for k in student)
+    stats = [json.loads((tmp_path / "run" / d / "normalizer.json").read_text()) for d in ("imitation/final", "final")]
+    assert stats[0]["mean"] == stats[1]["mean"] and stats[0]["var"] == stats[1]["var"]  # held too
     from training.warm_start import read_policy_tensors
 
     before_vf = read_policy_tensors(tmp_path / "run" / "imitation" / "final" / "model.zip")

@@ -452,6 +452,21 @@ def test_swept_disk_polygon(track: np.ndarray, radius: float) -> None:
     _coverage(out, dist, points_in_polygon(pts, out), radius, math.pi / 8)
 
 
+def test_swept_disk_of_random_tracks_contains_the_swept_region() -> None:
+    """Random walks that bend hard and cross themselves: the (GEOS) union is one simple
+    polygon that holds every point within the radius of the track."""
+    rng = np.random.default_rng(11)
+    for _ in range(12):
+        heading = np.cumsum(rng.normal(0.0, 0.6, int(rng.integers(3, 40))))
+        track = np.cumsum(np.column_stack([np.cos(heading), np.sin(heading)]) * rng.uniform(0.5, 3.0), axis=0)
+        radius = float(rng.uniform(0.5, 6.0))
+        out = swept_disk_polygon(track, radius)
+        assert not segments_self_intersect(out) and polygon_area(out) > 0.0
+        pts = rng.uniform(track.min(axis=0) - radius - 1.0, track.max(axis=0) + radius + 1.0, (5000, 2))
+        dist = point_segment_distance(pts[:, None, :], track[:-1][None], track[1:][None]).min(axis=1)
+        assert points_in_polygon(pts, out)[dist <= radius * (1 - 1e-9)].all()
+
+
 def test_swept_disk_of_one_point_is_a_circle() -> None:
     out = swept_disk_polygon(np.array([[3.0, 4.0]]), 5.0)
     r = np.hypot(*(out - [3.0, 4.0]).T)

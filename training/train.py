@@ -415,7 +415,9 @@ def freeze_actor(model: Any, frozen: bool) -> None:
     imitation stage) but a fresh critic first learns the critic alone. Until the critic has
     learnt the actor's values, its advantages are noise, and PPO steps on them would undo what
     the actor knows. Frozen parameters get no gradient, so Adam leaves them unchanged; the
-    rollouts still sample from the (fixed) Gaussian, and the value loss trains the critic.
+    rollouts still sample from the (fixed) Gaussian, and the value loss trains the critic. The
+    training callback also holds the observation statistics meanwhile
+    (``MaskedVecNormalize.freeze_obs_stats``), so the held actor sees the inputs it learnt on.
     """
     policy = model.policy
     for param in [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters(), policy.log_std]:
@@ -454,7 +456,11 @@ def make_training_callback(
 
         def _on_rollout_start(self) -> None:
             venv = unwrap_multi_agent(self.training_env)
-            freeze_actor(self.model, venv.agent_steps < cfg.critic_warmup_agent_steps)
+            warming_up = venv.agent_steps < cfg.critic_warmup_agent_steps
+            freeze_actor(self.model, warming_up)
+            normalizer = self.model.get_vec_normalize_env()
+            if isinstance(normalizer, MaskedVecNormalize):
+                normalizer.freeze_obs_stats = warming_up
             progress = min(1.0, venv.agent_steps / cfg.budget_agent_steps)
             venv.set_progress(progress)
             self.logger.record("train/curriculum_progress", progress)
@@ -674,6 +680,10 @@ def train(
             )
             if init_from is not None:
                 warm_record = apply_warm_start(init_from, model, venv)
+        if start_agent_steps < cfg.critic_warmup_agent_steps:
+            freeze_actor(model, True)  # from the first reset on (the callback keeps it up to date)
+            if isinstance(venv, MaskedVecNormalize):
+                venv.freeze_obs_stats = True
         model.set_logger(
             agent_step_logger(
                 out / "tb" / f"{cfg.name}_{segment}", lambda: unwrap_multi_agent(venv).agent_steps
@@ -856,7 +866,8 @@ def export_run(
     ``target`` receives ``model.zip``, the safe format (``policy.json``, ``policy_weights.pt``,
     ``normalizer.json``), ``state.json`` (from
     ``run_dir/final``), ``config.yaml``, ``train_summary.json``, ``eval.jsonl``, the monitor
-    log (``monitor.csv``, all segments), ``training_curve.png`` and ``metrics.json``: the
+    log (``monitor.csv``, all segments), ``imitation_rounds.jsonl`` (the imitation stage's
+    rounds, if the run had one), ``training_curve.png`` and ``metrics.json``: the
     policy's metrics on ``episodes`` (``(suite, episode_id)`` pairs), which
     ``tests/test_training.py`` replays.
     """
@@ -870,6 +881,8 @@ def export_run(
     for name in ("config.yaml", "train_summary.json", "eval.jsonl"):
         if (run / name).is_file():
             shutil.copy2(run / name, out / name)
+    if (run / "imitation" / "rounds.jsonl").is_file():  # the DAgger rounds' statistics
+        shutil.copy2(run / "imitation" / "rounds.jsonl", out / "imitation_rounds.jsonl")
     parts = sorted((run / "monitor").glob("part_*.monitor.csv"))
     with open(out / "monitor.csv", "w") as fh:
         for k, part in enumerate(parts):

@@ -610,8 +610,12 @@ class MaskedVecNormalize(VecNormalize):
 
     Observation statistics are updated only with observations of live craft
     (``info["active"]``), return statistics only with the returns of slots whose craft acted
-    (``info["acted"]``); normalisation itself is applied to every slot as usual.
+    (``info["acted"]``); normalisation itself is applied to every slot as usual. With
+    ``freeze_obs_stats`` set the observation statistics are held (the critic warm-up of
+    ``training/train.py``: a held actor must keep seeing the inputs it was trained on).
     """
+
+    freeze_obs_stats: bool = False
 
     def reset(self) -> VecEnvObs:
         """Reset; update the observation statistics with the live craft's first observations."""
@@ -620,7 +624,7 @@ class MaskedVecNormalize(VecNormalize):
         self.returns = np.zeros(self.num_envs)
         reset_infos = _base_reset_infos(self.venv)
         active = np.array([bool(i.get("active", True)) for i in reset_infos], dtype=bool)
-        if self.training and self.norm_obs and active.any():
+        if self.training and self.norm_obs and not self.freeze_obs_stats and active.any():
             self.obs_rms.update(obs[active])
         return self.normalize_obs(obs)
 
@@ -631,7 +635,7 @@ class MaskedVecNormalize(VecNormalize):
         self.old_reward = rewards
         active = np.array([bool(i.get("active", True)) for i in infos], dtype=bool)
         acted = np.array([bool(i.get("acted", True)) for i in infos], dtype=bool)
-        if self.training and self.norm_obs and active.any():
+        if self.training and self.norm_obs and not self.freeze_obs_stats and active.any():
             self.obs_rms.update(obs[active])
         obs = self.normalize_obs(obs)
         if self.training:
