@@ -239,3 +239,14 @@ def test_critic_warmup_keeps_the_students_actor(tmp_path: Path) -> None:
     assert not torch.equal(before_vf["value_net.weight"], after_vf["value_net.weight"])
     with pytest.raises(ValueError, match="critic_warmup_agent_steps must lie"):
         TrainConfig.from_dict({**raw, "critic_warmup_agent_steps": 300})
+
+
+def test_expert_probe_scores_held_out_episodes(tmp_path: Path) -> None:
+    from training.expert_probe import probe
+
+    result = probe(_write(tmp_path, _raw()), "path_following", pairs=200, epochs=2)
+    assert result["pairs"] >= 200 and result["episodes"] >= 1
+    assert len(result["held_out_mse"]) == len(result["held_out_variance"]) == 2
+    assert all(x >= 0.0 for x in result["held_out_mse"] + result["held_out_variance"])
+    with pytest.raises(ValueError, match="held_out must lie"):
+        probe(_write(tmp_path, _raw()), "path_following", pairs=50, epochs=1, held_out=1.5)

@@ -56,8 +56,8 @@ def probe(config: Path, expert: str, pairs: int, epochs: int, held_out: float = 
         "expert": expert,
         "pairs": int(len(obs)),
         "episodes": stats["episodes"],
-        "held_out_mse": np.mean((pred - test) ** 2, axis=0).round(4).tolist(),
-        "held_out_variance": test.var(axis=0).round(4).tolist(),
+        "held_out_mse": [round(float(x), 4) for x in np.mean((pred - test) ** 2, axis=0)],
+        "held_out_variance": [round(float(x), 4) for x in test.var(axis=0)],
         "yaw_at_bound": float(np.mean(np.abs(act[:, 1]) > 0.99)),
     }
 
