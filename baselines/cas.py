@@ -45,6 +45,8 @@ from numpy.typing import NDArray
 
 from baselines.base import Action, Policy, mission_follower
 from baselines.cas_emergency import EmergencyEscape
+from baselines.cas_escape import CommittedEscape
+from baselines.cas_last_resort import LastResortMixin
 from baselines.cas_params import (
     PAPER_SWITCHES_OFF,
     TEAMMATE_TRACK_OFFSET,
@@ -54,7 +56,6 @@ from baselines.cas_params import (
 from baselines.cas_replan import ReplanMixin
 from baselines.cas_reporting import ReportingMixin
 from baselines.cas_state import CASInputs, Maneuver
-from baselines.cas_team_guard import TeammateContact, teammate_contacts
 from marine_cas_env.cas.prediction import (
     ConflictPrediction,
     OwnPlan,
@@ -68,7 +69,6 @@ from marine_cas_env.cas.supervisor import Supervisor, SupervisorState, Transitio
 from marine_cas_env.env.actions import encode_action
 from marine_cas_env.env.info import info_view
 from marine_cas_env.env.mission import MissionInfo
-from marine_cas_env.guidance.path import SampledPath
 from marine_cas_env.tracking.bank import BankTracker, IMMTrackerBank
 from marine_cas_env.tracking.base import Tracker, TrackEstimate
 from marine_cas_env.tracking.imm import IMMParams, IMMTracker
@@ -88,7 +88,7 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 
-class CASController(ReplanMixin, ReportingMixin):
+class CASController(ReplanMixin, ReportingMixin, LastResortMixin):
     """The paper's CAS for one craft, acting through the env's action space."""
 
     def __init__(
@@ -106,6 +106,8 @@ class CASController(ReplanMixin, ReportingMixin):
         self._raw_polygons: Mapping[int, FloatArray] = {}
         self.team_yield: SpeedCorrection | None = None
         self._yield_to: int | None = None
+        self._yield_waited = 0.0
+        self._yield_skip: dict[int, float] = {}
         self._last_replan = -math.inf
         self._last_decision = -math.inf
         self.maneuver: Maneuver | None = None
@@ -130,6 +132,11 @@ class CASController(ReplanMixin, ReportingMixin):
             if self.params.emergency
             else None
         )
+        self._committed = (
+            CommittedEscape(mission, replace(self.params.escape, horizon=2.0 * self.params.emergency_horizon))
+            if self.params.emergency and self.params.escape_commit
+            else None
+        )
         self._emergency_until = -math.inf
         self.in_emergency = False
         self._team_stop = False
@@ -145,6 +152,8 @@ class CASController(ReplanMixin, ReportingMixin):
         self._raw_polygons = {}
         self.team_yield = None
         self._yield_to = None
+        self._yield_waited = 0.0
+        self._yield_skip = {}
         self._last_replan = -math.inf
         self._last_decision = -math.inf
         self.maneuver = None
@@ -163,6 +172,8 @@ class CASController(ReplanMixin, ReportingMixin):
         self.emergency_time = 0.0
         if self._escape is not None:
             self._escape.reset()
+        if self._committed is not None:
+            self._committed.reset()
 
     # ------------------------------------------------------------------ helpers
 
@@ -384,8 +395,7 @@ class CASController(ReplanMixin, ReportingMixin):
         if self.params.emergency:
             now_vs = now_vs + self._motion_conflicts(t, own, tracks)
         if self.params.emergency and self._emergency_needed(t, now_vs, now_team, too_close):
-            assert self._escape is not None
-            surge, yaw_rate = self._escape.command(own, t, tracks, inputs.broadcasts, inputs.statics)
+            surge, yaw_rate = self._escape_command(own, t, tracks, inputs, mission_cmd)
             self.decision_times.append(time.perf_counter() - started)
             return encode_action(vessel, surge, yaw_rate)
         state = self.supervisor.state
@@ -427,23 +437,6 @@ class CASController(ReplanMixin, ReportingMixin):
                 yaw_rate = -math.copysign(vessel.max_yaw_rate, nearest.bearing)
         self.decision_times.append(time.perf_counter() - started)
         return encode_action(vessel, surge, yaw_rate)
-
-    def _close_mates(self, t: float, own: FloatArray, surge: float, inputs: CASInputs) -> list[TeammateContact]:
-        """Teammates with contact imminent on the motion about to be commanded at ``surge``
-        (m/s) (:func:`~baselines.cas_team_guard.teammate_contacts`; none with ``team_emergency``
-        or ``emergency`` off)."""
-        if not (self.params.emergency and self.params.team_emergency) or not inputs.broadcasts:
-            return []
-        return teammate_contacts(
-            own,
-            self.mission.index,
-            surge,
-            t,
-            inputs.broadcasts,
-            self.mission.vessel.radius,
-            self.params.team_emergency_horizon,
-            self.params.team_emergency_margin,
-        )
 
     def _held_course(self, tracks: list[TrackEstimate]) -> list[TrackEstimate]:
         """``tracks`` with the vessel being overtaken in a lane (``overtake_lane``) predicted on
@@ -491,78 +484,6 @@ class CASController(ReplanMixin, ReportingMixin):
         first = min(active, key=lambda p: (p.t_collision, p.track_id))
         action = "speed" if choose_action(first, self.params.threshold) == "speed" else "replan"
         return self.supervisor.switch(t, action, "plan no longer clear", first)
-
-    def _motion_conflicts(
-        self, t: float, own: FloatArray, tracks: list[TrackEstimate]
-    ) -> list[ConflictPrediction]:
-        """Conflicts of the craft's actual motion within half the emergency horizon, against the
-        vessels within reach and the polygons.
-
-        The plan's prediction assumes the craft follows its plan; while it turns onto a new plan,
-        or when following lags it, the two differ, and only the actual motion tells that contact
-        is seconds away. The actual motion is straight on at the current speed ``u`` and heading
-        ``theta``; with ``motion_arc``, at the current yaw rate ``r`` too (the arc
-        ``p(tau) = p_0 + (u / r)(sin(theta + r tau) - sin theta, cos theta - cos(theta + r tau))``):
-        a craft turning onto a new plan at full rate is then not predicted straight into what
-        it is turning away from.
-        """
-        speed = max(float(own[3]), 0.0)
-        horizon = 0.5 * self.params.emergency_horizon
-        reach = speed * horizon + 1.0
-        theta = float(own[2])
-        c, s = math.cos(theta), math.sin(theta)
-        near = [tr for tr in tracks if math.hypot(*(np.asarray(tr.position) - own[:2])) < reach + 60.0]
-        if not near and not self._raw_polygons:
-            return []
-        r = float(own[5]) if self.params.motion_arc else 0.0
-        if abs(r) * horizon > math.radians(2.0) and speed > 0.05:
-            tau = np.linspace(0.0, reach / speed, 13)
-            arc = (speed / r) * np.stack(
-                [np.sin(theta + r * tau) - s, c - np.cos(theta + r * tau)], axis=1
-            )
-            line = SampledPath(own[:2] + arc)
-        else:
-            line = SampledPath(np.array([own[:2], own[:2] + reach * np.array([c, s])]))
-        preds, _ = self._predict(OwnPlan(line, 0.0, speed), t, speed, near, [])
-        return [
-            p for p in preds if p.collision and p.t_collision is not None and p.t_collision - t <= horizon
-        ]
-
-    def _emergency_needed(
-        self,
-        t: float,
-        predictions: list[ConflictPrediction],
-        team: list[ConflictPrediction],
-        too_close: bool = False,
-    ) -> bool:
-        """Contact predicted within ``emergency_horizon`` on the executed plan (last resort).
-
-        Counts the vessels and polygons of ``predictions`` (against the plan executed from now
-        on, i.e. after this step's decision, and the craft's actual motion). Once on, the escape
-        holds for ``emergency_hold`` seconds after the last such prediction; when it ends the
-        plan is re-decided at the next step. Teammates' predicted tracks (``team``) are not a
-        trigger: an escape triggered by them (often by both craft at once) steered into the
-        other craft of the formation more often than it helped; imminent contact with a
-        teammate on the actual motion has its own last resort, a stop
-        (:mod:`baselines.cas_team_guard`, ``team_emergency``). The escape itself keeps clear of
-        teammates.
-        """
-        horizon = self.params.emergency_horizon
-        soon = any(
-            p.collision and p.t_collision is not None and p.t_collision - t <= horizon for p in predictions
-        )
-        del team
-        if soon:
-            if not self.in_emergency:
-                self.n_emergency += 1
-            self.in_emergency = True
-            self._emergency_until = t + self.params.emergency_hold
-        elif self.in_emergency and t >= self._emergency_until:
-            self.in_emergency = False
-            self._last_decision = -math.inf
-        if self.in_emergency:
-            self.emergency_time += float(self.mission.decision_period)
-        return self.in_emergency
 
     def _replan_if_imminent(self, t: float, conflicts: Mapping[int, ConflictPrediction]) -> Transition | None:
         """Re-plan again when the path being followed still meets a moving obstacle soon.
@@ -653,14 +574,50 @@ class CASController(ReplanMixin, ReportingMixin):
             if mate is None or is_harmless(position, velocity, mate) or self.team_yield.finished(t):
                 self.team_yield = None
                 self._yield_to = None
+            elif self.params.yield_wait_limit and self._yield_timed_out(t, gamma):
+                # A bounded wait (docs/cas_additions.md, "Bounded wait for a teammate"): the
+                # craft goes on, the teammate guard keeps the two apart.
+                assert self._yield_to is not None
+                self._yield_skip[self._yield_to] = t + self.params.yield_skip_time
+                self.team_yield = None
+                self._yield_to = None
         if self.team_yield is None:
-            conflicts = [p for p in predictions if p.collision and p.track_id >= TEAMMATE_TRACK_OFFSET]
+            skip = self._yield_skip
+            conflicts = [
+                p
+                for p in predictions
+                if p.collision
+                and p.track_id >= TEAMMATE_TRACK_OFFSET
+                and skip.get(p.track_id, -math.inf) <= t
+                and not self._following(p.track_id, own, mate_tracks)
+            ]
+            self._yield_waited = 0.0
             if conflicts:
                 first = min(conflicts, key=lambda p: p.t_i if p.t_i is not None else math.inf)
                 self.team_yield = SpeedCorrection.from_prediction(
                     first, t, gamma, self.mission.vessel.max_speed, self.params.speed_correction
                 )
                 self._yield_to = first.track_id
+
+    def _following(self, track_id: int, own: FloatArray, mate_tracks: list[TrackEstimate]) -> bool:
+        """Whether the teammate ``track_id`` is one the craft follows (``team_follow``): ahead on
+        nearly the same course (the craft overtakes it, COLREG rule 13's geometry). Its spacing is
+        the coordination's business (docs/cas_additions.md, "Following a teammate")."""
+        if not self.params.team_follow:
+            return False
+        mate = next((m for m in mate_tracks if m.track_id == track_id), None)
+        if mate is None:
+            return False
+        enc = classify_encounter(own[:2], float(own[2]), mate.position, mate.course)
+        return enc is Encounter.OVERTAKING
+
+    def _yield_timed_out(self, t: float, gamma: float) -> bool:
+        """Whether the teammate yield has held the craft below a quarter of the mission speed
+        for more than ``yield_max_wait`` seconds in all (``yield_wait_limit``)."""
+        assert self.team_yield is not None
+        if self.team_yield.rate(t, gamma) < 0.25 * self.mission.mission_speed:
+            self._yield_waited += float(self.mission.decision_period)
+        return self._yield_waited > self.params.yield_max_wait
 
     # ------------------------------------------------------------------ reporting
 

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from baselines.cas_escape import EscapeParams
 from marine_cas_env.cas.colreg_barrier import BarrierParams
 from marine_cas_env.cas.potential_field import (
     FieldParams,
@@ -143,6 +144,30 @@ class CASParams:
         rejoin_lead: shortest lead-in along the path after the join (m).
         emergency_horizon: see ``emergency`` (s).
         emergency_hold: see ``emergency`` (s).
+        escape_commit: with ``emergency``, the escape is the committed one of
+            :mod:`baselines.cas_escape` (whole manoeuvres scored over twice
+            ``emergency_horizon`` against every track, safety first, the chosen course and speed
+            kept for at least ``escape.hold`` while safe) instead of the velocity obstacle's
+            one-step choice (:mod:`baselines.cas_emergency`).
+        escape: settings of that escape (its ``horizon`` is set to twice ``emergency_horizon``).
+        escape_hysteresis: with ``emergency``, the escape ends only when the plan is clear of
+            every vessel and polygon over ``escape_exit_horizon`` (s; it starts at
+            ``emergency_horizon``) for ``emergency_hold`` seconds.
+        escape_exit_horizon: see ``escape_hysteresis`` (s).
+        yield_wait_limit: a teammate yield that has held the craft below a quarter of the mission
+            speed for more than ``yield_max_wait`` seconds is dropped, and no new yield to that
+            teammate starts for ``yield_skip_time`` seconds: the craft goes on, and the teammate
+            guard (``team_emergency``) keeps the two apart. Without it, a craft whose local path
+            crosses the lanes of teammates that the coordination slows down (they wait for
+            it) waits for each in turn, and the team with it.
+        team_follow: no teammate yield to a teammate ahead on nearly the same course (one the
+            craft overtakes by COLREG rule 13's geometry): the coordination keeps the spacing of
+            craft that follow each other, and the close-quarters stop and the teammate guard act
+            when they close. The yield, timed on the passage of a teammate predicted at its
+            current speed, held the craft behind a teammate that the coordination slowed down
+            to wait for it: a column of craft crawled.
+        yield_max_wait: see ``yield_wait_limit`` (s).
+        yield_skip_time: see ``yield_wait_limit`` (s).
     """
 
     prediction: PredictionParams = field(default_factory=PredictionParams)
@@ -187,6 +212,14 @@ class CASParams:
     rejoin_lead: float = 8.0
     emergency_horizon: float = 12.0
     emergency_hold: float = 3.0
+    escape_commit: bool = True
+    escape: EscapeParams = field(default_factory=EscapeParams)
+    escape_hysteresis: bool = True
+    escape_exit_horizon: float = 18.0
+    yield_wait_limit: bool = True
+    team_follow: bool = True
+    yield_max_wait: float = 20.0
+    yield_skip_time: float = 30.0
 
     def __post_init__(self) -> None:
         positive = {
@@ -196,6 +229,7 @@ class CASParams:
             "rejoin_lead": self.rejoin_lead,
             "emergency_horizon": self.emergency_horizon,
             "team_emergency_horizon": self.team_emergency_horizon,
+            "escape_exit_horizon": self.escape_exit_horizon,
         }
         for name, value in positive.items():
             if not (math.isfinite(value) and value > 0.0):
@@ -209,6 +243,8 @@ class CASParams:
             "continue_length",
             "close_quarters_closing",
             "team_emergency_margin",
+            "yield_max_wait",
+            "yield_skip_time",
         ):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
@@ -235,6 +271,10 @@ PAPER_SWITCHES_OFF: dict[str, Any] = {
     "escape_static_hard": False,
     "team_emergency": False,
     "motion_arc": False,
+    "escape_commit": False,
+    "escape_hysteresis": False,
+    "yield_wait_limit": False,
+    "team_follow": False,
     "close_quarters_closing": 0.0,
 }
 """The additions beyond the paper, all off: ``cas_paper`` is ``CASParams(**PAPER_SWITCHES_OFF)``."""

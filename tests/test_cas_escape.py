@@ -1,0 +1,163 @@
+"""The committed escape of ``cas`` (``escape_commit``, docs/cas_additions.md, "Committed escape").
+
+Scenes are built here, outside every suite: the escape is flown in closed loop on a kinematic
+craft (surge and yaw rate reached within the step, as the manoeuvre model assumes) against
+constant-velocity vessels that it sees as tracks.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from baselines.cas_escape import CommittedEscape, EscapeParams, manoeuvre_samples
+from marine_cas_env import parallel_env
+from marine_cas_env.env.info import info_view
+from marine_cas_env.scenarios.spec import PathSpec, Scenario, VesselSpec
+from marine_cas_env.tracking.base import TrackEstimate
+
+
+def _mission():
+    sc = Scenario(
+        name="unit",
+        description="unit",
+        path=PathSpec(waypoints=((0.0, 0.0), (400.0, 0.0))),
+        vessels=(VesselSpec(),),
+        max_steps=5,
+    )
+    _, infos = parallel_env(sc).reset(seed=0)
+    return info_view(infos["asc_0"])["mission"]
+
+
+def _fly(escape, mission, own, vessels, steps, desired=(1.5, 0.0), statics=None):
+    """Closed loop: the escape's command each 1 s step on a kinematic craft (speed ramps at
+    0.5 m/s^2, yaw rate as commanded); returns the least clearance to each vessel's contact
+    radius (m), the chosen courses (rad) and the craft's states."""
+    vessel = mission.vessel
+    state = np.array(own, dtype=float)
+    clearance = np.full(len(vessels), np.inf)
+    courses, states = [], []
+    for k in range(steps):
+        t = float(k)
+        tracks = [
+            TrackEstimate(
+                j, t, np.asarray(p) + np.asarray(v) * t, np.asarray(v, dtype=float), np.eye(2) * 0.04, r
+            )
+            for j, (p, v, r) in enumerate(vessels)
+        ]
+        surge, yaw = escape.command(state, t, tracks, {}, statics or {}, desired)
+        courses.append(escape.last_choice.course)
+        for sub in range(10):
+            dt = 0.1
+            du = np.clip(surge - state[3], -0.5 * dt, 0.5 * dt)
+            state[3] += du
+            state[2] += yaw * dt
+            state[0] += state[3] * math.cos(state[2]) * dt
+            state[1] += state[3] * math.sin(state[2]) * dt
+            tt = t + (sub + 1) * dt
+            for j, (p, v, r) in enumerate(vessels):
+                q = np.asarray(p) + np.asarray(v) * tt
+                clearance[j] = min(clearance[j], math.hypot(*(state[:2] - q)) - r - vessel.radius)
+        states.append(state.copy())
+    return clearance, np.array(courses), np.array(states)
+
+
+def test_three_vessels_converging_keep_one_escape_side() -> None:
+    """Three vessels converge on the craft at once, from ahead, from starboard and from port
+    astern: the escape commits to one way out, never flips its course by more than a small
+    change once committed, and keeps clear of all three."""
+    mission = _mission()
+    vessels = [
+        ((40.0, 0.0), (-1.5, 0.0), 4.0),  # head-on
+        ((20.0, -30.0), (-0.5, 1.5), 4.0),  # crossing from starboard
+        ((-20.0, 18.0), (1.2, -0.6), 4.0),  # from port astern
+    ]
+    esc = CommittedEscape(mission, EscapeParams(horizon=24.0))
+    clearance, courses, _ = _fly(esc, mission, [0.0, 0.0, 0.0, 1.5, 0.0, 0.0], vessels, 30)
+    assert np.all(clearance > 0.0), clearance
+    jumps = np.abs(np.angle(np.exp(1j * np.diff(courses))))
+    # The committed course does not swing from one side to the other (a one-step choice does).
+    assert np.max(jumps) < math.radians(100.0), np.degrees(jumps)
+    assert np.count_nonzero(jumps > math.radians(25.0)) <= 2, np.degrees(jumps)
+
+
+def test_escape_runs_clear_rather_than_stopping_in_a_vessels_way() -> None:
+    """A large vessel (radius 10 m) comes straight at a craft that heads towards it: stopping
+    only delays the contact, and running across its course avoids it. The escape runs."""
+    mission = _mission()
+    vessels = [((0.0, -24.0), (0.0, 0.76), 10.0)]
+    own = [0.0, 0.0, -0.5 * math.pi - 0.3, 1.2, 0.0, 0.0]
+    esc = CommittedEscape(mission, EscapeParams(horizon=24.0))
+    clearance, _, states = _fly(esc, mission, own, vessels, 30, desired=(1.2, -0.5 * math.pi))
+    assert clearance[0] > 0.0
+    assert esc.last_choice is not None and esc.last_choice.speed > 0.0
+    assert abs(states[-1][0]) > 12.0  # out of the vessel's lane
+
+
+def test_commitment_is_kept_while_free_and_dropped_when_unsafe() -> None:
+    """A free escape course is kept over later steps (kept=True); when a new vessel makes it
+    unsafe it is re-chosen at once."""
+    mission = _mission()
+    esc = CommittedEscape(mission, EscapeParams(horizon=24.0, hold=6.0))
+    own = np.array([0.0, 0.0, 0.0, 1.5, 0.0, 0.0])
+    head_on = TrackEstimate(0, 0.0, np.array([30.0, 0.0]), np.array([-1.5, 0.0]), np.eye(2) * 0.04, 4.0)
+    esc.command(own, 0.0, [head_on], {}, {}, (1.5, 0.0))
+    first = esc.last_choice
+    assert first is not None and first.free and not first.kept
+    esc.command(own, 1.0, [replace_time(head_on, 1.0)], {}, {}, (1.5, 0.0))
+    assert esc.last_choice.kept and esc.last_choice.course == pytest.approx(first.course)
+    # A vessel appears on the committed course: the commitment is dropped.
+    c = first.course
+    blocker = TrackEstimate(
+        1, 2.0, np.array([12.0 * math.cos(c), 12.0 * math.sin(c)]), np.zeros(2), np.eye(2) * 0.04, 4.0
+    )
+    esc.command(own, 2.0, [replace_time(head_on, 2.0), blocker], {}, {}, (1.5, 0.0))
+    assert not esc.last_choice.kept
+
+
+def replace_time(track: TrackEstimate, t: float) -> TrackEstimate:
+    return TrackEstimate(
+        track.track_id,
+        t,
+        track.position + track.velocity * (t - track.time),
+        track.velocity,
+        track.position_cov,
+        track.radius,
+    )
+
+
+def test_escape_never_enters_a_known_polygon() -> None:
+    """A coast 6 m ahead and a vessel closing from astern: every moving candidate enters the
+    coast within the static horizon, so the escape stops (the stop is never excluded)."""
+    mission = _mission()
+    wall = {0: np.array([[6.0, -60.0], [60.0, -60.0], [60.0, 60.0], [6.0, 60.0]])}
+    esc = CommittedEscape(mission, EscapeParams(horizon=24.0))
+    own = np.array([0.0, 0.0, 0.0, 1.5, 0.0, 0.0])
+    astern = TrackEstimate(0, 0.0, np.array([-30.0, 0.0]), np.array([2.0, 0.0]), np.eye(2) * 0.04, 2.0)
+    u, _ = esc.command(own, 0.0, [astern], {}, wall, (1.5, 0.0))
+    assert u == 0.0
+
+
+def test_manoeuvre_samples_turn_then_run() -> None:
+    """A 90 deg port turn at 10 deg/s from 1.5 m/s: 9 s of turning on a circle of radius
+    u / r = 8.6 m, then straight north; the stop decelerates to rest in u^2 / 2a."""
+    r = math.radians(10.0)
+    pts = manoeuvre_samples(
+        np.zeros(2), 0.0, 1.5, np.array([0.5 * math.pi, 0.0]), np.array([1.5, 0.0]), r, 0.5, 0.5, 0.05, 400
+    )
+    rho = 1.5 / r
+    at_9s = pts[0, 180]
+    assert at_9s == pytest.approx([rho, rho], abs=0.1)
+    assert pts[0, -1, 0] == pytest.approx(rho, abs=0.1)
+    assert pts[1, -1] == pytest.approx([1.5**2 / (2 * 0.5), 0.0], abs=0.05)
+
+
+def test_bad_escape_params_are_rejected() -> None:
+    with pytest.raises(ValueError, match="horizon"):
+        EscapeParams(horizon=0.0)
+    with pytest.raises(ValueError, match="speed_fractions"):
+        EscapeParams(speed_fractions=(0.0, 1.5))
+    with pytest.raises(ValueError, match="hold"):
+        EscapeParams(hold=-1.0)
