@@ -7,32 +7,37 @@ other as the craft turns (the candidates turn with it) and as the tracks' veloci
 escape instead:
 
 1. **Scores whole manoeuvres over a horizon against every track.** A candidate is a world-frame
-   course ``chi`` and a speed ``u_c``. It is flown from the current state ``(p_0, theta_0,
-   u_0)`` as the craft can fly it: the heading turns towards ``chi`` at the full yaw rate,
-   ``theta(t) = theta_0 + sigma min(r_max t, |D|)`` (``D = wrap(chi - theta_0)``, ``sigma =
-   sign D``), the speed ramps towards ``u_c`` at the acceleration ``a_u`` (up) or the braking
-   deceleration ``a`` (down), and the position integrates ``p(t_k+1) = p(t_k) + u dt (cos theta,
-   sin theta)`` on steps of ``dt`` up to the horizon ``T``. Every track ``j`` (all vessels,
-   whatever the plan handles, and every teammate from its broadcast) moves at constant
-   velocity, ``q_j(t) = q_j + v_j (t + t_now - t_j)``, with the radius ``R_j = R_vh + R_j,ob +
-   m + k_sigma sigma_j`` (``sigma_j`` the largest standard deviation of its position; teammates
-   ``2 R_vh + m_t``). When the craft is already inside ``R_j`` the radius is shrunk to just
-   below the present range (never below contact, ``R_vh + R_j,ob``), so that only closing
-   further counts. The candidate's **time to collision** is ``tau_c = min_j min{t_k :
-   |p(t_k) - q_j(t_k)| < R_j}`` (``inf`` when none within ``T``; *free* when ``tau_c >= T``) and
-   its **clearance** ``d_c = min_{j,k} (|p(t_k) - q_j(t_k)| - R_j)``.
+   course ``chi`` and a speed ``u_c``. It is flown from the current state ``(p_0, theta_0, u_0,
+   r_0)`` as the craft flies the escape's command: the yaw-rate reference
+   ``sat(k wrap(chi - theta), r_max)`` and the surge reference ``u_c`` through the craft's
+   first-order lags (``T_r r_dot = r_ref - r``, ``T_u u_dot = u_ref - u``,
+   :func:`manoeuvre_samples`), sampled every ``dt`` up to the horizon ``T``: a craft turning
+   one way first has to stop that turn. Every track ``j`` (all vessels, whatever the plan
+   handles, and every teammate from its broadcast) moves at constant velocity,
+   ``q_j(t) = q_j + v_j (t + t_now - t_j)``. Its margin radius is ``R_j = R_vh + R_j,ob + m +
+   k_sigma sigma_j`` (``sigma_j`` the largest standard deviation of its position; teammates
+   ``2 R_vh + m_t``), its contact radius ``C_j = R_vh + R_j,ob`` (teammates ``2 R_vh``). When the
+   craft is already inside ``R_j`` the margin is shrunk to just below the present range (never
+   below ``C_j``), so that only closing further counts. Per candidate: the time ``tau`` to enter
+   a margin, the time ``tau_c`` to contact (first sample with ``|p(t_k) - q_j(t_k)| < C_j``;
+   ``inf`` when none within ``T``) and the least distance to contact ``d_c = min_{j,k}
+   (|p(t_k) - q_j(t_k)| - C_j)``; *free* when ``tau >= T``.
 2. **Never enters a known polygon.** A candidate whose samples within ``T_s`` come closer than
    ``R_vh + m_s + u_0^2 / (2 a)`` (the run-out of a stop) to an edge of a known polygon is
    excluded; the stop (``u_c = 0``, straight on) never is.
 3. **Chooses by safety first.** With free candidates, the one of least cost
    ``J = |v_c - v_des| + w_u max(0, u_d - u_c) + w_d max(0, d_pref - d_c) + b_port [D > 0]``
-   (m/s; ``v_des`` the mission velocity, ``u_d`` its speed, the port-turn term a small COLREG
-   preference for starboard turns); without, the largest ``tau_c`` (ties within ``tau_tol``
-   broken by ``J``).
+   (m/s; ``v_des`` the mission velocity, ``u_d`` its speed, ``D`` the course change, the
+   port-turn term a small COLREG preference for starboard turns). Without, the latest contact
+   ``tau_c`` (within ``tau_tol``), then the widest ``d_c`` (within ``d_tol``), then ``J``: a run
+   across a vessel's course that grazes its margin beats a stop that it runs over.
 4. **Commits.** The chosen ``(chi, u_c)`` is kept, in the world frame, for at least ``hold``
-   seconds while it stays free (or, with none free, while its ``tau_c`` is within ``tau_tol`` of
-   the best); after that, while it is free and its cost is within ``switch_margin`` of the best.
-   It is re-chosen at once when it stops being safe.
+   seconds while it stays safe: free, or clear of contact over ``T`` with a ``d_c`` within
+   ``d_tol`` of the best free one's (hysteresis: a free choice is needed to start, not to
+   stay), or, with none free,
+   within ``tau_tol`` of the latest contact; after ``hold``, while it is free and its cost is
+   within ``switch_margin`` of the best, or, with none free, among the safest. It is re-chosen
+   at once when it stops being safe.
 
 Command: surge ``u_c``, yaw rate ``sat(k wrap(chi - theta), r_max)``.
 """
@@ -64,7 +69,6 @@ class EscapeParams:
         n_courses: courses evenly spaced over the full circle about the current heading (the
             mission course and the committed course are added).
         speed_fractions: candidate speeds as fractions of ``u_max`` (0, the stop, is added).
-        acceleration: ``a_u`` (m/s^2), speed-up rate of the manoeuvre model.
         margin: ``m`` (m), added to the radii of the vessels.
         teammate_margin: ``m_t`` (m), added to the radii of the teammates.
         k_sigma: multiple of a track's position standard deviation added to its radius.
@@ -86,7 +90,6 @@ class EscapeParams:
     time_step: float = 0.5
     n_courses: int = 36
     speed_fractions: tuple[float, ...] = (0.25, 0.5, 0.75, 1.0)
-    acceleration: float = 0.5
     margin: float = 3.0
     teammate_margin: float = 2.0
     k_sigma: float = 2.0
@@ -103,7 +106,7 @@ class EscapeParams:
     yaw_gain: float = 0.8
 
     def __post_init__(self) -> None:
-        for name in ("horizon", "time_step", "acceleration", "static_horizon", "yaw_gain"):
+        for name in ("horizon", "time_step", "static_horizon", "yaw_gain"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"EscapeParams.{name} must be a finite number > 0, got {value!r}")
@@ -167,32 +170,50 @@ def manoeuvre_samples(
     position: FloatArray,
     heading: float,
     speed: float,
+    yaw_rate: float,
     courses: FloatArray,
     speeds: FloatArray,
-    yaw_rate: float,
-    acceleration: float,
-    deceleration: float,
+    max_yaw_rate: float,
+    yaw_gain: float,
+    surge_time_constant: float,
+    yaw_time_constant: float,
     time_step: float,
     n_steps: int,
+    substeps: int = 2,
 ) -> FloatArray:
     """(C, K + 1, 2) positions (m) of each candidate manoeuvre at ``t_k = k dt``, ``k = 0..K``.
 
-    The heading turns from ``heading`` towards ``courses`` at ``yaw_rate`` (rad/s) the short way,
-    the speed ramps from ``speed`` towards ``speeds`` at ``acceleration`` (up) or
-    ``deceleration`` (down) (m/s^2), and each step advances ``u dt (cos theta, sin theta)``
-    with the speed and heading at the middle of the step.
+    The craft flies the escape's own command law towards each candidate (course ``chi`` rad,
+    speed ``u_c`` m/s): the yaw-rate reference ``r_ref = sat(k wrap(chi - theta), r_max)`` and
+    the surge reference ``u_c``, through the first-order lags of the craft
+    (``T_r r_dot = r_ref - r``, ``T_u u_dot = u_ref - u``, integrated exactly over each of
+    ``substeps`` sub-steps of a sample step, the references held), from the current heading,
+    speed and yaw rate ``r_0``: a craft turning one way first has to stop that turn.
     """
-    d = np.asarray(wrap_angle(np.asarray(courses, dtype=float) - heading), dtype=float)
+    chi = np.asarray(courses, dtype=float)
     target = np.asarray(speeds, dtype=float)
-    t_mid = (np.arange(n_steps) + 0.5) * time_step
-    turned = np.minimum(yaw_rate * t_mid[None, :], np.abs(d)[:, None]) * np.sign(d)[:, None]
-    theta = heading + turned
-    rate = np.where(target >= speed, acceleration, deceleration)[:, None]
-    u = speed + np.clip(target[:, None] - speed, -rate * t_mid[None, :], rate * t_mid[None, :])
-    step = np.stack([u * np.cos(theta), u * np.sin(theta)], axis=2) * time_step
-    out = np.zeros((d.shape[0], n_steps + 1, 2))
-    out[:, 1:, :] = np.cumsum(step, axis=1)
-    return out + np.asarray(position, dtype=float)[None, None, :]
+    n_c = chi.shape[0]
+    h = time_step / substeps
+    a_u = 1.0 - math.exp(-h / max(surge_time_constant, 1e-9))
+    a_r = 1.0 - math.exp(-h / max(yaw_time_constant, 1e-9))
+    theta = np.full(n_c, float(heading))
+    u = np.full(n_c, float(speed))
+    r = np.full(n_c, float(yaw_rate))
+    p = np.tile(np.asarray(position, dtype=float), (n_c, 1))
+    out = np.empty((n_c, n_steps + 1, 2))
+    out[:, 0, :] = p
+    for k in range(n_steps):
+        for _ in range(substeps):
+            err = np.asarray(wrap_angle(chi - theta), dtype=float)
+            r_ref = np.clip(yaw_gain * err, -max_yaw_rate, max_yaw_rate)
+            u_old, th_old = u, theta
+            r = r + a_r * (r_ref - r)
+            u = u + a_u * (target - u)
+            theta = theta + r * h
+            um, thm = 0.5 * (u + u_old), 0.5 * (theta + th_old)
+            p = p + h * np.stack([um * np.cos(thm), um * np.sin(thm)], axis=1)
+        out[:, k + 1, :] = p
+    return out
 
 
 def segment_distances(points: FloatArray, seg_a: FloatArray, seg_b: FloatArray) -> FloatArray:
@@ -337,11 +358,13 @@ class CommittedEscape:
             own[:2],
             heading,
             u_0,
+            float(own[5]),
             course,
             speed,
             vessel.max_yaw_rate,
-            p.acceleration,
-            vessel.max_deceleration,
+            p.yaw_gain,
+            vessel.surge_time_constant,
+            vessel.yaw_time_constant,
             p.time_step,
             n_steps,
         )
@@ -381,10 +404,20 @@ class CommittedEscape:
         choice, kept = best, False
         if self._commit is not None:
             c = n_c - 1  # the committed candidate
+            holding = time < self._hold_until
             if free[c]:
-                kept = time < self._hold_until or cost[c] <= cost[best] + p.switch_margin
-            elif not np.any(free):
-                kept = bool(safest[c]) or (time < self._hold_until and bool(near_t[c]))
+                kept = holding or cost[c] <= cost[best] + p.switch_margin
+            elif np.any(free):
+                # Hysteresis: while held, a choice still clear of contact over the horizon, with
+                # a clearance within d_tol of the best free one's, stays.
+                kept = (
+                    holding
+                    and not blocked[c]
+                    and tau_contact[c] >= p.horizon
+                    and clearance[c] >= clearance[best] - p.clearance_tolerance
+                )
+            else:
+                kept = bool(safest[c]) or (holding and bool(near_t[c]))
             if kept:
                 choice = c
         if not kept:

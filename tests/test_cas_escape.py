@@ -1,7 +1,7 @@
 """The committed escape of ``cas`` (``escape_commit``, docs/cas_additions.md, "Committed escape").
 
 Scenes are built here, outside every suite: the escape is flown in closed loop on a kinematic
-craft (surge and yaw rate reached within the step, as the manoeuvre model assumes) against
+craft (the first-order surge and yaw-rate lags of the env's kinematic model) against
 constant-velocity vessels that it sees as tracks.
 """
 
@@ -32,8 +32,8 @@ def _mission():
 
 
 def _fly(escape, mission, own, vessels, steps, desired=(1.5, 0.0), statics=None):
-    """Closed loop: the escape's command each 1 s step on a kinematic craft (speed ramps at
-    0.5 m/s^2, yaw rate as commanded); returns the least clearance to each vessel's contact
+    """Closed loop: the escape's command each 1 s step on a kinematic craft (the first-order
+    surge and yaw-rate lags of the env's kinematic model); returns the least clearance to each vessel's contact
     radius (m), the chosen courses (rad) and the craft's states."""
     vessel = mission.vessel
     state = np.array(own, dtype=float)
@@ -51,9 +51,9 @@ def _fly(escape, mission, own, vessels, steps, desired=(1.5, 0.0), statics=None)
         courses.append(escape.last_choice.course)
         for sub in range(10):
             dt = 0.1
-            du = np.clip(surge - state[3], -0.5 * dt, 0.5 * dt)
-            state[3] += du
-            state[2] += yaw * dt
+            state[3] += (surge - state[3]) * (1.0 - math.exp(-dt / vessel.surge_time_constant))
+            state[5] += (yaw - state[5]) * (1.0 - math.exp(-dt / vessel.yaw_time_constant))
+            state[2] += state[5] * dt
             state[0] += state[3] * math.cos(state[2]) * dt
             state[1] += state[3] * math.sin(state[2]) * dt
             tt = t + (sub + 1) * dt
@@ -97,24 +97,31 @@ def test_escape_runs_clear_rather_than_stopping_in_a_vessels_way() -> None:
 
 
 def test_commitment_is_kept_while_free_and_dropped_when_unsafe() -> None:
-    """A free escape course is kept over later steps (kept=True); when a new vessel makes it
-    unsafe it is re-chosen at once."""
+    """A free escape course is kept over the following steps (kept=True) as the craft flies it;
+    when a new vessel makes it unsafe it is re-chosen at once."""
     mission = _mission()
     esc = CommittedEscape(mission, EscapeParams(horizon=24.0, hold=6.0))
-    own = np.array([0.0, 0.0, 0.0, 1.5, 0.0, 0.0])
-    head_on = TrackEstimate(0, 0.0, np.array([30.0, 0.0]), np.array([-1.5, 0.0]), np.eye(2) * 0.04, 4.0)
-    esc.command(own, 0.0, [head_on], {}, {}, (1.5, 0.0))
-    first = esc.last_choice
-    assert first is not None and first.free and not first.kept
-    esc.command(own, 1.0, [replace_time(head_on, 1.0)], {}, {}, (1.5, 0.0))
-    assert esc.last_choice.kept and esc.last_choice.course == pytest.approx(first.course)
-    # A vessel appears on the committed course: the commitment is dropped.
-    c = first.course
-    blocker = TrackEstimate(
-        1, 2.0, np.array([12.0 * math.cos(c), 12.0 * math.sin(c)]), np.zeros(2), np.eye(2) * 0.04, 4.0
-    )
-    esc.command(own, 2.0, [replace_time(head_on, 2.0), blocker], {}, {}, (1.5, 0.0))
+    kept = []
+    original = esc.command
+
+    def spy(*args, **kwargs):
+        out = original(*args, **kwargs)
+        kept.append(esc.last_choice.kept)
+        return out
+
+    esc.command = spy  # type: ignore[method-assign]
+    vessels = [((30.0, 0.0), (-1.5, 0.0), 4.0)]
+    _, courses, states = _fly(esc, mission, [0.0, 0.0, 0.0, 1.5, 0.0, 0.0], vessels, 6)
+    assert not kept[0] and all(kept[1:]), kept
+    assert np.allclose(courses, courses[0])
+    # A vessel appears on the committed course, 12 m ahead of the craft: the commitment is dropped.
+    c, own, t = float(courses[-1]), states[-1], 6.0
+    head_on = TrackEstimate(0, t, np.array([30.0 - 1.5 * t, 0.0]), np.array([-1.5, 0.0]), np.eye(2) * 0.04, 4.0)
+    ahead = own[:2] + 12.0 * np.array([math.cos(c), math.sin(c)])
+    blocker = TrackEstimate(1, t, ahead, np.zeros(2), np.eye(2) * 0.04, 4.0)
+    original(own, t, [head_on, blocker], {}, {}, (1.5, 0.0))
     assert not esc.last_choice.kept
+    assert abs(math.remainder(esc.last_choice.course - c, 2 * math.pi)) > math.radians(10.0)
 
 
 def replace_time(track: TrackEstimate, t: float) -> TrackEstimate:
@@ -141,17 +148,23 @@ def test_escape_never_enters_a_known_polygon() -> None:
 
 
 def test_manoeuvre_samples_turn_then_run() -> None:
-    """A 90 deg port turn at 10 deg/s from 1.5 m/s: 9 s of turning on a circle of radius
-    u / r = 8.6 m, then straight north; the stop decelerates to rest in u^2 / 2a."""
+    """Without lags and with a high gain, a 90 deg port turn at 10 deg/s from 1.5 m/s runs on a
+    circle of radius u / r = 8.6 m for 9 s, then straight north. With the craft's lags, a stop
+    from 1.5 m/s runs out ``u_0 T_u`` = 1.65 m, and a craft turning to starboard at full rate
+    first has to stop that turn: it goes on turning starboard for a while before turning port."""
     r = math.radians(10.0)
     pts = manoeuvre_samples(
-        np.zeros(2), 0.0, 1.5, np.array([0.5 * math.pi, 0.0]), np.array([1.5, 0.0]), r, 0.5, 0.5, 0.05, 400
+        np.zeros(2), 0.0, 1.5, r, np.array([0.5 * math.pi]), np.array([1.5]), r, 1e3, 1e-6, 1e-6, 0.05, 400
     )
     rho = 1.5 / r
-    at_9s = pts[0, 180]
-    assert at_9s == pytest.approx([rho, rho], abs=0.1)
-    assert pts[0, -1, 0] == pytest.approx(rho, abs=0.1)
-    assert pts[1, -1] == pytest.approx([1.5**2 / (2 * 0.5), 0.0], abs=0.05)
+    assert pts[0, 180] == pytest.approx([rho, rho], abs=0.15)
+    assert pts[0, -1, 0] == pytest.approx(rho, abs=0.15)
+    stop = manoeuvre_samples(np.zeros(2), 0.0, 1.5, 0.0, np.array([0.0]), np.array([0.0]), r, 0.8, 1.1, 1.0, 0.5, 60)
+    assert stop[0, -1] == pytest.approx([1.5 * 1.1, 0.0], abs=0.02)
+    lagged = manoeuvre_samples(
+        np.zeros(2), 0.0, 1.5, -r, np.array([0.5 * math.pi]), np.array([1.5]), r, 0.8, 1.1, 1.0, 0.5, 4
+    )
+    assert lagged[0, 2, 1] < 0.0  # still drifting to starboard after 1 s
 
 
 def test_bad_escape_params_are_rejected() -> None:
