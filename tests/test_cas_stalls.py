@@ -45,7 +45,8 @@ def test_column_of_craft_does_not_crawl_behind_its_leader() -> None:
     """A column of three craft crossed by a vessel: the craft re-plan, then follow each other
     again. Each one predicts the craft ahead at its broadcast speed; with ``team_follow`` the
     craft behind does not yield to the one ahead (the coordination keeps their spacing) and the
-    column finishes near its nominal time (600 m / 1.5 m/s = 400 s)."""
+    column finishes near its nominal time (600 m / 1.5 m/s = 400 s; 478 s here, 589 s without
+    the switch)."""
     crossing = DynamicObstacleSpec(
         position=(160.0, -150.0), heading=0.5 * math.pi, radius=4.0, legs=(ObstacleLeg(math.inf, 1.4),)
     )
