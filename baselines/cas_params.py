@@ -149,6 +149,8 @@ class CASParams:
             ``emergency_horizon`` against every track, safety first, the chosen course and speed
             kept for at least ``escape.hold`` while safe) instead of the velocity obstacle's
             one-step choice (:mod:`baselines.cas_emergency`).
+            The known polygons are always a hard constraint of that escape, so
+            ``escape_static_hard`` only acts with ``escape_commit`` off.
         escape: settings of that escape (its ``horizon`` is set to twice ``emergency_horizon``).
         escape_hysteresis: with ``emergency``, the escape ends only when the plan is clear of
             every vessel and polygon over ``escape_exit_horizon`` (s; it starts at
