@@ -3,8 +3,12 @@
 # with a traffic curriculum over the rounds. The expert sails at the mission speed, so the
 # student learns the benchmark's task (path following at the mission speed, with avoidance)
 # instead of dodging encounters by sailing early. velocity_obstacle rather than sbmpc: SB-MPC
-# holds a discrete behaviour for seconds (a state the observation does not show) and its
-# actions are half as predictable from the observation (docs/training.md §3.3).
+# holds a discrete behaviour for seconds (a state the observation does not show) and its yaw
+# commands are bang-bang three times as often (docs/training.md §3.3).
+#
+# NOT SHIPPED (docs/training.md §3.5): the student keeps the mission speed and the formation
+# but does not learn avoidance (93.8 % collision episodes on a 48-episode development set,
+# ppo_small 35.4 % at twice the mission speed).
 # One process, torch on one thread (the machine is shared).
 name: ppo_dagger
 algorithm: PPO
