@@ -60,3 +60,20 @@ def digest_rollout(scenario: Any, seed: int, steps: int, **config: Any) -> tuple
             h.update(np.ascontiguousarray(out[4][a]["tracks"]).tobytes())
     h.update(env.state().tobytes())
     return transcript, h.hexdigest()
+
+
+def unit_mission() -> Any:
+    """The MissionInfo of one default craft on a straight 400 m path along x (a unit scene)."""
+    from marine_cas_env import parallel_env
+    from marine_cas_env.env.info import info_view
+    from marine_cas_env.scenarios.spec import PathSpec, Scenario, VesselSpec
+
+    sc = Scenario(
+        name="unit",
+        description="unit",
+        path=PathSpec(waypoints=((0.0, 0.0), (400.0, 0.0))),
+        vessels=(VesselSpec(),),
+        max_steps=5,
+    )
+    _, infos = parallel_env(sc).reset(seed=0)
+    return info_view(infos["asc_0"])["mission"]

@@ -13,22 +13,8 @@ import numpy as np
 import pytest
 
 from baselines.cas_escape import CommittedEscape, EscapeParams, manoeuvre_samples
-from marine_cas_env import parallel_env
-from marine_cas_env.env.info import info_view
-from marine_cas_env.scenarios.spec import PathSpec, Scenario, VesselSpec
 from marine_cas_env.tracking.base import TrackEstimate
-
-
-def _mission():
-    sc = Scenario(
-        name="unit",
-        description="unit",
-        path=PathSpec(waypoints=((0.0, 0.0), (400.0, 0.0))),
-        vessels=(VesselSpec(),),
-        max_steps=5,
-    )
-    _, infos = parallel_env(sc).reset(seed=0)
-    return info_view(infos["asc_0"])["mission"]
+from tests.helpers import unit_mission
 
 
 def _fly(escape, mission, own, vessels, steps, desired=(1.5, 0.0), statics=None):
@@ -68,7 +54,7 @@ def test_three_vessels_converging_keep_one_escape_side() -> None:
     """Three vessels converge on the craft at once, from ahead, from starboard and from port
     astern: the escape commits to one way out, never flips its course by more than a small
     change once committed, and keeps clear of all three."""
-    mission = _mission()
+    mission = unit_mission()
     vessels = [
         ((40.0, 0.0), (-1.5, 0.0), 4.0),  # head-on
         ((20.0, -30.0), (-0.5, 1.5), 4.0),  # crossing from starboard
@@ -86,7 +72,7 @@ def test_three_vessels_converging_keep_one_escape_side() -> None:
 def test_escape_runs_clear_rather_than_stopping_in_a_vessels_way() -> None:
     """A large vessel (radius 10 m) comes straight at a craft that heads towards it: stopping
     only delays the contact, and running across its course avoids it. The escape runs."""
-    mission = _mission()
+    mission = unit_mission()
     vessels = [((0.0, -24.0), (0.0, 0.76), 10.0)]
     own = [0.0, 0.0, -0.5 * math.pi - 0.3, 1.2, 0.0, 0.0]
     esc = CommittedEscape(mission, EscapeParams(horizon=24.0))
@@ -99,7 +85,7 @@ def test_escape_runs_clear_rather_than_stopping_in_a_vessels_way() -> None:
 def test_commitment_is_kept_while_free_and_dropped_when_unsafe() -> None:
     """A free escape course is kept over the following steps (kept=True) as the craft flies it;
     when a new vessel makes it unsafe it is re-chosen at once."""
-    mission = _mission()
+    mission = unit_mission()
     esc = CommittedEscape(mission, EscapeParams(horizon=24.0, hold=6.0))
     kept = []
     original = esc.command
@@ -138,7 +124,7 @@ def replace_time(track: TrackEstimate, t: float) -> TrackEstimate:
 def test_escape_never_enters_a_known_polygon() -> None:
     """A coast 6 m ahead and a vessel closing from astern: every moving candidate enters the
     coast within the static horizon, so the escape stops (the stop is never excluded)."""
-    mission = _mission()
+    mission = unit_mission()
     wall = {0: np.array([[6.0, -60.0], [60.0, -60.0], [60.0, 60.0], [6.0, 60.0]])}
     esc = CommittedEscape(mission, EscapeParams(horizon=24.0))
     own = np.array([0.0, 0.0, 0.0, 1.5, 0.0, 0.0])

@@ -16,24 +16,14 @@ from baselines.cas_team_guard import teammate_contacts
 from baselines.velocity_obstacle import VOParams, arc_polygon_time, polygon_time_to_collision
 from marine_cas_env import parallel_env
 from marine_cas_env.core.comms import Broadcast
-from marine_cas_env.env.info import info_view
 from marine_cas_env.scenarios.spec import PathSpec, Scenario, VesselSpec
 from marine_cas_env.tracking.base import TrackEstimate
+from tests.helpers import unit_mission
 
 WALL = {0: np.array([[6.0, -60.0], [60.0, -60.0], [60.0, 60.0], [6.0, 60.0]])}
 """A coast 6 m ahead of a craft at the origin heading east (+x), along the whole path."""
 
 
-def _mission():
-    sc = Scenario(
-        name="unit",
-        description="unit",
-        path=PathSpec(waypoints=((0.0, 0.0), (400.0, 0.0))),
-        vessels=(VesselSpec(),),
-        max_steps=5,
-    )
-    _, infos = parallel_env(sc).reset(seed=0)
-    return info_view(infos["asc_0"])["mission"]
 
 
 def _boxed_in_tracks() -> list[TrackEstimate]:
@@ -54,7 +44,7 @@ def _boxed_in_tracks() -> list[TrackEstimate]:
 def test_escape_never_steers_into_a_known_polygon() -> None:
     """Boxed in by vessels with a coast ahead, no velocity is free: the least-bad choice of the
     plain fallback heads into the coast; with the hard constraint the escape stops instead."""
-    mission = _mission()
+    mission = unit_mission()
     own = np.array([0.0, 0.0, 0.0, 1.5, 0.0, 0.0])
     vessel = mission.vessel
 
@@ -75,7 +65,7 @@ def test_escape_never_steers_into_a_known_polygon() -> None:
 def test_hard_constraint_keeps_free_velocities_that_stay_clear() -> None:
     """With room to turn (the coast 20 m ahead, a turn radius of 8.6 m) and no vessels, the
     escape still moves, turned away from the coast (6 m ahead it could only stop)."""
-    mission = _mission()
+    mission = unit_mission()
     own = np.array([0.0, 0.0, 0.0, 1.5, 0.0, 0.0])
     esc = EmergencyEscape(mission, horizon=24.0, static_hard_horizon=12.0)
     u, _ = esc.command(own, 0.0, [], {}, {0: WALL[0] + [14.0, 0.0]})
