@@ -44,7 +44,6 @@ def probe(config: Path, expert: str, pairs: int, epochs: int, held_out: float = 
     venv = MultiAgentVecEnv(cfg.sampler, n_envs=1, max_agents=cfg.max_agents, seed=cfg.seed)
     try:
         model = make_model(cfg, venv)
-        torch.manual_seed(cfg.seed)
         fit_student(model, normalizer, obs[:cut], act[:cut], imitation, np.random.default_rng(cfg.seed))
         with torch.no_grad():
             x = torch.as_tensor(normalizer(obs[cut:]))

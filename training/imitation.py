@@ -462,7 +462,6 @@ def run_imitation(
                 observations.append(obs)
                 actions.append(act)
                 rng = np.random.default_rng(np.random.SeedSequence([int(cfg.seed), 0x1E, iteration]))
-                torch.manual_seed(int(cfg.seed) * 1009 + iteration)
                 stats.update(
                     fit_student(
                         model,
