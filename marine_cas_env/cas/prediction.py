@@ -291,15 +291,39 @@ TABLE_SPACING = 0.25
 BAND_TOLERANCE = 0.01
 
 
-@dataclass(frozen=True)
 class _PathTable:
-    """Cached samplings of a path: dense ``(s, x, y)`` and its simplified polyline."""
+    """Cached samplings of a path: dense ``(s, x, y)`` and, on first use, its simplified polyline.
 
-    s: FloatArray
-    x: FloatArray
-    y: FloatArray
-    simple_s: FloatArray
-    simple_xy: FloatArray
+    The simplification (Douglas-Peucker, the costlier part) is only needed by the conflict
+    interval of a predicted collision (the band ``B_vh``), so it is computed lazily: most
+    tables, such as the craft's actual-motion line built every decision, never need it.
+    """
+
+    __slots__ = ("s", "x", "y", "_points", "_simple")
+
+    def __init__(self, s: FloatArray, points: FloatArray) -> None:
+        self.s = np.ascontiguousarray(s)
+        self.x = np.ascontiguousarray(points[:, 0])
+        self.y = np.ascontiguousarray(points[:, 1])
+        self._points = points
+        self._simple: tuple[FloatArray, FloatArray] | None = None
+
+    def _simplified(self) -> tuple[FloatArray, FloatArray]:
+        if self._simple is None:
+            keep = _simplify(self._points, BAND_TOLERANCE)
+            self._simple = (self.s[keep].copy(), self._points[keep].copy())
+            self._points = None  # type: ignore[assignment]
+        return self._simple
+
+    @property
+    def simple_s(self) -> FloatArray:
+        """Path parameters (m) of the simplified polyline's vertices."""
+        return self._simplified()[0]
+
+    @property
+    def simple_xy(self) -> FloatArray:
+        """The simplified polyline's vertices, (V, 2) (m)."""
+        return self._simplified()[1]
 
 
 _TABLES: weakref.WeakKeyDictionary[Path, _PathTable] = weakref.WeakKeyDictionary()
@@ -347,14 +371,7 @@ def _path_table(path: Path) -> _PathTable:
         table = None
     if table is None:
         pts, sv = path.resampled(TABLE_SPACING, include_breakpoints=True)
-        keep = _simplify(pts, BAND_TOLERANCE)
-        table = _PathTable(
-            s=np.ascontiguousarray(sv),
-            x=np.ascontiguousarray(pts[:, 0]),
-            y=np.ascontiguousarray(pts[:, 1]),
-            simple_s=sv[keep].copy(),
-            simple_xy=pts[keep].copy(),
-        )
+        table = _PathTable(sv, pts)
         try:
             _TABLES[path] = table
         except TypeError:
@@ -531,9 +548,9 @@ def predict_conflicts(
     """
     _check("own_radius", own_radius)
     delta = window_length(own_speed, max_deceleration, params.zeta)
-    tau, gamma, own_c = _window_samples(plan, delta, params.time_step)
     if not tracks:
         return []
+    tau, gamma, own_c = _window_samples(plan, delta, params.time_step)
     own = own_c.view(np.float64).reshape(-1, 2)
     # Model (1) in complex form, z = x + i y, u = vx + i vy = v e^{i theta0}, tt the time since
     # the estimate: z(tt) = z0 + (u / (i omega)) (e^{i omega tt} - 1) for omega != 0 and
