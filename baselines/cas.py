@@ -104,6 +104,7 @@ class CASController(ReplanMixin, ReportingMixin, LastResortMixin):
         self._path_points, self._path_gammas = mission.path.resampled(1.0)
         self._inflated: dict[int, FloatArray] = {}
         self._raw_polygons: Mapping[int, FloatArray] = {}
+        self._polygon_arrays: dict[int, FloatArray] = {}
         self.team_yield: SpeedCorrection | None = None
         self._yield_to: int | None = None
         self._yield_waited = 0.0
@@ -150,6 +151,7 @@ class CASController(ReplanMixin, ReportingMixin, LastResortMixin):
         self.supervisor.reset(0.0)
         self._inflated = {}
         self._raw_polygons = {}
+        self._polygon_arrays = {}
         self.team_yield = None
         self._yield_to = None
         self._yield_waited = 0.0
@@ -189,6 +191,23 @@ class CASController(ReplanMixin, ReportingMixin, LastResortMixin):
             broadcasts=info["broadcasts"],
             statics=info["static_obstacles"],
         )
+
+    def _stable_polygons(self, statics: Mapping[int, FloatArray]) -> dict[int, FloatArray]:
+        """``statics`` with each polygon as the same read-only array from step to step.
+
+        The info gives fresh views of its padded vertex table every step; the per-polygon
+        caches of the predictions (bounding circles, keyed by the array) need one array per
+        polygon. A polygon whose vertices changed gets a new array.
+        """
+        out: dict[int, FloatArray] = {}
+        for oid, vertices in statics.items():
+            kept = self._polygon_arrays.get(oid)
+            if kept is None or kept.shape != vertices.shape or not np.array_equal(kept, vertices):
+                kept = np.array(vertices, dtype=float)
+                kept.flags.writeable = False
+                self._polygon_arrays[oid] = kept
+            out[oid] = kept
+        return out
 
     def _known_polygons(self, statics: Mapping[int, FloatArray]) -> dict[int, FloatArray]:
         margin = self.mission.vessel.radius + self.params.static_margin
@@ -335,6 +354,7 @@ class CASController(ReplanMixin, ReportingMixin, LastResortMixin):
         """One decision: track, predict, decide, act, supervise."""
         started = time.perf_counter()
         inputs = self._unpack(info)
+        inputs = replace(inputs, statics=self._stable_polygons(inputs.statics))
         t, own = inputs.time, inputs.own
         position = own[:2]
         vessel = self.mission.vessel

@@ -25,6 +25,7 @@ per-step hot path: it works on per-segment arrays precomputed at construction.
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
@@ -705,8 +706,6 @@ class SampledPath(Path):
         self._xy.flags.writeable = False
         self._s = sv
         self._s.flags.writeable = False
-        self._x = xy[:, 0].copy()
-        self._y = xy[:, 1].copy()
         self._ds = ds
         self._seg_len = seg_len
         self._psi = psi
@@ -715,23 +714,81 @@ class SampledPath(Path):
         self._n = n_seg
         self._length = float(sv[-1])
         self._arc_length = float(np.sum(seg_len))
-        # Hot-path arrays and lists.
-        self._ax = xy[:-1, 0].copy()
-        self._ay = xy[:-1, 1].copy()
-        self._dx = d[:, 0].copy()
-        self._dy = d[:, 1].copy()
-        self._inv_l2 = 1.0 / (seg_len * seg_len)
-        self._s_list = sv.tolist()
-        self._ds_list = ds.tolist()
-        self._psi_list = psi.tolist()
-        self._cos_list = np.cos(psi).tolist()
-        self._sin_list = np.sin(psi).tolist()
-        self._h_list = self._h.tolist()
-        self._kv_list = kv.tolist()
-        self._ax_list = self._ax.tolist()
-        self._ay_list = self._ay.tolist()
-        self._dx_list = self._dx.tolist()
-        self._dy_list = self._dy.tolist()
+        self._d = d
+
+    # Hot-path arrays and lists of point() and project(), built on first use: many paths (the
+    # craft's actual-motion lines, escape candidates) are sampled without being projected on.
+    @functools.cached_property
+    def _x(self) -> FloatArray:
+        return self._xy[:, 0].copy()
+
+    @functools.cached_property
+    def _y(self) -> FloatArray:
+        return self._xy[:, 1].copy()
+
+    @functools.cached_property
+    def _ax(self) -> FloatArray:
+        return self._xy[:-1, 0].copy()
+
+    @functools.cached_property
+    def _ay(self) -> FloatArray:
+        return self._xy[:-1, 1].copy()
+
+    @functools.cached_property
+    def _dx(self) -> FloatArray:
+        return self._d[:, 0].copy()
+
+    @functools.cached_property
+    def _dy(self) -> FloatArray:
+        return self._d[:, 1].copy()
+
+    @functools.cached_property
+    def _inv_l2(self) -> FloatArray:
+        return 1.0 / (self._seg_len * self._seg_len)
+
+    @functools.cached_property
+    def _s_list(self) -> list[float]:
+        return self._s.tolist()
+
+    @functools.cached_property
+    def _ds_list(self) -> list[float]:
+        return self._ds.tolist()
+
+    @functools.cached_property
+    def _psi_list(self) -> list[float]:
+        return self._psi.tolist()
+
+    @functools.cached_property
+    def _cos_list(self) -> list[float]:
+        return np.cos(self._psi).tolist()
+
+    @functools.cached_property
+    def _sin_list(self) -> list[float]:
+        return np.sin(self._psi).tolist()
+
+    @functools.cached_property
+    def _h_list(self) -> list[float]:
+        return self._h.tolist()
+
+    @functools.cached_property
+    def _kv_list(self) -> list[float]:
+        return self._kv.tolist()
+
+    @functools.cached_property
+    def _ax_list(self) -> list[float]:
+        return self._ax.tolist()
+
+    @functools.cached_property
+    def _ay_list(self) -> list[float]:
+        return self._ay.tolist()
+
+    @functools.cached_property
+    def _dx_list(self) -> list[float]:
+        return self._dx.tolist()
+
+    @functools.cached_property
+    def _dy_list(self) -> list[float]:
+        return self._dy.tolist()
 
     @property
     def points(self) -> FloatArray:
