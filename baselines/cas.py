@@ -347,6 +347,7 @@ class CASController(ReplanMixin, ReportingMixin, LastResortMixin):
             vessel.max_deceleration,
             self.params.prediction,
             self.params.threshold,
+            collisions_only=True,  # decisions act on collisions alone (docs/architecture.md)
         )
         return predictions, team
 

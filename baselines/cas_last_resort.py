@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from baselines.cas_state import CASInputs
 from baselines.cas_team_guard import TeammateContact, teammate_contacts
 from marine_cas_env.cas.prediction import ConflictPrediction, OwnPlan
+from marine_cas_env.cas.static_conflict import bounding_circle
 from marine_cas_env.guidance.los import los_course
 from marine_cas_env.guidance.path import SampledPath
 from marine_cas_env.tracking.base import TrackEstimate
@@ -67,7 +68,7 @@ class LastResortMixin:
         theta = float(own[2])
         c, s = math.cos(theta), math.sin(theta)
         near = [tr for tr in tracks if math.hypot(*(np.asarray(tr.position) - own[:2])) < reach + 60.0]
-        if not near and not self._raw_polygons:
+        if not near and not self._polygons_within(own, reach):
             return []
         r = float(own[5]) if self.params.motion_arc else 0.0
         if abs(r) * horizon > math.radians(2.0) and speed > 0.05:
@@ -80,6 +81,19 @@ class LastResortMixin:
         return [
             p for p in preds if p.collision and p.t_collision is not None and p.t_collision - t <= horizon
         ]
+
+    def _polygons_within(self, own: FloatArray, reach: float) -> bool:
+        """Whether a known polygon may come within the conflict radius of a motion of length
+        ``reach`` (m) from the craft: its bounding circle (centre ``c``, radius ``R``) within
+        ``reach + R + R_vh + m`` (+1 m against rounding). Else no sample of the motion, all
+        within ``reach`` of the craft, can collide with one, and the check has nothing to find."""
+        limit = reach + self.mission.vessel.radius + self.params.prediction.safety_margin + 1.0
+        x, y = float(own[0]), float(own[1])
+        for vertices in self._raw_polygons.values():
+            centre, radius = bounding_circle(vertices)
+            if math.hypot(x - float(centre[0]), y - float(centre[1])) < limit + radius:
+                return True
+        return False
 
     def _emergency_needed(
         self,

@@ -221,7 +221,9 @@ class ReplanMixin:
                 for m in (self._all_mates_now if self.params.team_replan else self._mates_now)
             ]
             vessels = self._tracks_now if self.params.multi_vessel else []
-            preds, team = self._predict(candidate, t, max(float(own_state[3]), 0.0), vessels, mates)
+            preds, team = self._predict(
+                candidate, t, max(float(own_state[3]), 0.0), vessels, mates, statics=False
+            )  # polygons: the static-safety check above
             if not self.params.multi_vessel:
                 preds = []
             team = [replace(p, gamma_i=None, gamma_f=None) for p in team]

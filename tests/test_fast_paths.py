@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 import marine_cas_env
-from marine_cas_env.cas.static_conflict import _bounding_circle
+from marine_cas_env.cas.static_conflict import bounding_circle
 from marine_cas_env.core.geometry import TWO_PI, next_vertices, wrap_angle
 from marine_cas_env.core.vessel import VesselParams
 from marine_cas_env.env.actions import encode_action
@@ -44,14 +44,14 @@ def test_next_vertices_is_roll() -> None:
     assert np.array_equal(next_vertices(v), np.roll(v, -1, axis=0))
 
 
-def test_bounding_circle_cached_only_for_read_only_polygons() -> None:
+def testbounding_circle_cached_only_for_read_only_polygons() -> None:
     v = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 2.0]])
-    c1, r1 = _bounding_circle(v)
+    c1, r1 = bounding_circle(v)
     v[2, 1] = 10.0  # writeable arrays are never cached
-    c2, r2 = _bounding_circle(v)
+    c2, r2 = bounding_circle(v)
     assert r2 > r1 and not np.array_equal(c1, c2)
     v.setflags(write=False)
-    assert _bounding_circle(v)[1] == _bounding_circle(v)[1] == r2
+    assert bounding_circle(v)[1] == bounding_circle(v)[1] == r2
 
 
 def test_obstacle_states_memo_returns_fresh_copies() -> None:

@@ -39,7 +39,7 @@ _CIRCLES: dict[int, tuple[FloatArray, FloatArray, float]] = {}
 """Bounding circles by ``id`` of the vertex array (the array kept, to check the identity)."""
 
 
-def _bounding_circle(vertices: FloatArray) -> tuple[FloatArray, float]:
+def bounding_circle(vertices: FloatArray) -> tuple[FloatArray, float]:
     """Centre ``c`` (the vertex mean) and radius ``max_k |v_k - c|`` (m) of a polygon, cached.
 
     The env's polygons are the same read-only arrays from step to step, so their circle is
@@ -72,8 +72,15 @@ def predict_static_conflicts(
     max_deceleration: float,
     params: PredictionParams | None = None,
     threshold: float = DEFAULT_THRESHOLD,
+    collisions_only: bool = False,
 ) -> list[ConflictPrediction]:
-    """Predictions of the own plan against each known polygon (id -> (V, 2) vertices)."""
+    """Predictions of the own plan against each known polygon (id -> (V, 2) vertices).
+
+    With ``collisions_only`` only the polygons with a predicted collision get a prediction
+    (those are the same objects as without it): a decision acts on collisions alone, and most
+    polygons are shown clear by their bounding circle, with no exact distance or prediction
+    object to build.
+    """
     if not polygons:
         return []
     params = params or PredictionParams()
@@ -89,12 +96,14 @@ def predict_static_conflicts(
     eps = own_radius + params.safety_margin
     out: list[ConflictPrediction] = []
     for oid, vertices in polygons.items():
-        centre, reach = _bounding_circle(vertices)
+        centre, reach = bounding_circle(vertices)
         sq = own - centre
         sq *= sq
         d = np.sqrt(sq[:, 0] + sq[:, 1]) - reach  # a lower bound of the distance ...
         if np.minimum.reduce(d) < eps:
             d = polygon_distance(own, vertices)  # ... replaced by the exact one only when it matters
+        elif collisions_only:
+            continue
         k = int(d.argmin())
         common = {
             "track_id": static_track_id(oid),
@@ -111,7 +120,8 @@ def predict_static_conflicts(
         }
         inside = d < eps
         if not np.logical_or.reduce(inside):
-            out.append(ConflictPrediction(collision=False, **common))
+            if not collisions_only:
+                out.append(ConflictPrediction(collision=False, **common))
             continue
         idx = np.flatnonzero(inside)
         t_i = float(times[idx[0]])
