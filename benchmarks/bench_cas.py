@@ -26,9 +26,36 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 
+_REPLAN_TIMES: list[float] = []
+
+
+def _time_replans() -> None:
+    """Time every re-plan (``CASController._build`` of a ``"replan"`` transition: the field
+    solves, the streamline, its validation) into ``_REPLAN_TIMES``; installed once."""
+    from baselines.cas import CASController
+
+    if getattr(CASController._build, "_timed", False):
+        return
+    build = CASController._build
+
+    def timed(self, transition, *args, **kwargs):  # type: ignore[no-untyped-def]
+        t0 = time.perf_counter()
+        try:
+            return build(self, transition, *args, **kwargs)
+        finally:
+            if transition.action == "replan":
+                _REPLAN_TIMES.append(time.perf_counter() - t0)
+
+    timed._timed = True  # type: ignore[attr-defined]
+    CASController._build = timed  # type: ignore[method-assign]
+
+
 def run(scenario: str, policy_name: str, seed: int = 0) -> dict[str, float]:
     import marine_cas_env
     from baselines import make_policy
+
+    _time_replans()
+    _REPLAN_TIMES.clear()
 
     env = marine_cas_env.parallel_env(scenario)
     policy = make_policy(policy_name, env)
@@ -58,6 +85,9 @@ def run(scenario: str, policy_name: str, seed: int = 0) -> dict[str, float]:
         "realtime_factor_cpu": float(m["time_s"] / cpu),
         "collisions": float(m["collisions"]),
         "steps": float(m["steps"]),
+        "replans": float(len(_REPLAN_TIMES)),
+        "replan_ms_median": float(np.median(_REPLAN_TIMES) * 1e3) if _REPLAN_TIMES else 0.0,
+        "replan_ms_max": float(np.max(_REPLAN_TIMES) * 1e3) if _REPLAN_TIMES else 0.0,
     }
 
 
@@ -72,16 +102,17 @@ def main() -> None:
             rows[name].append(run(args.scenario, name))
     print(
         f"| policy on {args.scenario} | decision ms/craft/step (median) | p95 | env step ms (median) | "
-        f"real-time factor (wall) | (CPU time) | collisions | steps |"
+        f"real-time factor (wall) | (CPU time) | collisions | steps | re-plans | re-plan ms (median) | (max) |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for name, rs in rows.items():
         med = {k: statistics.median(r[k] for r in rs) for k in rs[0]}
         print(
             f"| {name} | {med['decision_ms_median']:.3f} | {med['decision_ms_p95']:.3f} | "
             f"{med['env_step_ms_median']:.3f} | {med['realtime_factor']:.0f}x | "
             f"{med['realtime_factor_cpu']:.0f}x | {med['collisions']:.0f} | "
-            f"{med['steps']:.0f} |"
+            f"{med['steps']:.0f} | {med['replans']:.0f} | {med['replan_ms_median']:.1f} | "
+            f"{med['replan_ms_max']:.1f} |"
         )
 
 
