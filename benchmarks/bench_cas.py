@@ -25,7 +25,6 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-
 _REPLAN_TIMES: list[float] = []
 
 
