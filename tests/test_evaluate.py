@@ -285,7 +285,7 @@ def test_results_md_quick(tmp_path: Path) -> None:
     out = tmp_path / "RESULTS.md"
     runs = tmp_path / "runs"
     argv = ["--suites", "paper", "--policies", "path_following", "--episodes", "2", "--workers", "1"]
-    argv += ["--runs-dir", str(runs), "--out", str(out), "--quiet"]
+    argv += ["--runs-dir", str(runs), "--out", str(out), "--quiet", "--ablation-dir", str(tmp_path / "no-ablation")]
     assert main(argv) == 0
     text = out.read_text()
     assert (

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
@@ -18,6 +19,11 @@ from marine_cas_env.atomic_io import write_text_atomic
 
 Record = dict[str, Any]
 """One line of ``episodes.jsonl``."""
+
+
+def run_dir_name(policy: str) -> str:
+    """A directory name for a policy spec (``ppo:runs/a.zip`` -> ``ppo_runs_a.zip``)."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", policy).strip("_") or "policy"
 
 
 def finite_or_none(x: float) -> float | None:

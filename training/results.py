@@ -17,22 +17,22 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 import shlex
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from training.ablation import ablation_section
+from training.episode_files import run_dir_name
+
+__all__ = ["run_dir_name", "write_results_md", "main"]
+
 DEFAULT_SUITES: tuple[str, ...] = ("paper", "imazu", "imazu-5seeds", "random-200", "dense-traffic")
 DEFAULT_RUNS_DIR = "runs/results"
 DEFAULT_OUT = "RESULTS.md"
 DEFAULT_WORKERS = 2
-
-
-def run_dir_name(policy: str) -> str:
-    """A directory name for a policy spec (``ppo:runs/a.zip`` -> ``ppo_runs_a.zip``)."""
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", policy).strip("_") or "policy"
+DEFAULT_ABLATION_DIR = "runs/ablation"
 
 
 def regenerate_command(
@@ -42,6 +42,7 @@ def regenerate_command(
     workers: int,
     episodes: int | None,
     out_path: str,
+    ablation_dir: str = DEFAULT_ABLATION_DIR,
 ) -> str:
     """The ``python -m training.results ...`` command line that reproduces these arguments."""
     parts = ["python", "-m", "training.results"]
@@ -57,6 +58,8 @@ def regenerate_command(
         parts += ["--runs-dir", str(runs_dir)]
     if str(out_path) != DEFAULT_OUT:
         parts += ["--out", str(out_path)]
+    if str(ablation_dir) != DEFAULT_ABLATION_DIR:
+        parts += ["--ablation-dir", str(ablation_dir)]
     return " ".join(shlex.quote(p) for p in parts)
 
 
@@ -108,6 +111,7 @@ def write_results_md(
     workers: int = DEFAULT_WORKERS,
     episodes: int | None = None,
     progress: bool = True,
+    ablation_dir: str | os.PathLike[str] = DEFAULT_ABLATION_DIR,
 ) -> Path:
     """Evaluate every policy on every suite (resumably) and write ``RESULTS.md``.
 
@@ -121,6 +125,8 @@ def write_results_md(
         episodes: only the first ``episodes`` of each suite (all of a shorter suite; a quick run,
             the file says so).
         progress: progress bars.
+        ablation_dir: where ``python -m training.ablation`` left its runs; when it holds an
+            ``ablation.json``, its table becomes a section (read only, never run here).
 
     Returns:
         ``out_path``.
@@ -144,7 +150,7 @@ def write_results_md(
         check_policy_spec(p)
     runs = Path(runs_dir)
     command = regenerate_command(
-        suites, None if policies is None else chosen, str(runs_dir), workers, episodes, str(out_path)
+        suites, None if policies is None else chosen, str(runs_dir), workers, episodes, str(out_path), str(ablation_dir)
     )
     lines = [
         "# Results",
@@ -207,6 +213,9 @@ def write_results_md(
         if groups:
             lines += ["", groups]
         lines += ["", f"Bar plots: `{runs / suite / 'compare.png'}`."]
+    section = ablation_section(ablation_dir)
+    if section is not None:
+        lines += ["", section]
     notes = Path(__file__).resolve().parent / RESULTS_NOTES
     if notes.is_file():
         lines += ["", notes.read_text().rstrip()]
@@ -226,6 +235,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=None, help="only the first K episodes of each suite")
     parser.add_argument("--runs-dir", default=DEFAULT_RUNS_DIR, help="directory of the evaluation runs")
     parser.add_argument("--out", default=DEFAULT_OUT, help="the Markdown file to write")
+    parser.add_argument(
+        "--ablation-dir",
+        default=DEFAULT_ABLATION_DIR,
+        help="runs of python -m training.ablation to include (read only)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     args = parser.parse_args(argv)
     try:
@@ -237,6 +251,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             workers=args.workers,
             episodes=args.episodes,
             progress=not args.quiet,
+            ablation_dir=args.ablation_dir,
         )
     except ValueError as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
