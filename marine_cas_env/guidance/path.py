@@ -25,11 +25,11 @@ per-step hot path: it works on per-segment arrays precomputed at construction.
 from __future__ import annotations
 
 import bisect
-import functools
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -716,79 +716,40 @@ class SampledPath(Path):
         self._arc_length = float(np.sum(seg_len))
         self._d = d
 
-    # Hot-path arrays and lists of point() and project(), built on first use: many paths (the
-    # craft's actual-motion lines, escape candidates) are sampled without being projected on.
-    @functools.cached_property
-    def _x(self) -> FloatArray:
-        return self._xy[:, 0].copy()
+    # Hot-path arrays and lists of point() and project(), built together on first use: many
+    # paths (the craft's actual-motion lines, escape candidates) are sampled but never
+    # projected on. Plain attributes once built, so later reads cost nothing extra.
+    _LAZY_TABLES = frozenset(
+        {"_x", "_y", "_ax", "_ay", "_dx", "_dy", "_inv_l2", "_s_list", "_ds_list", "_psi_list"}
+        | {"_cos_list", "_sin_list", "_h_list", "_kv_list", "_ax_list", "_ay_list", "_dx_list", "_dy_list"}
+    )
 
-    @functools.cached_property
-    def _y(self) -> FloatArray:
-        return self._xy[:, 1].copy()
+    def __getattr__(self, name: str) -> Any:
+        if name in SampledPath._LAZY_TABLES and "_xy" in self.__dict__:
+            self._build_tables()
+            return self.__dict__[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
-    @functools.cached_property
-    def _ax(self) -> FloatArray:
-        return self._xy[:-1, 0].copy()
-
-    @functools.cached_property
-    def _ay(self) -> FloatArray:
-        return self._xy[:-1, 1].copy()
-
-    @functools.cached_property
-    def _dx(self) -> FloatArray:
-        return self._d[:, 0].copy()
-
-    @functools.cached_property
-    def _dy(self) -> FloatArray:
-        return self._d[:, 1].copy()
-
-    @functools.cached_property
-    def _inv_l2(self) -> FloatArray:
-        return 1.0 / (self._seg_len * self._seg_len)
-
-    @functools.cached_property
-    def _s_list(self) -> list[float]:
-        return self._s.tolist()
-
-    @functools.cached_property
-    def _ds_list(self) -> list[float]:
-        return self._ds.tolist()
-
-    @functools.cached_property
-    def _psi_list(self) -> list[float]:
-        return self._psi.tolist()
-
-    @functools.cached_property
-    def _cos_list(self) -> list[float]:
-        return np.cos(self._psi).tolist()
-
-    @functools.cached_property
-    def _sin_list(self) -> list[float]:
-        return np.sin(self._psi).tolist()
-
-    @functools.cached_property
-    def _h_list(self) -> list[float]:
-        return self._h.tolist()
-
-    @functools.cached_property
-    def _kv_list(self) -> list[float]:
-        return self._kv.tolist()
-
-    @functools.cached_property
-    def _ax_list(self) -> list[float]:
-        return self._ax.tolist()
-
-    @functools.cached_property
-    def _ay_list(self) -> list[float]:
-        return self._ay.tolist()
-
-    @functools.cached_property
-    def _dx_list(self) -> list[float]:
-        return self._dx.tolist()
-
-    @functools.cached_property
-    def _dy_list(self) -> list[float]:
-        return self._dy.tolist()
+    def _build_tables(self) -> None:
+        xy, d = self._xy, self._d
+        self._x = xy[:, 0].copy()
+        self._y = xy[:, 1].copy()
+        self._ax = xy[:-1, 0].copy()
+        self._ay = xy[:-1, 1].copy()
+        self._dx = d[:, 0].copy()
+        self._dy = d[:, 1].copy()
+        self._inv_l2 = 1.0 / (self._seg_len * self._seg_len)
+        self._s_list = self._s.tolist()
+        self._ds_list = self._ds.tolist()
+        self._psi_list = self._psi.tolist()
+        self._cos_list = np.cos(self._psi).tolist()
+        self._sin_list = np.sin(self._psi).tolist()
+        self._h_list = self._h.tolist()
+        self._kv_list = self._kv.tolist()
+        self._ax_list = self._ax.tolist()
+        self._ay_list = self._ay.tolist()
+        self._dx_list = self._dx.tolist()
+        self._dy_list = self._dy.tolist()
 
     @property
     def points(self) -> FloatArray:
