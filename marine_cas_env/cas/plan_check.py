@@ -103,18 +103,24 @@ def tangential_rejoin(
     whole = (np.vstack([p, tail[1:]]) if g_end > gamma_max else p, g_end)
     if len(p) < 3:
         return whole
-    proj = [path.project(q, s_hint=gamma_min, window=max(gamma_max - gamma_min, 1.0) + 60.0) for q in p]
-    dist = np.array([pr.distance for pr in proj])
-    gam = np.array([pr.s for pr in proj])
-    away = np.flatnonzero(dist > join_distance)
-    if away.size == 0:
+    window = max(gamma_max - gamma_min, 1.0) + 60.0
+    # The points are projected in order, as far as the scan needs (each projection is
+    # independent of the others: the same hint and window for all).
+    projections = (path.project(q, s_hint=gamma_min, window=window) for q in p)
+    first_away = None
+    for k, pr in enumerate(projections):
+        if pr.distance > join_distance:
+            first_away = k
+            break
+    if first_away is None:
         return whole
     tan = math.tan(max_angle)
     polys = [np.asarray(o, dtype=float) for o in obstacles]
-    for k in range(int(away[0]) + 1, len(p)):
-        if dist[k] > join_distance or gam[k] < gamma_min:
+    for k, pr in enumerate(projections, start=first_away + 1):
+        dist_k, gam_k = float(pr.distance), float(pr.s)
+        if dist_k > join_distance or gam_k < gamma_min:
             continue
-        g_j = gam[k] + max(lead_min, dist[k] / tan)
+        g_j = gam_k + max(lead_min, dist_k / tan)
         if g_j + lead_min > path.length:
             break
         lead = np.asarray(path.point(np.array([g_j, g_j + lead_min])), dtype=float)
