@@ -217,28 +217,25 @@ class CASController(ReplanMixin, ReportingMixin, LastResortMixin):
         return self._inflated
 
     def _teammate_tracks(
-        self, broadcasts: Mapping[str, Any], own_state: FloatArray, yield_only: bool = True
-    ) -> list[TrackEstimate]:
-        """Teammates as tracks (constant velocity from their broadcasts, no uncertainty): those
-        this craft yields to (:func:`~marine_cas_env.cas.right_of_way.team_priority`), or all of
-        them with ``yield_only=False``."""
+        self, broadcasts: Mapping[str, Any], own_state: FloatArray
+    ) -> list[tuple[TrackEstimate, bool]]:
+        """Every teammate as a track (constant velocity from its broadcast, no uncertainty), with
+        whether this craft yields to it (:func:`~marine_cas_env.cas.right_of_way.team_priority`)."""
         out = []
         for agent, msg in broadcasts.items():
-            if yield_only and not team_priority(
+            yields = team_priority(
                 own_state[:2], float(own_state[2]), np.array(msg.position), msg.heading
-            ):
-                continue
-            index = int(agent.rsplit("_", 1)[-1])
-            out.append(
-                TrackEstimate(
-                    track_id=TEAMMATE_TRACK_OFFSET + index,
-                    time=msg.time,
-                    position=np.array(msg.position),
-                    velocity=np.array([msg.speed * math.cos(msg.heading), msg.speed * math.sin(msg.heading)]),
-                    position_cov=np.zeros((2, 2)),
-                    radius=self.mission.vessel.radius,
-                )
             )
+            index = int(agent.rsplit("_", 1)[-1])
+            track = TrackEstimate(
+                track_id=TEAMMATE_TRACK_OFFSET + index,
+                time=msg.time,
+                position=np.array(msg.position),
+                velocity=np.array([msg.speed * math.cos(msg.heading), msg.speed * math.sin(msg.heading)]),
+                position_cov=np.zeros((2, 2)),
+                radius=self.mission.vessel.radius,
+            )
+            out.append((track, bool(yields)))
         return out
 
     @staticmethod
@@ -375,11 +372,10 @@ class CASController(ReplanMixin, ReportingMixin, LastResortMixin):
         cap = self._rate_cap(t, gamma, too_close)
         plan = self._plan(gamma, rate, position, cap)
         speed = max(float(own[3]), 0.0)
-        mate_tracks = self._teammate_tracks(inputs.broadcasts, own)
+        every_mate = self._teammate_tracks(inputs.broadcasts, own)
+        mate_tracks = [tr for tr, yields in every_mate if yields]
         self._mates_now = mate_tracks
-        self._all_mates_now = (
-            self._teammate_tracks(inputs.broadcasts, own, yield_only=False) if self.params.team_replan else []
-        )
+        self._all_mates_now = [tr for tr, _ in every_mate] if self.params.team_replan else []
         if math.isinf(cap):
             predictions, team = self._predict(plan, t, speed, self._held_course(tracks), mate_tracks)
         else:
