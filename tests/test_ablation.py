@@ -46,7 +46,6 @@ def _summary(episodes: int, collisions: int, completion: float) -> dict[str, obj
         "mean_speed_ratio": 1.0,
         "mean_replans": 2.0,
         "mean_emergencies": 0.5,
-        "mean_decision_time_ms": 3.25,
     }
 
 

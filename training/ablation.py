@@ -144,15 +144,14 @@ def ablation_table(summaries: Mapping[str, Mapping[str, Any]]) -> str:
 
     Columns: collision episodes (count and rate), contacts by what was hit (each craft of a
     teammate pair counts), completion, COLREG-compliant give-way, the mean speed ratio, the
-    re-plans and last-resort maneuvers (escapes and teammate stops) per episode, and the mean
-    decision time per team step (on the machine that ran it).
+    re-plans and last-resort maneuvers (escapes and teammate stops) per episode. No decision
+    times: the runs are made at different times and loads, so they would not compare.
     """
     base = summaries.get("cas")
     lines = [
         "| policy | episodes | collision episodes | vs `cas` | vessel / static / teammate contacts | completion | "
-        "vs `cas` | COLREG-compliant give-way | speed ratio | re-plans / ep | escapes and teammate stops / ep | "
-        "decision ms / step |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "vs `cas` | COLREG-compliant give-way | speed ratio | re-plans / ep | escapes and teammate stops / ep |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for spec, s in summaries.items():
         ce = int(s.get("collision_episodes", 0))
@@ -166,7 +165,7 @@ def ablation_table(summaries: Mapping[str, Mapping[str, Any]]) -> str:
             f"{s.get('collisions_vessel', 0)} / {s.get('collisions_static', 0)} / {s.get('collisions_teammate', 0)} | "
             f"{_pct(s.get('completion_rate'))} | {d_co} | {_pct(s.get('colreg_compliance_rate'))} | "
             f"{_num(s.get('mean_speed_ratio'), '{:.2f}')} | {_num(s.get('mean_replans'))} | "
-            f"{_num(s.get('mean_emergencies'))} | {_num(s.get('mean_decision_time_ms'), '{:.2f}')} |"
+            f"{_num(s.get('mean_emergencies'))} |"
         )
     return "\n".join(lines)
 
