@@ -293,12 +293,9 @@ class IMMTrackerBank:
     ) -> NDArray[np.bool_]:
         """:meth:`BatchedIMM.step` of some rows only (the others keep their state)."""
         sub = make_imm(self.params, circular=self._circular)
-        sub.x, sub.P, sub.log_mu = self.imm.x[rows], self.imm.P[rows], self.imm.log_mu[rows]
-        sub.groups = None if self.imm.groups is None else self.imm.groups[rows]
-        variances = self.imm.measurement_variances
-        sub.measurement_variances = None if variances is None else variances[rows]
+        sub.load_rows(self.imm, rows)  # x, P, log_mu, groups, variances and any per-row state
         accepted = sub.step(dt, z, has_fix)
-        self.imm.x[rows], self.imm.P[rows], self.imm.log_mu[rows] = sub.x, sub.P, sub.log_mu
+        self.imm.store_rows(rows, sub)
         return accepted
 
     def _delete_stale(self, times: dict[int, float], live: list[bool], owns: dict[int, FloatArray]) -> None:

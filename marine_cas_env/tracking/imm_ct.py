@@ -57,6 +57,7 @@ from marine_cas_env.tracking.imm_models import (
     wrap_angles,
     wrap_angles_inplace,
 )
+from marine_cas_env.tracking.imm_vs import BatchedVSIMM
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -355,10 +356,13 @@ class BatchedIMMCT(TrackRows):
 
 def make_imm(params: IMMParams | None = None, *, circular: bool = True) -> BatchedIMM | BatchedIMMCT:
     """The batched IMM of ``params.model_set``: :class:`BatchedIMMCT` for a CT set,
+    :class:`~marine_cas_env.tracking.imm_vs.BatchedVSIMM` for ``"vs_grid"``,
     :class:`~marine_cas_env.tracking.imm_filter.BatchedIMM` for ``"turn_grid"``."""
     p = params if params is not None else IMMParams()
     if p.estimates_turn_rate:
         return BatchedIMMCT(p, circular=circular)
+    if p.model_set == "vs_grid":
+        return BatchedVSIMM(p, circular=circular)
     return BatchedIMM(p, circular=circular)
 
 

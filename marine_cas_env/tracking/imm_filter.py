@@ -132,6 +132,15 @@ class TrackRows(abc.ABC):
     measurement_variances: FloatArray | None
     _r: float
 
+    #: Names of further per-row arrays a filter keeps (first axis = tracks), appended, deleted
+    #: and copied with the rows (the variable-structure IMM's mask and detector state).
+    _extra_rows: tuple[str, ...] = ()
+
+    def _new_extra_rows(self, n: int) -> dict[str, np.ndarray]:
+        """The :attr:`_extra_rows` arrays of ``n`` new tracks (none by default)."""
+        del n
+        return {}
+
     def _append_rows(
         self,
         xs: FloatArray,
@@ -157,7 +166,25 @@ class TrackRows(abc.ABC):
                 np.asarray(self._r if measurement_variance is None else measurement_variance, dtype=float), (n,)
             )
             self.measurement_variances = np.concatenate([old_r, new_r])
+        for name, rows in self._new_extra_rows(n).items():
+            setattr(self, name, np.concatenate([getattr(self, name), rows]))
         return np.arange(start, start + n)
+
+    def load_rows(self, other: TrackRows, rows: NDArray[np.intp]) -> None:
+        """Make this (empty, same-parameter) filter hold copies of ``other``'s tracks ``rows``,
+        every per-row array included; :meth:`store_rows` writes them back after a step."""
+        self.x, self.P, self.log_mu = other.x[rows], other.P[rows], other.log_mu[rows]
+        self.groups = None if other.groups is None else other.groups[rows]
+        variances = other.measurement_variances
+        self.measurement_variances = None if variances is None else variances[rows]
+        for name in self._extra_rows:
+            setattr(self, name, getattr(other, name)[rows])
+
+    def store_rows(self, rows: NDArray[np.intp], sub: TrackRows) -> None:
+        """Write the tracks of ``sub`` (filled by :meth:`load_rows`) back into rows ``rows``."""
+        self.x[rows], self.P[rows], self.log_mu[rows] = sub.x, sub.P, sub.log_mu
+        for name in self._extra_rows:
+            getattr(self, name)[rows] = getattr(sub, name)
 
     @abc.abstractmethod
     def predict(self, dt: float | ArrayLike) -> None:
@@ -199,6 +226,8 @@ class TrackRows(abc.ABC):
             self.groups = self.groups[keep]
         if self.measurement_variances is not None:
             self.measurement_variances = self.measurement_variances[keep]
+        for name in self._extra_rows:
+            setattr(self, name, getattr(self, name)[keep])
 
 
 class BatchedIMM(TrackRows):
@@ -447,7 +476,7 @@ class BatchedIMM(TrackRows):
         nu = zf[:, None, :, None] - x[..., :2, None]  # (t, M, 2, 1)
         s_inv_nu = s_inv @ nu
         d2 = (nu * s_inv_nu).sum(axis=(2, 3))  # (t, M)
-        d2_min = np.minimum.reduce(d2, axis=1)
+        d2_min = np.minimum.reduce(self._gating_distances(d2, idx), axis=1)
         if np.maximum.reduce(d2_min) > self._gate:
             keep = np.flatnonzero(d2_min <= self._gate)
             idx = keep if idx is None else idx[keep]
@@ -492,6 +521,12 @@ class BatchedIMM(TrackRows):
         else:
             self.x[idx], self.P[idx], self.log_mu[idx] = x_new, p_new, log_mu
         return accepted
+
+    def _gating_distances(self, d2: FloatArray, idx: NDArray[np.intp] | None) -> FloatArray:
+        """The ``d2_j`` (t, M) of the rows ``idx`` (all when None) that the union-of-gates rule
+        looks at: all of them here; the variable-structure IMM leaves out inactive models."""
+        del idx
+        return d2
 
     @staticmethod
     def _normalise(log_mu: FloatArray) -> FloatArray:

@@ -39,7 +39,10 @@ BoolArray = NDArray[np.bool_]
 TWO_PI = 2.0 * math.pi
 
 #: The IMM model sets (:attr:`IMMParams.model_set`, docs/tracking.md "Model sets").
-MODEL_SETS = ("turn_grid", "cv_ct", "cv_ct_manoeuvre")
+MODEL_SETS = ("turn_grid", "cv_ct", "cv_ct_manoeuvre", "vs_grid")
+
+#: The model sets on the fixed turn-rate grid (the others carry the turn rate as a state).
+GRID_SETS = ("turn_grid", "vs_grid")
 
 #: The tuned fields of :meth:`IMMParams.cv_ct` (docs/tracking.md, "Model sets").
 CV_CT_TUNED: dict[str, object] = {
@@ -145,6 +148,22 @@ class IMMParams:
             coordinated-turn model receives from the CV model in the IMM's mixing.
         manoeuvre_noise_factor: ``"cv_ct_manoeuvre"`` only: the factor (> 1) on ``q_heading``,
             ``q_speed`` and ``q_turn_rate`` of the third model.
+        vs_forgetting: ``"vs_grid"`` only (docs/tracking.md, "Variable structure"): the
+            forgetting factor ``lambda`` in (0, 1) of the manoeuvre detector's innovation sums
+            ``g <- lambda g + nu``, ``G <- lambda^2 G + S`` (effective window ``1 / (1 - lambda)``
+            steps).
+        vs_detect_threshold: ``"vs_grid"`` only: the turning models re-enter the mixing when
+            ``D = g^T G^-1 g`` (chi-square, 2 dof, on a straight leg) exceeds this (> 0).
+        vs_drop_probability: ``"vs_grid"`` only: the turning models leave the mixing after the
+            straight model's probability has been at least this, in (0, 1), for
+            ``vs_drop_steps`` accepted fixes in a row.
+        vs_drop_steps: ``"vs_grid"`` only: that number of fixes (integer >= 1).
+        vs_reactivation_straight: ``"vs_grid"`` only: the straight model's mode probability
+            right after re-activation, in (0, 1); the rest is spread evenly over the turning
+            models.
+        vs_reinit_heading_sigma: ``"vs_grid"`` only: standard deviation (rad, >= 0) added in
+            quadrature to the heading of the turning models re-initialised from the straight
+            model (the heading the straight model lags behind at detection).
 
     Defaults: ``model_set = "turn_grid"``, 7 models over +-0.1 rad/s, ``stay_probability = 0.97``,
     ``q_heading = 0.01 rad/sqrt(s)`` and ``q_speed = 0.015 m/s/sqrt(s)`` (a slowly drifting
@@ -183,6 +202,12 @@ class IMMParams:
     q_turn_rate: float = 0.02
     turn_rate_sigma: float = 0.02
     manoeuvre_noise_factor: float = 10.0
+    vs_forgetting: float = 0.8
+    vs_detect_threshold: float = 13.8
+    vs_drop_probability: float = 0.9
+    vs_drop_steps: int = 5
+    vs_reactivation_straight: float = 0.5
+    vs_reinit_heading_sigma: float = 0.05
 
     def __post_init__(self) -> None:
         if self.model_set not in MODEL_SETS:
@@ -192,7 +217,8 @@ class IMMParams:
         f = finite_positive("IMMParams.manoeuvre_noise_factor", self.manoeuvre_noise_factor)
         if f <= 1.0:
             raise ValueError(f"IMMParams.manoeuvre_noise_factor must be > 1, got {self.manoeuvre_noise_factor!r}")
-        grid_set = self.model_set == "turn_grid"
+        self._check_vs_fields()
+        grid_set = self.model_set in GRID_SETS
         if grid_set and self.omega_grid is None:
             n = self.n_models
             if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 3 or n % 2 == 0:
@@ -240,6 +266,20 @@ class IMMParams:
         if finite_positive("IMMParams.init_inflation", self.init_inflation) < 1.0:
             raise ValueError(f"IMMParams.init_inflation must be >= 1, got {self.init_inflation!r}")
 
+    def _check_vs_fields(self) -> None:
+        """Validate the ``vs_*`` fields (used by ``"vs_grid"``, checked for every set)."""
+        for name in ("vs_forgetting", "vs_drop_probability", "vs_reactivation_straight"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not 0.0 < value < 1.0:
+                raise ValueError(f"IMMParams.{name} must lie in (0, 1), got {value!r}")
+        finite_positive("IMMParams.vs_detect_threshold", self.vs_detect_threshold)
+        n = self.vs_drop_steps
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"IMMParams.vs_drop_steps must be an integer >= 1, got {n!r}")
+        s = self.vs_reinit_heading_sigma
+        if isinstance(s, bool) or not isinstance(s, (int, float, np.floating)) or not (math.isfinite(s) and s >= 0.0):
+            raise ValueError(f"IMMParams.vs_reinit_heading_sigma must be a finite number >= 0, got {s!r}")
+
     @classmethod
     def consistent(cls, **overrides: object) -> IMMParams:
         """Parameters tuned for NEES consistency on piecewise-constant targets (docs/tracking.md,
@@ -273,7 +313,7 @@ class IMMParams:
     @property
     def estimates_turn_rate(self) -> bool:
         """Whether the model set carries the turn rate as a state (the CT sets)."""
-        return self.model_set != "turn_grid"
+        return self.model_set not in GRID_SETS
 
     def omegas(self) -> FloatArray:
         """Fixed turn rate ``omega_j`` of each model (rad/s), shape (M,).
