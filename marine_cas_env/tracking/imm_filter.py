@@ -363,6 +363,11 @@ class BatchedIMM(TrackRows):
             return self._dt_cache[1], self._dt_cache[2]
         return d * self.omega, self._q2 * d[..., None, None]
 
+    def _transition_logs(self) -> FloatArray:
+        """``log p_ij`` of the mixing: (M, M) for every track here; the variable-structure IMM
+        gives each track the matrix of its model set, (T, M, M)."""
+        return self._log_p
+
     def _mix(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """IMM step 1, mixing: returns ``log c_j`` (T, M), ``x0_j`` (T, M, 4), ``P0_j`` (T, M, 4, 4).
 
@@ -371,7 +376,7 @@ class BatchedIMM(TrackRows):
         ``P0_j = sum_i mu_i|j (P_i + d_ij d_ij^T)``, ``d_ij = x_i - x0_j`` (theta wrapped).
         """
         t, m = self.log_mu.shape
-        a = self.log_mu[:, :, None] + self._log_p  # (T, i, j)
+        a = self.log_mu[:, :, None] + self._transition_logs()  # (T, i, j)
         log_c = np.logaddexp.reduce(a, axis=1)  # (T, j), stable log-sum-exp
         w = np.exp(a - log_c[:, None, :])  # mu_i|j, (T, i, j)
         w_t = w.transpose(0, 2, 1)  # (T, j, i)

@@ -44,6 +44,15 @@ MODEL_SETS = ("turn_grid", "cv_ct", "cv_ct_manoeuvre", "vs_grid")
 #: The model sets on the fixed turn-rate grid (the others carry the turn rate as a state).
 GRID_SETS = ("turn_grid", "vs_grid")
 
+#: The tuned fields of :meth:`IMMParams.vs_grid` (docs/tracking.md, "Variable structure"); the
+#: ``vs_*`` fields' defaults are the tuned values too.
+VS_GRID_TUNED: dict[str, object] = {
+    "model_set": "vs_grid",
+    "stay_probability": 0.99,
+    "q_heading": 0.007,
+    "q_speed": 0.001,
+}
+
 #: The tuned fields of :meth:`IMMParams.cv_ct` (docs/tracking.md, "Model sets").
 CV_CT_TUNED: dict[str, object] = {
     "model_set": "cv_ct",
@@ -148,22 +157,29 @@ class IMMParams:
             coordinated-turn model receives from the CV model in the IMM's mixing.
         manoeuvre_noise_factor: ``"cv_ct_manoeuvre"`` only: the factor (> 1) on ``q_heading``,
             ``q_speed`` and ``q_turn_rate`` of the third model.
-        vs_forgetting: ``"vs_grid"`` only (docs/tracking.md, "Variable structure"): the
-            forgetting factor ``lambda`` in (0, 1) of the manoeuvre detector's innovation sums
-            ``g <- lambda g + nu``, ``G <- lambda^2 G + S`` (effective window ``1 / (1 - lambda)``
-            steps).
-        vs_detect_threshold: ``"vs_grid"`` only: the turning models re-enter the mixing when
-            ``D = g^T G^-1 g`` (chi-square, 2 dof, on a straight leg) exceeds this (> 0).
-        vs_drop_probability: ``"vs_grid"`` only: the turning models leave the mixing after the
-            straight model's probability has been at least this, in (0, 1), for
+        vs_alert_probability: ``"vs_grid"`` only (docs/tracking.md, "Variable structure"): a
+            track on a confirmed straight leg raises the alert (the outputs become the full
+            IMM's) when the straight model's background probability ``mu_0`` falls below this,
+            in (0, 1).
+        vs_confirm_probability: ``"vs_grid"`` only: the turn is confirmed (the straight model
+            is mixed again) when ``mu_0`` falls below this, in (0, ``vs_alert_probability``].
+        vs_drop_probability: ``"vs_grid"`` only: the turning models leave the estimate after
+            ``mu_0`` has been at least this, in (``vs_alert_probability``, 1), for
             ``vs_drop_steps`` accepted fixes in a row.
-        vs_drop_steps: ``"vs_grid"`` only: that number of fixes (integer >= 1).
-        vs_reactivation_straight: ``"vs_grid"`` only: the straight model's mode probability
-            right after re-activation, in (0, 1); the rest is spread evenly over the turning
-            models.
-        vs_reinit_heading_sigma: ``"vs_grid"`` only: standard deviation (rad, >= 0) added in
-            quadrature to the heading of the turning models re-initialised from the straight
-            model (the heading the straight model lags behind at detection).
+        vs_drop_steps: ``"vs_grid"`` only: that number of fixes (integer >= 2); after a
+            confirmed turn the straight model restarts from their least-squares fit.
+        vs_detector_stay_probability: ``"vs_grid"`` only: the stay probability of the Markov
+            matrix the background (detecting) IMM uses on straight legs, in (0, 1), spread as
+            ``stay_probability``'s; None: the IMM's own matrix.
+        vs_straight_q_heading: ``"vs_grid"`` only: the heading process-noise density
+            (rad/sqrt(s), > 0, at most ``q_heading``) of the straight model on a confirmed
+            straight leg (``q_heading`` elsewhere).
+        vs_heading_threshold: ``"vs_grid"`` only: the second trigger of the alert: the
+            squared difference of the background IMM's heading and the straight model's, over
+            the straight model's heading variance, exceeds this (> 0; 10.8 is the chi-square
+            99.9 % point of 1 dof).
+        vs_release_steps: ``"vs_grid"`` only: an alert ends after this many accepted fixes in
+            a row without a trigger (integer >= 1).
 
     Defaults: ``model_set = "turn_grid"``, 7 models over +-0.1 rad/s, ``stay_probability = 0.97``,
     ``q_heading = 0.01 rad/sqrt(s)`` and ``q_speed = 0.015 m/s/sqrt(s)`` (a slowly drifting
@@ -202,12 +218,14 @@ class IMMParams:
     q_turn_rate: float = 0.02
     turn_rate_sigma: float = 0.02
     manoeuvre_noise_factor: float = 10.0
-    vs_forgetting: float = 0.8
-    vs_detect_threshold: float = 13.8
-    vs_drop_probability: float = 0.9
-    vs_drop_steps: int = 5
-    vs_reactivation_straight: float = 0.5
-    vs_reinit_heading_sigma: float = 0.05
+    vs_alert_probability: float = 0.3
+    vs_confirm_probability: float = 0.1
+    vs_drop_probability: float = 0.6
+    vs_drop_steps: int = 6
+    vs_detector_stay_probability: float | None = 0.97
+    vs_straight_q_heading: float = 0.001
+    vs_heading_threshold: float = 10.8
+    vs_release_steps: int = 3
 
     def __post_init__(self) -> None:
         if self.model_set not in MODEL_SETS:
@@ -217,7 +235,6 @@ class IMMParams:
         f = finite_positive("IMMParams.manoeuvre_noise_factor", self.manoeuvre_noise_factor)
         if f <= 1.0:
             raise ValueError(f"IMMParams.manoeuvre_noise_factor must be > 1, got {self.manoeuvre_noise_factor!r}")
-        self._check_vs_fields()
         grid_set = self.model_set in GRID_SETS
         if grid_set and self.omega_grid is None:
             n = self.n_models
@@ -265,20 +282,36 @@ class IMMParams:
         finite_positive("IMMParams.max_unseen", self.max_unseen)
         if finite_positive("IMMParams.init_inflation", self.init_inflation) < 1.0:
             raise ValueError(f"IMMParams.init_inflation must be >= 1, got {self.init_inflation!r}")
+        self._check_vs_fields()
 
     def _check_vs_fields(self) -> None:
         """Validate the ``vs_*`` fields (used by ``"vs_grid"``, checked for every set)."""
-        for name in ("vs_forgetting", "vs_drop_probability", "vs_reactivation_straight"):
+        names = ["vs_alert_probability", "vs_confirm_probability", "vs_drop_probability"]
+        if self.vs_detector_stay_probability is not None:
+            names.append("vs_detector_stay_probability")
+        for name in names:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not 0.0 < value < 1.0:
                 raise ValueError(f"IMMParams.{name} must lie in (0, 1), got {value!r}")
-        finite_positive("IMMParams.vs_detect_threshold", self.vs_detect_threshold)
+        if not self.vs_confirm_probability <= self.vs_alert_probability < self.vs_drop_probability:
+            raise ValueError(
+                "IMMParams needs vs_confirm_probability <= vs_alert_probability < vs_drop_probability "
+                f"(the hysteresis), got {self.vs_confirm_probability!r}, {self.vs_alert_probability!r}, "
+                f"{self.vs_drop_probability!r}"
+            )
+        finite_positive("IMMParams.vs_heading_threshold", self.vs_heading_threshold)
+        r = self.vs_release_steps
+        if isinstance(r, bool) or not isinstance(r, (int, np.integer)) or r < 1:
+            raise ValueError(f"IMMParams.vs_release_steps must be an integer >= 1, got {r!r}")
+        q_s = finite_positive("IMMParams.vs_straight_q_heading", self.vs_straight_q_heading)
+        if self.model_set == "vs_grid" and q_s > self.q_heading:
+            raise ValueError(
+                f"IMMParams.vs_straight_q_heading must not exceed q_heading ({self.q_heading!r}), "
+                f"got {self.vs_straight_q_heading!r}"
+            )
         n = self.vs_drop_steps
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-            raise ValueError(f"IMMParams.vs_drop_steps must be an integer >= 1, got {n!r}")
-        s = self.vs_reinit_heading_sigma
-        if isinstance(s, bool) or not isinstance(s, (int, float, np.floating)) or not (math.isfinite(s) and s >= 0.0):
-            raise ValueError(f"IMMParams.vs_reinit_heading_sigma must be a finite number >= 0, got {s!r}")
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+            raise ValueError(f"IMMParams.vs_drop_steps must be an integer >= 2, got {n!r}")
 
     @classmethod
     def consistent(cls, **overrides: object) -> IMMParams:
@@ -298,6 +331,18 @@ class IMMParams:
         ``q_speed = 0.003 m/s/sqrt(s)``, ``init_inflation = 1.5``; ``overrides`` replace any
         field."""
         values: dict[str, object] = dict(CV_CT_TUNED)
+        values.update(overrides)
+        return cls(**values)  # type: ignore[arg-type]
+
+    @classmethod
+    def vs_grid(cls, **overrides: object) -> IMMParams:
+        """The variable-structure IMM on the default grid with the parameters tuned on Monte
+        Carlo runs (docs/tracking.md, "Variable structure"): ``model_set = "vs_grid"``,
+        ``stay_probability = 0.99``, ``q_heading = 0.007 rad/sqrt(s)`` (``0.001`` for the
+        straight model on a straight leg, ``vs_straight_q_heading``),
+        ``q_speed = 0.001 m/s/sqrt(s)``, and the ``vs_*`` defaults; ``overrides`` replace any
+        field."""
+        values: dict[str, object] = dict(VS_GRID_TUNED)
         values.update(overrides)
         return cls(**values)  # type: ignore[arg-type]
 
@@ -328,14 +373,17 @@ class IMMParams:
         grid[int(self.n_models) // 2] = 0.0
         return grid
 
-    def transition_matrix(self) -> FloatArray:
-        """Markov matrix ``p_ij = P(model i -> model j)``, shape (M, M), rows summing to 1."""
-        if self.markov is not None:
+    def transition_matrix(self, stay_probability: float | None = None) -> FloatArray:
+        """Markov matrix ``p_ij = P(model i -> model j)``, shape (M, M), rows summing to 1:
+        ``markov``, or ``stay_probability`` on the diagonal and the rest spread evenly. A
+        ``stay_probability`` given here builds that matrix with it instead."""
+        if self.markov is not None and stay_probability is None:
             return np.array(self.markov, dtype=float)
+        stay = self.stay_probability if stay_probability is None else stay_probability
         m = self.num_models
-        off = (1.0 - self.stay_probability) / (m - 1)
+        off = (1.0 - stay) / (m - 1)
         mat = np.full((m, m), off)
-        np.fill_diagonal(mat, self.stay_probability)
+        np.fill_diagonal(mat, stay)
         return mat
 
 
