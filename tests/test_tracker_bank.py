@@ -21,11 +21,12 @@ from marine_cas_env.tracking.imm_ct import make_imm
 SIGMA = 2.0
 RANGE = 300.0
 
-#: The model sets the bank must reproduce exactly: the turn-rate grid and the two CT sets.
+#: The model sets the bank must reproduce exactly: the turn-rate grid, the two CT sets and the
+#: variable-structure grid (whose per-track modes, counters and fix buffers must follow the rows).
 PARAM_SETS = pytest.mark.parametrize(
     "params",
-    [IMMParams(), IMMParams.cv_ct(), IMMParams(model_set="cv_ct_manoeuvre")],
-    ids=["turn_grid", "cv_ct", "cv_ct_manoeuvre"],
+    [IMMParams(), IMMParams.cv_ct(), IMMParams(model_set="cv_ct_manoeuvre"), IMMParams.vs_grid()],
+    ids=["turn_grid", "cv_ct", "cv_ct_manoeuvre", "vs_grid"],
 )
 
 
@@ -98,6 +99,8 @@ def test_batched_imm_groups_match_separate_banks_bit_for_bit(params: IMMParams) 
             for mine, theirs in zip(estimates, bank.estimates(), strict=True):
                 assert np.array_equal(mine[rows], theirs)
             assert np.array_equal(big.x[rows], bank.x) and np.array_equal(big.P[rows], bank.P)
+            for name in big._extra_rows:  # the variable-structure IMM's per-track state
+                assert np.array_equal(getattr(big, name)[rows], getattr(bank, name)), name
     assert top_heading > 3.0  # headings went near +-pi: the grouped wraps ran
 
 

@@ -176,8 +176,12 @@ class IMMParams:
             straight leg (``q_heading`` elsewhere).
         vs_heading_threshold: ``"vs_grid"`` only: the second trigger of the alert: the
             squared difference of the background IMM's heading and the straight model's, over
-            the straight model's heading variance, exceeds this (> 0; 10.8 is the chi-square
-            99.9 % point of 1 dof).
+            the straight model's heading variance (plus ``vs_heading_floor^2``), exceeds this
+            (> 0; 10.8 is the chi-square 99.9 % point of 1 dof).
+        vs_heading_floor: ``"vs_grid"`` only: a heading standard deviation (rad, >= 0) added
+            in quadrature to the straight model's in that test: the straight model's heading
+            variance shrinks as the cube of the leg's length, the background heading's
+            wander does not, and without a floor long legs raise ever more false alarms.
         vs_release_steps: ``"vs_grid"`` only: an alert ends after this many accepted fixes in
             a row without a trigger (integer >= 1).
 
@@ -222,10 +226,11 @@ class IMMParams:
     vs_confirm_probability: float = 0.1
     vs_drop_probability: float = 0.6
     vs_drop_steps: int = 6
-    vs_detector_stay_probability: float | None = 0.97
+    vs_detector_stay_probability: float | None = 0.95
     vs_straight_q_heading: float = 0.001
     vs_heading_threshold: float = 10.8
     vs_release_steps: int = 3
+    vs_heading_floor: float = 0.03
 
     def __post_init__(self) -> None:
         if self.model_set not in MODEL_SETS:
@@ -300,6 +305,9 @@ class IMMParams:
                 f"{self.vs_drop_probability!r}"
             )
         finite_positive("IMMParams.vs_heading_threshold", self.vs_heading_threshold)
+        fl = self.vs_heading_floor
+        if isinstance(fl, bool) or not isinstance(fl, (int, float, np.floating)) or not (math.isfinite(fl) and fl >= 0.0):
+            raise ValueError(f"IMMParams.vs_heading_floor must be a finite number >= 0, got {fl!r}")
         r = self.vs_release_steps
         if isinstance(r, bool) or not isinstance(r, (int, np.integer)) or r < 1:
             raise ValueError(f"IMMParams.vs_release_steps must be an integer >= 1, got {r!r}")

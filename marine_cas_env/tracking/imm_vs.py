@@ -105,6 +105,7 @@ class BatchedVSIMM(BatchedIMM):
         self._log_confirm = math.log(params.vs_confirm_probability)
         self._log_drop = math.log(params.vs_drop_probability)
         self._heading_threshold = params.vs_heading_threshold
+        self._heading_floor2 = params.vs_heading_floor**2
         self._n_release = params.vs_release_steps
         self._n_drop = params.vs_drop_steps
         # q_theta^2 - q_s^2: taken off the straight model's predicted heading variance.
@@ -224,18 +225,18 @@ class BatchedVSIMM(BatchedIMM):
         return accepted
 
     def _heading_statistic(self, rows: NDArray[np.intp]) -> FloatArray:
-        """``(theta_bar - theta_0)^2 / (P_0[theta, theta] + sum_j mu_j P_j[theta, theta])`` of
-        ``rows``: the background IMM's heading (the circular mean ``theta_bar`` of the models'
-        headings with the background probabilities) against the straight model's ``theta_0``,
-        over the straight model's heading variance plus the models' mean one (difference
-        wrapped to (-pi, pi])."""
+        """``(theta_bar - theta_0)^2 / (P_0[theta, theta] + sigma_f^2)`` of ``rows``: the
+        background IMM's heading (the circular mean ``theta_bar`` of the models' headings with
+        the background probabilities) against the straight model's ``theta_0`` (difference
+        wrapped to (-pi, pi]), over the straight model's heading variance and the floor
+        ``sigma_f^2`` (``vs_heading_floor``)."""
         mid = self._mid
         mu = np.exp(self.log_mu[rows])
         mu /= mu.sum(axis=1, keepdims=True)
         th = self.x[rows, :, 2]
         mean = np.arctan2((mu * np.sin(th)).sum(axis=1), (mu * np.cos(th)).sum(axis=1))
         diff = np.remainder(mean - th[:, mid] + math.pi, 2.0 * math.pi) - math.pi
-        return diff * diff / self.P[rows, mid, 2, 2]
+        return diff * diff / (self.P[rows, mid, 2, 2] + self._heading_floor2)
 
     def _restart_straight(self, rows: NDArray[np.intp]) -> None:
         """The straight model of ``rows`` from the least-squares fit of their buffered fixes."""
