@@ -5,6 +5,7 @@ docs/tracking.md::
 
     python -m tests.imm_monte_carlo            # every parameter set, 1-3 m, rate bands
     python -m tests.imm_monte_carlo ct         # the CT sets only (grid: the grid's sets)
+    python -m tests.imm_monte_carlo vs         # the variable-structure grid and its trade-offs
 
 Design: ``n`` runs of one noise level ``sigma`` (m per axis, fixes at 1 Hz, Cartesian Gaussian
 noise as the env's radar draws it): straight 60 s, a turn of 40 s at a rate ``w`` drawn per
@@ -88,6 +89,9 @@ class MonteCarloResult:
     cv_nees: float
     spread_share: float
     mu_straight: float
+    detect_delays: list[float] | None = None
+    """Variable-structure sets only: per turn, the median over the runs that were on a
+    confirmed straight leg (``STRAIGHT``) when it began of the time (s) to the first alert."""
 
 
 def manoeuvre_monte_carlo(
@@ -114,6 +118,7 @@ def manoeuvre_monte_carlo(
     comp = np.full((n, k_total, 4), np.nan)
     misses = np.zeros(n, dtype=int)
     lost = np.zeros(n, dtype=bool)
+    vs_modes = np.full((n, k_total), -1) if hasattr(imm, "vs_mode") else None
     for k in range(k0, k_total):
         imm.predict(1.0)
         z_hat, s = imm.predicted_measurement()
@@ -123,6 +128,8 @@ def manoeuvre_monte_carlo(
         misses = np.where(accepted, 0, misses + 1)
         lost |= misses >= 5
         xc, pc, mu, omega_hat = imm.estimates()
+        if vs_modes is not None:
+            vs_modes[:, k] = imm.vs_mode  # type: ignore[union-attr]
         true_state = np.column_stack([pos[:, k], head[:, k], speed])
         e = xc - true_state
         e[:, 2] = wrap_angle(e[:, 2])
@@ -140,6 +147,7 @@ def manoeuvre_monte_carlo(
     on_straight = np.zeros(k_total, dtype=bool)
     on_turn = np.zeros(k_total, dtype=bool)
     delays = []
+    detect: list[float] = []
     for a, b, (_, f) in zip(starts[:-1], starts[1:], LEGS, strict=True):
         if f == 0.0:
             on_straight[a + 20 : b] = True
@@ -147,6 +155,12 @@ def manoeuvre_monte_carlo(
             on_turn[a + 10 : b] = True
             half = np.flatnonzero(np.median(ratio[good, a:b], axis=0) >= 0.5)
             delays.append(int(half[0]) if half.size else 10**6)
+            if vs_modes is not None:
+                # VS modes: 0 = STRAIGHT (marine_cas_env.tracking.imm_vs)
+                was_straight = good & (vs_modes[:, a - 1] == 0)
+                off = vs_modes[was_straight, a:b] != 0
+                first = np.where(off.any(axis=1), off.argmax(axis=1), b - a)  # s after the turn began
+                detect.append(float(np.median(first)) if first.size else float("nan"))
     late_nis = nis[good, 20:]
     return MonteCarloResult(
         lost=float(lost.mean()),
@@ -160,6 +174,7 @@ def manoeuvre_monte_carlo(
         cv_nees=float(cv_nees[good][:, on_straight].mean()),
         spread_share=float(share[good][:, on_straight].mean()),
         mu_straight=float(mu0[good][:, on_straight].mean()),
+        detect_delays=detect if vs_modes is not None else None,
     )
 
 
@@ -172,6 +187,7 @@ def _row(label: str, r: MonteCarloResult) -> str:
         f"| {label} | {s.mean():.2f} ({s.min():.2f}-{s.max():.2f}, {100 * inside:.0f} % in band) | {comp} | "
         f"{r.cv_nees:.2f} | {100 * r.spread_share:.0f} % | {t.mean():.2f} ({t.max():.2f}) | {r.nis:.2f} | "
         f"{r.delays[0]} / {r.delays[1]} s |"
+        + ("" if r.detect_delays is None else f" {r.detect_delays[0]:g} / {r.detect_delays[1]:g} s |")
     )
 
 
@@ -183,23 +199,36 @@ MANOEUVRE_SET = IMMParams.cv_ct(
 )
 
 
+#: Trade-off points of the variable-structure grid beside :meth:`IMMParams.vs_grid`
+#: (docs/tracking.md, "Variable structure").
+VS_VARIANTS = {
+    "vs_grid(vs_heading_floor=0.01)": IMMParams.vs_grid(vs_heading_floor=0.01),
+    "vs_grid(vs_straight_q_heading=0.003)": IMMParams.vs_grid(vs_straight_q_heading=0.003),
+}
+
+
 def main(which: str = "all") -> None:
     """Print the trade-off tables of docs/tracking.md (seed 2026, not the tests' seeds).
 
-    ``which``: ``"grid"`` (the turn-rate grid's two sets), ``"ct"`` (the CT sets) or ``"all"``.
+    ``which``: ``"grid"`` (the turn-rate grid's two sets), ``"ct"`` (the CT sets), ``"vs"`` (the
+    variable-structure grid) or ``"all"``.
     """
-    if which not in ("grid", "ct", "all"):
-        raise SystemExit(f"usage: python -m tests.imm_monte_carlo [grid|ct|all], got {which!r}")
+    if which not in ("grid", "ct", "vs", "all"):
+        raise SystemExit(f"usage: python -m tests.imm_monte_carlo [grid|ct|vs|all], got {which!r}")
+    vs_only = which == "vs"
     print(
         "| case | straight NEES mean (min-max, steps in band) | straight e^2/P (x / y / theta / v) | "
         "straight model alone | heading var from spread | turn NEES mean (max) | NIS | half rate (1st / 2nd turn) |"
+        + (" first alert (1st / 2nd turn) |" if vs_only else "")
     )
-    print("|---|---|---|---:|---:|---|---:|---:|")
+    print("|---|---|---|---:|---:|---|---:|---:|" + ("---:|" if vs_only else ""))
     sets: list[tuple[str, IMMParams]] = []
     if which in ("grid", "all"):
         sets += [("defaults", IMMParams()), ("consistent()", IMMParams.consistent())]
     if which in ("ct", "all"):
         sets += [("cv_ct()", IMMParams.cv_ct()), ("cv_ct_manoeuvre", MANOEUVRE_SET)]
+    if which in ("vs", "all"):
+        sets += [("vs_grid()", IMMParams.vs_grid())] + list(VS_VARIANTS.items())
     for sigma in (1.0, 2.0, 3.0):
         for name, params in sets:
             print(_row(f"{sigma:g} m, {name}", manoeuvre_monte_carlo(sigma, seed=2026, params=params)), flush=True)
