@@ -144,7 +144,9 @@ class IMMParams:
               (``omega = 0``) and a coordinated turn whose turn rate ``omega`` is a state
               (:mod:`marine_cas_env.tracking.imm_ct`);
             * ``"cv_ct_manoeuvre"``: those two and a second coordinated turn whose process
-              noise is ``manoeuvre_noise_factor`` times larger (the start and end of turns).
+              noise is ``manoeuvre_noise_factor`` times larger (the start and end of turns);
+            * ``"vs_grid"``: the grid as a variable-structure IMM
+              (:mod:`marine_cas_env.tracking.imm_vs`, the ``vs_*`` fields).
 
             With a CT set, ``n_models``, ``w_max`` and ``omega_grid`` are ignored and ``markov``
             (if given) is 2 x 2 or 3 x 3, models in the order listed.
@@ -203,7 +205,10 @@ class IMMParams:
     ``stay_probability = 0.99`` with 21 models brings it to about 0.007 rad/s.
     :meth:`cv_ct` gives the CV + coordinated-turn set (turn rate as a state): straight-leg
     NEES 2.3-3.6 at 1-3 m, turns 3.7-5.5, not a clear improvement on :meth:`consistent`
-    (docs/tracking.md, "Model sets"), so it is not the default.
+    (docs/tracking.md, "Model sets"), so it is not the default. :meth:`vs_grid` gives the
+    variable-structure grid (the straight model alone on confirmed straight legs): straight-leg
+    NEES inside the band at 1-3 m (3.6-3.9), but turns badly overconfident until the detector
+    fires (turn NEES 8-16, docs/tracking.md, "Variable structure"); not the default either.
     """
 
     n_models: int = 7
