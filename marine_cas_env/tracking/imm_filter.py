@@ -481,7 +481,7 @@ class BatchedIMM(TrackRows):
         nu = zf[:, None, :, None] - x[..., :2, None]  # (t, M, 2, 1)
         s_inv_nu = s_inv @ nu
         d2 = (nu * s_inv_nu).sum(axis=(2, 3))  # (t, M)
-        d2_min = np.minimum.reduce(self._gating_distances(d2, idx), axis=1)
+        d2_min = np.minimum.reduce(d2, axis=1)
         if np.maximum.reduce(d2_min) > self._gate:
             keep = np.flatnonzero(d2_min <= self._gate)
             idx = keep if idx is None else idx[keep]
@@ -526,12 +526,6 @@ class BatchedIMM(TrackRows):
         else:
             self.x[idx], self.P[idx], self.log_mu[idx] = x_new, p_new, log_mu
         return accepted
-
-    def _gating_distances(self, d2: FloatArray, idx: NDArray[np.intp] | None) -> FloatArray:
-        """The ``d2_j`` (t, M) of the rows ``idx`` (all when None) that the union-of-gates rule
-        looks at: all of them here; the variable-structure IMM leaves out inactive models."""
-        del idx
-        return d2
 
     @staticmethod
     def _normalise(log_mu: FloatArray) -> FloatArray:
