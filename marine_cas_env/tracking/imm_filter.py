@@ -132,6 +132,15 @@ class TrackRows(abc.ABC):
     measurement_variances: FloatArray | None
     _r: float
 
+    #: Names of further per-row arrays a filter keeps (first axis = tracks), appended, deleted
+    #: and copied with the rows (the variable-structure IMM's mask and detector state).
+    _extra_rows: tuple[str, ...] = ()
+
+    def _new_extra_rows(self, n: int) -> dict[str, np.ndarray]:
+        """The :attr:`_extra_rows` arrays of ``n`` new tracks (none by default)."""
+        del n
+        return {}
+
     def _append_rows(
         self,
         xs: FloatArray,
@@ -157,7 +166,25 @@ class TrackRows(abc.ABC):
                 np.asarray(self._r if measurement_variance is None else measurement_variance, dtype=float), (n,)
             )
             self.measurement_variances = np.concatenate([old_r, new_r])
+        for name, rows in self._new_extra_rows(n).items():
+            setattr(self, name, np.concatenate([getattr(self, name), rows]))
         return np.arange(start, start + n)
+
+    def load_rows(self, other: TrackRows, rows: NDArray[np.intp]) -> None:
+        """Make this (empty, same-parameter) filter hold copies of ``other``'s tracks ``rows``,
+        every per-row array included; :meth:`store_rows` writes them back after a step."""
+        self.x, self.P, self.log_mu = other.x[rows], other.P[rows], other.log_mu[rows]
+        self.groups = None if other.groups is None else other.groups[rows]
+        variances = other.measurement_variances
+        self.measurement_variances = None if variances is None else variances[rows]
+        for name in self._extra_rows:
+            setattr(self, name, getattr(other, name)[rows])
+
+    def store_rows(self, rows: NDArray[np.intp], sub: TrackRows) -> None:
+        """Write the tracks of ``sub`` (filled by :meth:`load_rows`) back into rows ``rows``."""
+        self.x[rows], self.P[rows], self.log_mu[rows] = sub.x, sub.P, sub.log_mu
+        for name in self._extra_rows:
+            getattr(self, name)[rows] = getattr(sub, name)
 
     @abc.abstractmethod
     def predict(self, dt: float | ArrayLike) -> None:
@@ -199,6 +226,8 @@ class TrackRows(abc.ABC):
             self.groups = self.groups[keep]
         if self.measurement_variances is not None:
             self.measurement_variances = self.measurement_variances[keep]
+        for name in self._extra_rows:
+            setattr(self, name, getattr(self, name)[keep])
 
 
 class BatchedIMM(TrackRows):
@@ -334,6 +363,11 @@ class BatchedIMM(TrackRows):
             return self._dt_cache[1], self._dt_cache[2]
         return d * self.omega, self._q2 * d[..., None, None]
 
+    def _transition_logs(self) -> FloatArray:
+        """``log p_ij`` of the mixing: (M, M) for every track here; the variable-structure IMM
+        gives each track the matrix of its model set, (T, M, M)."""
+        return self._log_p
+
     def _mix(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """IMM step 1, mixing: returns ``log c_j`` (T, M), ``x0_j`` (T, M, 4), ``P0_j`` (T, M, 4, 4).
 
@@ -342,7 +376,7 @@ class BatchedIMM(TrackRows):
         ``P0_j = sum_i mu_i|j (P_i + d_ij d_ij^T)``, ``d_ij = x_i - x0_j`` (theta wrapped).
         """
         t, m = self.log_mu.shape
-        a = self.log_mu[:, :, None] + self._log_p  # (T, i, j)
+        a = self.log_mu[:, :, None] + self._transition_logs()  # (T, i, j)
         log_c = np.logaddexp.reduce(a, axis=1)  # (T, j), stable log-sum-exp
         w = np.exp(a - log_c[:, None, :])  # mu_i|j, (T, i, j)
         w_t = w.transpose(0, 2, 1)  # (T, j, i)
