@@ -149,6 +149,51 @@ def _padded_slots(
     return width, pos, vel, scalar, ok
 
 
+def _track_slots(
+    envs: Sequence[Any], single: bool
+) -> tuple[list[int], int, FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
+    """Every craft's confirmed tracks as padded slots: per-row counts, then :func:`_padded_slots`'s outputs.
+
+    When the envs' trackers are slices of one shared bank (the vector env with the IMM), the
+    slots are filled from the bank's arrays (:meth:`~marine_cas_env.tracking.bank.IMMTrackerBank.track_slots`,
+    the same numbers as the track objects', which are then not built); otherwise from each
+    craft's :class:`~marine_cas_env.tracking.base.TrackEstimate` objects.
+    """
+    bank = None if single else _shared_bank(envs)
+    if bank is None:
+        tracks = [t for env in envs for t in env._tracks]
+        width, pos, vel, rad, ok = _padded_slots(tracks, lambda tr: (tr.position, tr.velocity, tr.radius))
+        return [len(t) for t in tracks], width, pos, vel, rad, ok
+    crafts = [env._bank.offset + i for env in envs for i in range(env.world.n)]
+    counts, flat_pos, flat_vel, flat_rad = bank.track_slots(crafts)
+    f = len(crafts)
+    width = int(counts.max()) if f else 0
+    pos = np.zeros((f, width, 2))
+    vel = np.zeros((f, width, 2))
+    rad = np.zeros((f, width))
+    ok = np.zeros((f, width), dtype=bool)
+    if flat_rad.shape[0]:
+        row = np.repeat(np.arange(f), counts)
+        slot = np.arange(flat_rad.shape[0]) - np.repeat(np.cumsum(counts) - counts, counts)
+        pos[row, slot] = flat_pos
+        vel[row, slot] = flat_vel
+        rad[row, slot] = flat_rad
+        ok[row, slot] = True
+    return counts.tolist(), width, pos, vel, rad, ok
+
+
+def _shared_bank(envs: Sequence[Any]) -> Any:
+    """The tracker bank every env's tracker is a slice of (``BankSlice``), or None."""
+    bank = None
+    for env in envs:
+        view = env._bank
+        owner = getattr(view, "bank", None)
+        if owner is None or not hasattr(view, "offset") or (bank is not None and owner is not bank):
+            return None
+        bank = owner
+    return bank
+
+
 def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
     """The (n_b, obs_dim) float32 observation rows of each env's craft (all envs share one layout).
 
@@ -229,11 +274,10 @@ def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
         _zero_beyond_env_width(mates, [len(b) for b in inboxes], sizes)
     obs[:, layout.teammates] = mates.reshape(f, -1)
     # Tracked obstacles, from each craft's own tracker.
-    tracks = [t for env in envs for t in env._tracks]
-    width, t_pos, t_vel, t_rad, t_ok = _padded_slots(tracks, lambda tr: (tr.position, tr.velocity, tr.radius))
+    counts, width, t_pos, t_vel, t_rad, t_ok = _track_slots(envs, single)
     slots = obstacle_block(xy, headings, velocities, t_pos, t_vel, t_rad, t_ok, layout.k)
     if not single and width:
-        _zero_beyond_env_width(slots, [len(t) for t in tracks], sizes)
+        _zero_beyond_env_width(slots, counts, sizes)
     obs[:, layout.obstacles] = slots.reshape(f, -1)
     # Sectors: free range to the own env's polygons.
     if layout.s:

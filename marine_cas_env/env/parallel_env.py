@@ -34,7 +34,7 @@ from marine_cas_env.metrics import EpisodeMetrics
 from marine_cas_env.scenarios.builder import build, build_paths
 from marine_cas_env.scenarios.registry import get_scenario
 from marine_cas_env.scenarios.spec import Scenario
-from marine_cas_env.tracking.base import Tracker
+from marine_cas_env.tracking.base import TrackEstimate, Tracker
 from marine_cas_env.tracking.registry import TrackerContext, make_tracker, make_tracker_bank
 
 FloatArray = NDArray[np.float64]
@@ -214,6 +214,7 @@ class MarineCASParallelEnv(ParallelEnv):
         self._bank_factory: Any = None
         self._batched_sensing = False
         self._bank: Any = None
+        self._track_lists: list[list[TrackEstimate]] | None = []
         self.agents: list[str] = []
         self._overlays: dict[str, object] = {}
         self._renderer: Any = None
@@ -585,13 +586,24 @@ class MarineCASParallelEnv(ParallelEnv):
         world = self._world
         assert world is not None
         if self._bank is not None:
-            self._tracks = [self._bank.tracks(i) for i in range(world.n)]
+            # Built on first read (_tracks): the vector env's observations read the bank's arrays.
+            self._track_lists = None
         else:
             for i, tracker in enumerate(self._trackers):
                 if self._alive[i]:
                     tracker.update(world.time, self._contacts[i], world.eta[i, :2])
-            self._tracks = [tracker.tracks() for tracker in self._trackers]
+            self._track_lists = [tracker.tracks() for tracker in self._trackers]
         world.exchange_broadcasts(self._gamma, self._gamma_dot, self._comms_rng)
+
+    @property
+    def _tracks(self) -> list[list[TrackEstimate]]:
+        """Every craft's track estimates after this step's sensing (from a bank: built on first
+        read, from its state as of the step's tracker update, which is the bank's state until the
+        next update)."""
+        if self._track_lists is None:
+            bank = self._bank
+            self._track_lists = [bank.tracks(i) for i in range(self.world.n)]
+        return self._track_lists
 
     # ------------------------------------------------------------------ observations and infos
     def _observations(self, agents: list[str]) -> dict[str, NDArray[np.float32]]:

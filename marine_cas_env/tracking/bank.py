@@ -19,6 +19,7 @@ the last bit of another craft's track.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
@@ -251,6 +252,35 @@ class IMMTrackerBank:
             self._estimates(),
             self.omega_grid,
         )
+
+    def track_slots(self, crafts: Sequence[int]) -> tuple[NDArray[np.intp], FloatArray, FloatArray, FloatArray]:
+        """The numbers of :meth:`tracks` of several craft as arrays, without the estimate objects.
+
+        Returns ``counts`` (C,), the number of tracks of each craft of ``crafts``, and for their
+        tracks (craft by craft in the order of ``crafts``, each craft's ordered by track id as in
+        :meth:`tracks`) the positions (T, 2) (m), velocities ``v (cos theta, sin theta)`` (T, 2)
+        (m/s) and radii (T,) (m): bit for bit the ``position``, ``velocity`` and ``radius`` of the
+        :class:`TrackEstimate` objects :meth:`tracks` would build.
+        """
+        c = len(crafts)
+        if not self._ids or c == 0:
+            return np.zeros(c, dtype=np.intp), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0)
+        rank = np.full(self.n_craft, -1, dtype=np.intp)
+        rank[np.asarray(crafts, dtype=np.intp)] = np.arange(c)
+        row_rank = rank[np.asarray(self._owner, dtype=np.intp)]
+        rows = np.flatnonzero(row_rank >= 0)
+        # Craft by craft, each by track id; lexsort is stable, so equal ids keep bank order as
+        # in make_estimates' stable sort.
+        order = rows[np.lexsort((np.asarray(self._ids)[rows], row_rank[rows]))]
+        counts = np.bincount(row_rank[rows], minlength=c).astype(np.intp)
+        x = self._estimates()[0]
+        positions = x[order, :2]
+        # The velocity as make_estimates computes it (Python floats, math.cos/sin), per track.
+        velocities = np.array(
+            [(v * math.cos(th), v * math.sin(th)) for th, v in x[order, 2:4].tolist()], dtype=float
+        ).reshape(len(order), 2)
+        radii = np.asarray(self._radius, dtype=float)[order]
+        return counts, positions, velocities, radii
 
     # ------------------------------------------------------------------ internals
     def _estimates(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
