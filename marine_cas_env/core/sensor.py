@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from marine_cas_env.core.contacts import RadarContact
-from marine_cas_env.core.geometry import polygon_distance
+from marine_cas_env.core.geometry import point_segment_distance
 from marine_cas_env.core.obstacles import StaticObstacle
 
 FloatArray = NDArray[np.float64]
@@ -94,33 +94,85 @@ class Radar:
             One list of contacts per craft (empty when no scan is due).
         """
         n = vessel_xy.shape[0]
-        d = obstacle_xy.shape[0]
-        if not self.due(time):
+        drawn = self.draw(time, n, obstacle_xy.shape[0], rng)
+        if drawn is None:
             return [[] for _ in range(n)]
+        normals, detect_draw = drawn
+        craft, obstacle = np.divmod(np.arange(normals.shape[0]), obstacle_xy.shape[0])
+        found, fixes = detected_fixes(
+            vessel_xy[craft], obstacle_xy[obstacle], normals, detect_draw, self.params.noise_sigma,
+            self.params.max_range**2, self.params.detection_probability,
+        )
+        out: list[list[RadarContact]] = [[] for _ in range(n)]
+        contact_lists(out, craft[found].tolist(), obstacle[found].tolist(), fixes, float(time),
+                      self.params.noise_sigma, obstacle_radius.tolist())
+        return out
+
+    def draw(
+        self, time: float, n: int, d: int, rng: np.random.Generator
+    ) -> tuple[FloatArray, FloatArray] | None:
+        """The random numbers of a scan at ``time`` of ``n`` craft and ``d`` obstacles, or None.
+
+        None when no scan is due or there are no obstacles (nothing is drawn); otherwise the
+        scan schedule advances and ``rng`` gives ``n d 2`` standard normals, then ``n d``
+        uniforms, returned as (n d, 2) and (n d,) rows ordered (craft, obstacle).
+        """
+        if not self.due(time):
+            return None
         while self._next_scan <= time + 1e-9:
             self._next_scan += self.params.period
         if d == 0:
-            return [[] for _ in range(n)]
-        noise = rng.standard_normal((n, d, 2)) * self.params.noise_sigma
-        detect_draw = rng.random((n, d))
-        rel = obstacle_xy[None, :, :] - vessel_xy[:, None, :]
-        in_range = np.einsum("ndi,ndi->nd", rel, rel) <= self.params.max_range**2
-        detected = in_range & (detect_draw < self.params.detection_probability)
-        fixes = obstacle_xy[None, :, :] + noise
-        out: list[list[RadarContact]] = []
-        for i in range(n):
-            contacts = [
-                RadarContact(
-                    contact_id=int(j),
-                    time=float(time),
-                    position=fixes[i, j].copy(),
-                    sigma=self.params.noise_sigma,
-                    radius=float(obstacle_radius[j]),
-                )
-                for j in detected[i].nonzero()[0]  # = np.flatnonzero (1-D), cheaper
-            ]
-            out.append(contacts)
-        return out
+            return None
+        return rng.standard_normal((n, d, 2)).reshape(n * d, 2), rng.random((n, d)).reshape(n * d)
+
+
+def detected_fixes(
+    craft_xy: FloatArray,
+    obstacle_xy: FloatArray,
+    normals: FloatArray,
+    detect_draw: FloatArray,
+    sigma: float | FloatArray,
+    range_squared: float | FloatArray,
+    detection_probability: float | FloatArray,
+) -> tuple[NDArray[np.intp], FloatArray]:
+    """The fixes of (craft, obstacle) pairs: which pairs give a fix, and those fixes.
+
+    Per pair (row): the obstacle is in range when ``|p_obs - p_craft|^2 <= R^2`` and detected
+    when also ``u < detection_probability``; the fix is ``z = p_obs + sigma n`` (``n`` the pair's
+    two standard normals). Element-wise per pair, so the rows of many worlds may be stacked
+    (``sigma``, ``range_squared`` and ``detection_probability`` then given per pair).
+
+    Returns the detected rows (ascending) and their fixes (K, 2).
+    """
+    noise = normals * sigma
+    rel = obstacle_xy - craft_xy
+    in_range = np.einsum("pi,pi->p", rel, rel) <= range_squared
+    found = np.flatnonzero(in_range & (detect_draw < detection_probability))
+    return found, obstacle_xy[found] + noise[found]
+
+
+def contact_lists(
+    out: list[list[RadarContact]],
+    rows: list[int],
+    ids: list[int],
+    fixes: FloatArray,
+    time: float | list[float],
+    sigma: float | list[float],
+    radii: list[float],
+) -> None:
+    """Append a :class:`RadarContact` per fix to ``out[rows[k]]`` (contact id ``ids[k]``, radius
+    ``radii[ids[k]]``; ``time`` and ``sigma`` one value or one per fix)."""
+    each = isinstance(time, list)
+    for k, (row, cid) in enumerate(zip(rows, ids, strict=True)):
+        out[row].append(
+            RadarContact(
+                contact_id=cid,
+                time=time[k] if each else time,  # type: ignore[index]
+                position=fixes[k],
+                sigma=sigma[k] if each else sigma,  # type: ignore[index]
+                radius=radii[k] if each else radii[cid],
+            )
+        )
 
 
 def static_in_range(
@@ -135,14 +187,62 @@ def static_in_range(
     ``known`` (N, S), optional: pairs already known to be seen; they are not tested again and
     come back False (the caller ORs the result into ``known``, so the union is unchanged).
     """
-    mask = np.zeros((vessel_xy.shape[0], len(obstacles)), dtype=bool)
-    for s, obstacle in enumerate(obstacles):
-        if known is not None and known[:, s].all():
-            continue
-        near = np.linalg.norm(vessel_xy - obstacle.centroid, axis=1) - obstacle.bounding_radius <= max_range
-        if known is not None:
-            near &= ~known[:, s]
-        if np.any(near):
-            idx = np.flatnonzero(near)
-            mask[idx, s] = polygon_distance(vessel_xy[idx], obstacle.vertices) <= max_range
+    n, s = vessel_xy.shape[0], len(obstacles)
+    mask = np.zeros((n, s), dtype=bool)
+    if s == 0:
+        return mask
+    centroids = np.array([o.centroid for o in obstacles], dtype=float)
+    radii = np.array([o.bounding_radius for o in obstacles], dtype=float)
+    rows, polys = near_pairs(vessel_xy, centroids, radii, max_range, known)
+    if rows.shape[0]:
+        counts = np.array([len(o.vertices) for o in obstacles])
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        edge_a = np.concatenate([o.vertices for o in obstacles])
+        edge_b = np.concatenate([np.roll(o.vertices, -1, axis=0) for o in obstacles])
+        mask[rows, polys] = pairs_within(vessel_xy[rows], starts[polys], counts[polys], edge_a, edge_b, max_range)
     return mask
+
+
+def near_pairs(
+    xy: FloatArray, centroids: FloatArray, radii: FloatArray, max_range: float, known: NDArray[np.bool_] | None
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """(craft, polygon) pairs whose bounding circle comes within ``max_range`` (m) of the craft,
+    ``|p - c| - r_bound <= max_range``, leaving out the ``known`` (N, S) pairs; row-major order."""
+    gap = np.linalg.norm(xy[:, None, :] - centroids[None, :, :], axis=2) - radii[None, :]
+    near = gap <= max_range
+    if known is not None:
+        near &= ~known
+    rows, polys = np.nonzero(near)
+    return rows, polys
+
+
+def pairs_within(
+    points: FloatArray,
+    edge_start: NDArray[np.intp],
+    edge_count: NDArray[np.intp],
+    edge_a: FloatArray,
+    edge_b: FloatArray,
+    max_range: float | FloatArray,
+) -> NDArray[np.bool_]:
+    """Per pair ``q``: is ``points[q]`` within ``max_range`` of its polygon, the closed polygon of
+    edges ``edge_start[q] .. edge_start[q] + edge_count[q] - 1`` of the tables ``edge_a``/``edge_b``?
+
+    The signed distance of :func:`~marine_cas_env.core.geometry.polygon_distance` (minimum of
+    the point-segment distances, negative inside by the even-odd crossing count), computed over
+    (pair, edge) rows with the same per-element operations, then ``<= max_range``.
+    """
+    total = int(edge_count.sum())
+    pair = np.repeat(np.arange(points.shape[0]), edge_count)
+    first = np.cumsum(edge_count) - edge_count
+    edge = np.repeat(edge_start - first, edge_count) + np.arange(total)
+    p = points[pair]
+    a = edge_a[edge]
+    b = edge_b[edge]
+    d = np.minimum.reduceat(point_segment_distance(p, a, b), first)
+    py = p[:, 1]
+    straddles = (a[:, 1] > py) != (b[:, 1] > py)
+    dy = b[:, 1] - a[:, 1]
+    safe_dy = np.where(dy == 0.0, 1.0, dy)
+    x_cross = a[:, 0] + (py - a[:, 1]) * (b[:, 0] - a[:, 0]) / safe_dy
+    inside = np.add.reduceat((straddles & (p[:, 0] < x_cross)).astype(np.intp), first) % 2 == 1
+    return np.where(inside, -d, d) <= max_range

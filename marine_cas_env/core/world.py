@@ -30,7 +30,8 @@ from marine_cas_env.core.contacts import RadarContact
 from marine_cas_env.core.dynamics import Dynamics, make_dynamics
 from marine_cas_env.core.geometry import polygon_distance
 from marine_cas_env.core.obstacles import DynamicObstacleFleet, StaticObstacle
-from marine_cas_env.core.sensor import Radar, static_in_range
+from marine_cas_env.core.radar_batch import scan_worlds
+from marine_cas_env.core.sensor import Radar
 from marine_cas_env.core.vessel import VesselParams
 from marine_cas_env.core.world_batch import StepReport, WorldBatch
 
@@ -108,6 +109,8 @@ class World:
         self._internal: list[FloatArray] = []
         self.active = np.ones(self.n, dtype=bool)
         self.static_seen = np.zeros((self.n, len(self.static_obstacles)), dtype=bool)
+        self._edge_tables: tuple[NDArray[np.intp], NDArray[np.intp]] | None = None
+        self._pairs: tuple[int, NDArray[np.intp], NDArray[np.intp]] | None = None
         self._trail: list[FloatArray] = []
         self._obstacle_memo: tuple[DynamicObstacleFleet, float, FloatArray] | None = None
         self._batch: WorldBatch | None = None  # this world alone, laid out on its first step
@@ -209,14 +212,23 @@ class World:
 
         Inactive craft get no contacts. Also marks static obstacles in range as seen.
         """
-        xy = self.eta[:, :2]
-        if self.static_obstacles and not self.static_seen.all():
-            self.static_seen |= static_in_range(
-                xy, self.static_obstacles, self.radar.params.max_range, known=self.static_seen
-            )
-        obstacles = self.obstacle_states()
-        contacts = self.radar.scan(self.time, xy, obstacles[:, :2], self.fleet.radii, rng)
-        return [c if self.active[i] else [] for i, c in enumerate(contacts)]
+        return scan_worlds([self], [rng])[0]
+
+    def _static_edge_tables(self) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """First edge (in ``_edge_a``/``_edge_b``) and edge count of each static polygon."""
+        tables = self._edge_tables
+        if tables is None:
+            count = np.array([len(o.vertices) for o in self.static_obstacles], dtype=np.intp)
+            tables = self._edge_tables = (np.cumsum(count) - count, count)
+        return tables
+
+    def _radar_pairs(self, d: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+        """(craft, obstacle) index of each of the ``n d`` radar pairs, rows ordered (craft, obstacle)."""
+        pairs = self._pairs
+        if pairs is None or pairs[0] != d:
+            craft, obstacle = np.divmod(np.arange(self.n * d), d)
+            pairs = self._pairs = (d, craft, obstacle)
+        return pairs[1], pairs[2]
 
     def exchange_broadcasts(
         self, gammas: FloatArray, gamma_dots: FloatArray, rng: np.random.Generator

@@ -34,7 +34,7 @@ from marine_cas_env.metrics import EpisodeMetrics
 from marine_cas_env.scenarios.builder import build, build_paths
 from marine_cas_env.scenarios.registry import get_scenario
 from marine_cas_env.scenarios.spec import Scenario
-from marine_cas_env.tracking.base import TrackEstimate, Tracker
+from marine_cas_env.tracking.base import Tracker, TrackEstimate
 from marine_cas_env.tracking.registry import TrackerContext, make_tracker, make_tracker_bank
 
 FloatArray = NDArray[np.float64]
@@ -457,9 +457,8 @@ class MarineCASParallelEnv(ParallelEnv):
                 self.metrics.complete(world.time)
             terminated[:] = True
         truncated = self._steps >= self.max_steps
-        if self._batched_sensing:
-            self._scan()  # the vector env updates the banks and calls _track_and_broadcast
-        else:
+        if not self._batched_sensing:  # else the vector env scans all its envs' radars at once
+            # (scan_worlds), updates the banks and calls _track_and_broadcast
             self._sense_and_communicate()
         self._step_state = (report, terms, total, clearance, collided, terminated, truncated, finished)
 

@@ -23,6 +23,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from marine_cas_env.core.radar_batch import scan_worlds
 from marine_cas_env.core.world_batch import WorldBatch, step_worlds
 from marine_cas_env.env.actions import non_real_problem
 from marine_cas_env.env.config import EnvConfig
@@ -356,6 +357,8 @@ class MarineCASVectorEnv:
         ]
         for env, (terms, total) in zip(envs, weighted_reward_terms(inputs, self.config.reward_weights), strict=True):
             env._after_rewards(terms, total)
+        for env, contacts in zip(envs, scan_worlds([env.world for env in envs], [env._radar_rng for env in envs]), strict=True):
+            env._contacts = contacts
         self._update_trackers(envs)
         rows = observation_rows(envs)
         for b, env in enumerate(envs):
