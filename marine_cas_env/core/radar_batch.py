@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from marine_cas_env.core.batch_index import block_pairs
 from marine_cas_env.core.contacts import RadarContact
 from marine_cas_env.core.sensor import contact_lists, detected_fixes, near_pairs, pairs_within
 
@@ -35,50 +36,49 @@ FloatArray = NDArray[np.float64]
 
 def mark_static_seen(worlds: Sequence[Any]) -> None:
     """Step 1 for every world: OR this scan's static polygons in range into ``static_seen``."""
-    rows_all: list[NDArray[np.intp]] = []
-    points: list[FloatArray] = []
-    starts: list[NDArray[np.intp]] = []
-    counts: list[NDArray[np.intp]] = []
-    ranges: list[NDArray[np.float64]] = []
-    edge_a: list[FloatArray] = []
-    edge_b: list[FloatArray] = []
-    targets: list[tuple[Any, NDArray[np.intp], NDArray[np.intp], int]] = []
-    base = 0
-    pairs = 0
-    for world in worlds:
-        if not world.static_obstacles or world.static_seen.all():
-            continue
+    todo = [w for w in worlds if w.static_obstacles and not w.static_seen.all()]
+    if not todo:
+        return
+    if len(todo) == 1:
+        world = todo[0]
         xy = world.eta[:, :2]
         max_range = world.radar.params.max_range
         rows, polys = near_pairs(xy, world._static_centroids, world._static_radii, max_range, world.static_seen)
-        if rows.shape[0] == 0:
-            continue
-        first, count = world._static_edge_tables()
-        targets.append((world, rows, polys, pairs))
-        points.append(xy[rows])
-        starts.append(first[polys] + base)
-        counts.append(count[polys])
-        ranges.append(np.full(rows.shape[0], max_range))
-        rows_all.append(rows)
-        edge_a.append(world._edge_a)
-        edge_b.append(world._edge_b)
-        base += world._edge_a.shape[0]
-        pairs += rows.shape[0]
-    if not targets:
+        if rows.shape[0]:
+            first, count = world._static_edge_tables()
+            world.static_seen[rows, polys] |= pairs_within(
+                xy[rows], first[polys], count[polys], world._edge_a, world._edge_b, max_range
+            )
         return
-    if len(targets) == 1:
-        within = pairs_within(points[0], starts[0], counts[0], edge_a[0], edge_b[0], float(ranges[0][0]))
-    else:
-        within = pairs_within(
-            np.concatenate(points),
-            np.concatenate(starts),
-            np.concatenate(counts),
-            np.concatenate(edge_a),
-            np.concatenate(edge_b),
-            np.concatenate(ranges),
-        )
-    for world, rows, polys, lo in targets:
-        world.static_seen[rows, polys] |= within[lo : lo + rows.shape[0]]
+    # All worlds' (craft, polygon) pairs: the bounding-circle gate of near_pairs, then the
+    # exact test of pairs_within, over the stacked pairs.
+    n = np.array([w.n for w in todo], dtype=np.intp)
+    polys = np.array([len(w.static_obstacles) for w in todo], dtype=np.intp)
+    row, poly, block = block_pairs(n, polys)
+    xy = np.concatenate([w.eta[:, :2] for w in todo])
+    max_range = np.array([w.radar.params.max_range for w in todo])[block]
+    gap = np.linalg.norm(
+        xy[row] - np.concatenate([w._static_centroids for w in todo])[poly], axis=1
+    ) - np.concatenate([w._static_radii for w in todo])[poly]
+    known = np.concatenate([w.static_seen.reshape(-1) for w in todo])
+    near = np.flatnonzero((gap <= max_range) & ~known)
+    if near.shape[0] == 0:
+        return
+    tables = [w._static_edge_tables() for w in todo]
+    edge_counts = np.array([w._edge_a.shape[0] for w in todo], dtype=np.intp)
+    first = np.concatenate([t[0] for t in tables]) + np.repeat(np.cumsum(edge_counts) - edge_counts, polys)
+    count = np.concatenate([t[1] for t in tables])
+    q = poly[near]
+    within = pairs_within(
+        xy[row[near]], first[q], count[q],
+        np.concatenate([w._edge_a for w in todo]), np.concatenate([w._edge_b for w in todo]), max_range[near],
+    )
+    seen = near[within]
+    if seen.shape[0]:
+        row_base = (np.cumsum(n) - n)[block[seen]]
+        poly_base = (np.cumsum(polys) - polys)[block[seen]]
+        for w, i, k in zip(block[seen].tolist(), (row[seen] - row_base).tolist(), (poly[seen] - poly_base).tolist(), strict=True):
+            todo[w].static_seen[i, k] = True
 
 
 def scan_worlds(worlds: Sequence[Any], rngs: Sequence[np.random.Generator]) -> list[list[list[RadarContact]]]:

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from marine_cas_env.core.batch_index import block_pairs, expand_ranges
 from marine_cas_env.core.geometry import ray_segment_ranges
 from marine_cas_env.env.observation import (
     CURVATURE_LOOKAHEAD,
@@ -83,37 +84,32 @@ def ray_ranges_over_pairs(
 
 
 def _sector_pairs(envs: Sequence[Any], xy: FloatArray, offsets: IntArray, reach: float) -> tuple[FloatArray, FloatArray, IntArray, IntArray]:
-    """Segments of every env's polygons and the (row, edge) pairs within ``reach`` of the rows."""
-    seg_a: list[FloatArray] = []
-    seg_b: list[FloatArray] = []
-    rows: list[IntArray] = []
-    edges: list[IntArray] = []
-    base = 0
-    for b, env in enumerate(envs):
-        world = env.world
-        if not world.static_obstacles:
-            continue
-        lo = int(offsets[b])
-        n = world.n
-        c = world._static_centroids
-        gap = np.sqrt(
-            (xy[lo : lo + n, None, 0] - c[None, :, 0]) ** 2 + (xy[lo : lo + n, None, 1] - c[None, :, 1]) ** 2
-        ) - world._static_radii[None, :]
-        near = gap <= reach  # (n, polygons)
-        if near.any():
-            # (row, edge) pairs of the near polygons, rows ascending, edges in world order.
-            owner = world._edge_owner
-            mask = near[:, owner]  # (n, E_b)
-            r, e = np.nonzero(mask)
-            rows.append(r + lo)
-            edges.append(e + base)
-        seg_a.append(world._edge_a)
-        seg_b.append(world._edge_b)
-        base += world._edge_a.shape[0]
-    if not rows:
-        empty = np.zeros(0, dtype=np.intp)
+    """Segments of every env's polygons and the (row, edge) pairs within ``reach`` of the rows.
+
+    A craft's pairs are the edges of its own env's polygons whose bounding circle comes within
+    ``reach``: ``sqrt(dx^2 + dy^2) - r_bound <= reach``; rows ascending, edges in world order.
+    """
+    worlds = [(b, env.world) for b, env in enumerate(envs) if env.world.static_obstacles]
+    empty = np.zeros(0, dtype=np.intp)
+    if not worlds:
         return np.zeros((0, 2)), np.zeros((0, 2)), empty, empty
-    return np.concatenate(seg_a), np.concatenate(seg_b), np.concatenate(rows), np.concatenate(edges)
+    n = np.array([w.n for _, w in worlds], dtype=np.intp)
+    polys = np.array([len(w.static_obstacles) for _, w in worlds], dtype=np.intp)
+    row, poly, block = block_pairs(n, polys)
+    row += (offsets[[b for b, _ in worlds]] - (np.cumsum(n) - n))[block]  # rows of the batch
+    c = np.concatenate([w._static_centroids for _, w in worlds])
+    radii = np.concatenate([w._static_radii for _, w in worlds])
+    gap = np.sqrt((xy[row, 0] - c[poly, 0]) ** 2 + (xy[row, 1] - c[poly, 1]) ** 2) - radii[poly]
+    near = np.flatnonzero(gap <= reach)
+    tables = [w._static_edge_tables() for _, w in worlds]
+    edges_before = np.cumsum([w._edge_a.shape[0] for _, w in worlds])
+    edges_before -= np.array([w._edge_a.shape[0] for _, w in worlds])
+    first = np.concatenate([t[0] for t in tables]) + np.repeat(edges_before, polys)
+    count = np.concatenate([t[1] for t in tables])
+    edges, pair = expand_ranges(first[poly[near]], count[poly[near]])
+    seg_a = np.concatenate([w._edge_a for _, w in worlds])
+    seg_b = np.concatenate([w._edge_b for _, w in worlds])
+    return seg_a, seg_b, row[near][pair], edges
 
 
 def _zero_beyond_env_width(block: FloatArray, counts: Sequence[int], sizes: Sequence[int]) -> None:
@@ -147,6 +143,34 @@ def _padded_slots(
             pos[i, j], vel[i, j], scalar[i, j] = fields(item)
             ok[i, j] = True
     return width, pos, vel, scalar, ok
+
+
+def _lookahead_curvature(envs: Sequence[Any], single: bool) -> list[float] | FloatArray:
+    """Each craft's path curvature ``CURVATURE_LOOKAHEAD`` m ahead, at ``min(gamma + 20, L)`` (1/m).
+
+    Craft of a batch that share a path object (envs of one fixed scenario) are evaluated in one
+    call of its ``curvature`` (element-wise: the same numbers as one call per craft).
+    """
+    if single:
+        env = envs[0]
+        return [
+            float(p.curvature(min(g + CURVATURE_LOOKAHEAD, p.length)))
+            for p, g in zip(env.vessel_paths, env._gamma, strict=True)
+        ]
+    groups: dict[int, tuple[Any, list[int], list[float]]] = {}
+    row = 0
+    for env in envs:
+        for p, g in zip(env.vessel_paths, env._gamma.tolist(), strict=True):
+            entry = groups.get(id(p))
+            if entry is None:
+                entry = groups[id(p)] = (p, [], [])
+            entry[1].append(row)
+            entry[2].append(min(g + CURVATURE_LOOKAHEAD, p.length))
+            row += 1
+    out = np.empty(row)
+    for p, rows, s in groups.values():
+        out[rows] = p.curvature(np.array(s))
+    return out
 
 
 def _track_slots(
@@ -243,11 +267,7 @@ def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
     own[:, 9] = np.sin(heading_error)
     own[:, 10] = np.cos(heading_error)
     own[:, 11] = curv
-    own[:, 12] = [
-        float(p.curvature(min(g + CURVATURE_LOOKAHEAD, p.length)))
-        for env in envs
-        for p, g in zip(env.vessel_paths, env._gamma, strict=True)
-    ]
+    own[:, 12] = _lookahead_curvature(envs, single)
     own[:, 13] = path_length - gamma
     own[:, 14] = gamma / path_length
     own[:, 16] = mission_speed

@@ -92,7 +92,9 @@ class IMMTrackerBank:
         self._last_seen: list[float] = []
         self._radius: list[float] = []
         self._cache: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
+        self._x_cache: FloatArray | None = None
         self._rows_index: dict[int, list[int]] | None = None
+        self._owner_arr: NDArray[np.intp] | None = None
         self._prefetched: dict[int, _Request] = {}
 
     def add_craft(self) -> int:
@@ -105,14 +107,22 @@ class IMMTrackerBank:
 
     def reset_craft(self, craft: int) -> None:
         """Clear the tracks of one craft (the others keep theirs)."""
-        self._time[craft] = None
-        self._tentative[craft] = {}
-        self._prefetched.pop(craft, None)
-        rows = self._owner_rows().get(craft)
-        if rows:
-            remove = np.zeros(len(self._owner), dtype=bool)
-            remove[rows] = True
-            self._remove_rows(remove)
+        self.reset_crafts([craft])
+
+    def reset_crafts(self, crafts: Sequence[int]) -> None:
+        """Clear the tracks of several craft at once (the others keep theirs, in their order)."""
+        if len(crafts) == 0:
+            return
+        for craft in crafts:
+            self._time[craft] = None
+            self._tentative[craft] = {}
+            self._prefetched.pop(craft, None)
+        if self._owner:
+            clear = np.zeros(self.n_craft, dtype=bool)
+            clear[np.asarray(crafts, dtype=np.intp)] = True
+            remove = clear[np.asarray(self._owner, dtype=np.intp)]
+            if remove.any():
+                self._remove_rows(remove)
 
     def slice(
         self, offset: int, n: int, sensor_range: float | None = None, measurement_sigma: float | None = None
@@ -133,8 +143,8 @@ class IMMTrackerBank:
                 if measurement_sigma is None
                 else finite_positive("measurement_sigma", measurement_sigma),
             )
+        self.reset_crafts(range(offset, offset + n))
         for craft in range(offset, offset + n):
-            self.reset_craft(craft)
             self._radar[craft] = radar
         self._sliced = self._sliced or radar is not None
         return BankSlice(self, offset, n)
@@ -217,7 +227,7 @@ class IMMTrackerBank:
         n = self.n_craft
         if len(contacts) != n or len(own_positions) != n:
             raise ValueError(f"need contacts and own_positions for each of the {n} craft")
-        live = [True] * n if active is None else [bool(a) for a in active]
+        live = np.ones(n, dtype=bool) if active is None else np.array([bool(a) for a in active], dtype=bool)
         if len(live) != n:
             raise ValueError(f"active must have {n} entries, got {len(live)}")
         per_craft = isinstance(time, (list, tuple, np.ndarray))
@@ -226,11 +236,10 @@ class IMMTrackerBank:
         owns: dict[int, FloatArray] = {}
         times: dict[int, float] = {}
         fixes: dict[int, dict[int, RadarContact]] = {}
-        for i in range(n):
-            if live[i]:
-                t_i = time[i] if per_craft else time  # type: ignore[index]
-                times[i], owns[i] = check_update_inputs(t_i, self._time[i], own_positions[i])
-                fixes[i] = parse_fixes(times[i], contacts[i])
+        for i in np.flatnonzero(live).tolist():
+            t_i = time[i] if per_craft else time  # type: ignore[index]
+            times[i], owns[i] = check_update_inputs(t_i, self._time[i], own_positions[i])
+            fixes[i] = parse_fixes(times[i], contacts[i])
         if self._ids:
             self._fuse(times, live, fixes)
         for i in owns:
@@ -273,7 +282,7 @@ class IMMTrackerBank:
         # in make_estimates' stable sort.
         order = rows[np.lexsort((np.asarray(self._ids)[rows], row_rank[rows]))]
         counts = np.bincount(row_rank[rows], minlength=c).astype(np.intp)
-        x = self._estimates()[0]
+        x = self._combined_x()
         positions = x[order, :2]
         # The velocity as make_estimates computes it (Python floats, math.cos/sin), per track.
         velocities = np.array(
@@ -289,9 +298,20 @@ class IMMTrackerBank:
             self._cache = self.imm.estimates()
         return self._cache
 
-    def _fuse(self, times: dict[int, float], live: list[bool], fixes: dict[int, dict[int, RadarContact]]) -> None:
+    def _combined_x(self) -> FloatArray:
+        """The combined state ``x`` (T, 4) of every row: :meth:`_estimates`' first output, without
+        the covariance-free extras (``omega_hat`` per craft group) when they are not cached yet."""
+        if self._cache is not None:
+            return self._cache[0]
+        if self._x_cache is None:
+            self._x_cache = self.imm.combined(self.imm.mode_probabilities)[0]
+        return self._x_cache
+
+    def _fuse(
+        self, times: dict[int, float], live: NDArray[np.bool_], fixes: dict[int, dict[int, RadarContact]]
+    ) -> None:
         """One IMM cycle for the rows of the active craft; ``dt`` is per row (its craft's)."""
-        rows = [k for k, o in enumerate(self._owner) if live[o]]
+        rows = np.flatnonzero(live[self._owner_array()]).tolist()
         if not rows:
             return
         z = np.zeros((len(rows), 2))
@@ -309,7 +329,7 @@ class IMMTrackerBank:
                 all_fixed = False
             dts.append(times[owner] - self._time[owner])  # type: ignore[operator]
         dt: float | FloatArray = dts[0] if all(d == dts[0] for d in dts) else np.array(dts)
-        self._cache = None
+        self._cache = self._x_cache = None
         fixed = None if all_fixed else has_fix  # None: every row has a fix (the same update, fewer checks)
         if len(rows) == len(self._ids):
             accepted = self.imm.step(dt, z, fixed)
@@ -331,14 +351,14 @@ class IMMTrackerBank:
         self.imm.x[rows], self.imm.P[rows], self.imm.log_mu[rows] = sub.x, sub.P, sub.log_mu
         return accepted
 
-    def _delete_stale(self, times: dict[int, float], live: list[bool], owns: dict[int, FloatArray]) -> None:
+    def _delete_stale(self, times: dict[int, float], live: NDArray[np.bool_], owns: dict[int, FloatArray]) -> None:
         """Delete the active craft's tracks that are unseen for too long or out of range."""
         if not self._ids:
             return
-        rows = [k for k, o in enumerate(self._owner) if o in owns]
+        rows = np.flatnonzero(live[self._owner_array()]).tolist()  # the rows of the craft in owns
         if not rows:
             return
-        x = self._estimates()[0]
+        x = self._combined_x()
         # stale_rows of each craft, for all its rows at once (element-wise: the same numbers).
         own = np.array([owns[self._owner[k]] for k in rows])
         clocks = {times[i] for i in owns}
@@ -358,8 +378,9 @@ class IMMTrackerBank:
 
     def _remove_rows(self, remove: NDArray[np.bool_]) -> None:
         """Delete the rows where ``remove`` is true."""
-        self._cache = None
+        self._cache = self._x_cache = None
         self._rows_index = None
+        self._owner_arr = None
         self.imm.remove_tracks(remove)
         keep = np.flatnonzero(~remove)
         self._owner = [self._owner[k] for k in keep]
@@ -373,13 +394,17 @@ class IMMTrackerBank:
         """Per active craft: tentative tracks, and the confirmed ones appended to the bank."""
         x0s, p0s, owners, variances = [], [], [], []
         rows_of = self._owner_rows()
+        ids = self._ids
         for i, own in owns.items():
+            fix = fixes[i]
+            confirmed = {ids[k] for k in rows_of.get(i, ())}
+            if not self._tentative[i] and confirmed.issuperset(fix):
+                continue  # no tentative track and every fix is a confirmed track's: nothing to do
             t = times[i]
             sensor_range, sigma = self._radar_of(i)
-            confirmed = {self._ids[k] for k in rows_of.get(i, ())}
             new = collect_tentative(
                 self._tentative[i],
-                fixes[i],
+                fix,
                 confirmed,
                 t,
                 own,
@@ -399,8 +424,9 @@ class IMMTrackerBank:
                 self._last_seen.append(t)
                 self._radius.append(track.radius)
         if x0s:
-            self._cache = None
+            self._cache = self._x_cache = None
             self._rows_index = None
+            self._owner_arr = None
             per_track = any(v is not None for v in variances) or self.imm.measurement_variances is not None
             self.imm.add_tracks(
                 np.array(x0s),
@@ -410,6 +436,12 @@ class IMMTrackerBank:
                     np.array([self.imm._r if v is None else v for v in variances]) if per_track else None
                 ),
             )
+
+    def _owner_array(self) -> NDArray[np.intp]:
+        """The owning craft of every row as an array (rebuilt after rows are added or removed)."""
+        if self._owner_arr is None or self._owner_arr.shape[0] != len(self._owner):
+            self._owner_arr = np.asarray(self._owner, dtype=np.intp)
+        return self._owner_arr
 
     def _owner_rows(self) -> dict[int, list[int]]:
         """Bank rows of each craft, in bank order (rebuilt after rows are added or removed)."""

@@ -153,8 +153,7 @@ class MarineCASVectorEnv:
                 return None
             self._shared_bank = bank
         lo = b * self.num_agents
-        for craft in range(lo + n, lo + self.num_agents):
-            bank.reset_craft(craft)
+        bank.reset_crafts(range(lo + n, lo + self.num_agents))
         return bank.slice(lo, n, context.sensor_range, context.filter_sigma)
 
     def _update_trackers(self, envs: list[MarineCASParallelEnv]) -> None:
