@@ -89,7 +89,7 @@ def _sector_pairs(envs: Sequence[Any], xy: FloatArray, offsets: IntArray, reach:
     A craft's pairs are the edges of its own env's polygons whose bounding circle comes within
     ``reach``: ``sqrt(dx^2 + dy^2) - r_bound <= reach``; rows ascending, edges in world order.
     """
-    worlds = [(b, env.world) for b, env in enumerate(envs) if env.world.static_obstacles]
+    worlds = [(b, env._world) for b, env in enumerate(envs) if env._world.static_obstacles]
     empty = np.zeros(0, dtype=np.intp)
     if not worlds:
         return np.zeros((0, 2)), np.zeros((0, 2)), empty, empty
@@ -138,10 +138,21 @@ def _padded_slots(
     vel = np.zeros((len(rows), width, 2))
     scalar = np.zeros((len(rows), width))
     ok = np.zeros((len(rows), width), dtype=bool)
+    at_row: list[int] = []
+    at_slot: list[int] = []
+    values: list[tuple[Any, Any, Any, Any, Any]] = []
     for i, items in enumerate(rows):
         for j, item in enumerate(items):
-            pos[i, j], vel[i, j], scalar[i, j] = fields(item)
-            ok[i, j] = True
+            p, v, c = fields(item)
+            at_row.append(i)
+            at_slot.append(j)
+            values.append((p[0], p[1], v[0], v[1], c))
+    if values:  # one float64 table of the items' numbers (exact copies), scattered at once
+        table = np.array(values, dtype=float)
+        pos[at_row, at_slot] = table[:, 0:2]
+        vel[at_row, at_slot] = table[:, 2:4]
+        scalar[at_row, at_slot] = table[:, 4]
+        ok[at_row, at_slot] = True
     return width, pos, vel, scalar, ok
 
 
@@ -188,7 +199,7 @@ def _track_slots(
         tracks = [t for env in envs for t in env._tracks]
         width, pos, vel, rad, ok = _padded_slots(tracks, lambda tr: (tr.position, tr.velocity, tr.radius))
         return [len(t) for t in tracks], width, pos, vel, rad, ok
-    crafts = [env._bank.offset + i for env in envs for i in range(env.world.n)]
+    crafts = [env._bank.offset + i for env in envs for i in range(env._world.n)]
     counts, flat_pos, flat_vel, flat_rad = bank.track_slots(crafts)
     f = len(crafts)
     width = int(counts.max()) if f else 0
@@ -228,11 +239,11 @@ def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
     single = len(envs) == 1
     if single:  # a lone env: its own arrays, no stacking
         env0 = envs[0]
-        worlds = [env0.world]
-        sizes = [env0.world.n]
+        worlds = [env0._world]
+        sizes = [env0._world.n]
         f = sizes[0]
         offsets = np.array([0, f], dtype=np.intp)
-        w0 = env0.world
+        w0 = env0._world
         eta, nu, velocities = w0.eta, w0.nu, w0.velocities()
         gamma, path_length, heading_error = env0._gamma, env0._path_length, env0._heading_error
         action, limits, cross, curv, speed_factor = (
@@ -240,7 +251,7 @@ def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
         )
         mission_speed: float | FloatArray = env0.scenario.mission_speed
     else:
-        worlds = [env.world for env in envs]
+        worlds = [env._world for env in envs]
         sizes = [w.n for w in worlds]
         f = sum(sizes)
         offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)

@@ -169,7 +169,7 @@ class MarineCASVectorEnv:
                 total = bank.n_craft
                 req = requests[id(bank)] = (bank, [0.0] * total, [()] * total, [None] * total, [False] * total)
             _, times, contacts, positions, live = req
-            world = env.world
+            world = env._world
             xy = world.eta[:, :2]
             t = world.time
             lo = view.offset
@@ -334,42 +334,44 @@ class MarineCASVectorEnv:
         trunc = np.zeros((b_count, n), dtype=bool)
         acted = self.agent_mask.copy()
         new_mask = np.zeros((b_count, n), dtype=bool)
-        step_infos: list[dict] = []
         reset_infos: dict[int, dict] = {}
         final_obs = np.zeros_like(obs)
         ended = np.zeros(b_count, dtype=bool)
         envs = [self._env(b) for b in range(b_count)]
-        refs = [env._begin_step_rows(act[b, : env.world.n]) for b, env in enumerate(envs)]
-        reports = step_worlds(
-            [env.world for env in envs], [u for u, _ in refs], [r for _, r in refs], self._world_batches
-        )
+        worlds = [env._world for env in envs]
+        sizes = [w.n for w in worlds]
+        refs = [env._begin_step_rows(act[b, : sizes[b]]) for b, env in enumerate(envs)]
+        reports = step_worlds(worlds, [u for u, _ in refs], [r for _, r in refs], self._world_batches)
         paths = [p for env in envs for p in env.vessel_paths]
         projections = project_many(
             paths,
-            np.concatenate([env.world.eta[:, :2] for env in envs]),
+            np.concatenate([w.eta[:, :2] for w in worlds]),
             np.concatenate([env._gamma for env in envs]),
             PROJECTION_WINDOW,
         )
-        starts = np.cumsum([0] + [env.world.n for env in envs]).tolist()
+        starts = np.cumsum([0] + sizes).tolist()
         inputs = [
             env._after_world_step(reports[b], projections.rows(starts[b], starts[b + 1])) for b, env in enumerate(envs)
         ]
         for env, (terms, total) in zip(envs, weighted_reward_terms(inputs, self.config.reward_weights), strict=True):
             env._after_rewards(terms, total)
-        for env, contacts in zip(envs, scan_worlds([env.world for env in envs], [env._radar_rng for env in envs]), strict=True):
+        for env, contacts in zip(envs, scan_worlds(worlds, [env._radar_rng for env in envs]), strict=True):
             env._contacts = contacts
         self._update_trackers(envs)
         rows = observation_rows(envs)
+        ends = [env._end_step_rows(rows[b]) for b, env in enumerate(envs)]
+        # Every env's craft rows into their (b, i) slots at once; only the acting rows are set.
+        slot = np.repeat(np.arange(b_count, dtype=np.intp) * n - np.asarray(starts[:-1], dtype=np.intp), sizes)
+        slot += np.arange(starts[-1], dtype=np.intp)
+        acting_all = np.concatenate([e[0] for e in ends])
+        target = slot[acting_all]
+        obs.reshape(b_count * n, -1)[target] = np.concatenate(rows)[acting_all]
+        rew.reshape(-1)[target] = np.concatenate([e[2] for e in ends])[acting_all]
+        term.reshape(-1)[target] = np.concatenate([e[3] for e in ends])[acting_all]
+        trunc.reshape(-1)[target] = np.concatenate([e[4] for e in ends])[acting_all]
+        new_mask.reshape(-1)[slot] = np.concatenate([env._alive for env in envs])
+        step_infos = [env.outcome for env in envs]
         for b, env in enumerate(envs):
-            acting, o, r, te, tr = env._end_step_rows(rows[b])
-            inf = env.outcome
-            n_b = len(acting)
-            obs[b, :n_b][acting] = o[acting]
-            rew[b, :n_b][acting] = r[acting]
-            term[b, :n_b][acting] = te[acting]
-            trunc[b, :n_b][acting] = tr[acting]
-            new_mask[b, :n_b] = env._alive
-            step_infos.append(inf)
             if not env.agents:
                 ended[b] = True
                 final_obs[b] = obs[b]
