@@ -109,13 +109,13 @@ class CommGraph:
         random stream does not depend on which links exist.
         """
         draws = rng.random((self.n, self.n))
-        outgoing: list[tuple[int, Broadcast]] = []
-        for j, msg in enumerate(messages):
-            if msg is None:
-                continue
-            for i in self.adjacency[:, j].nonzero()[0]:  # = np.flatnonzero (1-D), cheaper
-                if draws[i, j] >= self.params.loss_probability:
-                    outgoing.append((int(i), msg))
+        # The delivered (receiver i, sender j) pairs, sender-major and receivers ascending.
+        senders, receivers = np.nonzero((self.adjacency & (draws >= self.params.loss_probability)).T)
+        outgoing: list[tuple[int, Broadcast]] = [
+            (i, messages[j])  # type: ignore[misc]
+            for j, i in zip(senders.tolist(), receivers.tolist(), strict=True)
+            if messages[j] is not None
+        ]
         self._in_flight.append(outgoing)
         while len(self._in_flight) > self.params.delay_steps:
             for receiver, msg in self._in_flight.popleft():

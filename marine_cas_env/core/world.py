@@ -234,20 +234,29 @@ class World:
         self, gammas: FloatArray, gamma_dots: FloatArray, rng: np.random.Generator
     ) -> None:
         """Every active craft broadcasts its coordination state; due messages are delivered."""
-        messages: list[Broadcast | None] = []
-        for i in range(self.n):
-            if not self.active[i]:
-                messages.append(None)
-                continue
-            messages.append(
-                Broadcast(
-                    sender=i,
-                    time=self.time,
-                    gamma=float(gammas[i]),
-                    gamma_dot=float(gamma_dots[i]),
-                    position=(float(self.eta[i, 0]), float(self.eta[i, 1])),
-                    heading=float(self.eta[i, 2]),
-                    speed=float(self.nu[i, 0]),
+        t = self.time
+        eta = self.eta.tolist()  # Python floats, as float() of each entry
+        messages: list[Broadcast | None] = [
+            Broadcast(
+                sender=i,
+                time=t,
+                gamma=g,
+                gamma_dot=g_dot,
+                position=(pose[0], pose[1]),
+                heading=pose[2],
+                speed=speed,
+            )
+            if live
+            else None
+            for i, (live, g, g_dot, pose, speed) in enumerate(
+                zip(
+                    self.active.tolist(),
+                    np.asarray(gammas, dtype=float).tolist(),
+                    np.asarray(gamma_dots, dtype=float).tolist(),
+                    eta,
+                    self.nu[:, 0].tolist(),
+                    strict=True,
                 )
             )
+        ]
         self.comms.exchange(messages, rng)
