@@ -151,36 +151,22 @@ def _project_sampled(
     rows = len(queries)
     width = max(i1 - i0 for *_, i0, i1 in queries)
     win = np.zeros((len(_FIELDS), rows, width + 1))
-    # Each row's window: columns i0 .. i1 of its path's table, zeros after (the rows of one
-    # path object, e.g. the envs of one fixed scenario, gathered in one indexing call).
-    by_path: dict[int, tuple[SampledPath, list[int], list[int], list[int]]] = {}
-    for r, (_, path, _, _, _, _, i0, i1) in enumerate(queries):
-        group = by_path.get(id(path))
-        if group is None:
-            group = by_path[id(path)] = (path, [], [], [])
-        group[1].append(r)
-        group[2].append(i0)
-        group[3].append(i1)
-    columns = np.arange(width + 1)
-    for path, members, starts, stops in by_path.values():
-        table = _segment_table(path)
-        if len(members) == 1:
-            i0, i1 = starts[0], stops[0]
-            win[:, members[0], : i1 - i0 + 1] = table[:, i0 : i1 + 1]
-            continue
-        first = np.array(starts)[:, None]
-        index = first + columns[None, :]
-        inside = columns[None, :] <= np.array(stops)[:, None] - first
-        win[:, members] = np.where(inside, table[:, np.minimum(index, table.shape[1] - 1)], 0.0)
-    i_target, _, x_list, y_list, lo_list, hi_list, i0_list, i1_list = zip(*queries, strict=True)
-    px = np.array(x_list, dtype=float)
-    py = np.array(y_list, dtype=float)
-    lo = np.array(lo_list, dtype=float)
-    hi = np.array(hi_list, dtype=float)
-    count = np.array(i1_list, dtype=np.intp) - np.array(i0_list, dtype=np.intp)
-    # n - 1 - i0: the path's last segment, window-relative
-    last_segment = np.array([q[1]._n - 1 - q[6] for q in queries], dtype=np.intp)
-    target = np.array(i_target, dtype=np.intp)
+    px = np.empty(rows)
+    py = np.empty(rows)
+    lo = np.empty(rows)
+    hi = np.empty(rows)
+    count = np.empty(rows, dtype=np.intp)
+    last_segment = np.empty(rows, dtype=np.intp)  # n - 1 - i0: the path's last segment, window-relative
+    target = np.empty(rows, dtype=np.intp)
+    for r, (i, path, x, y, w_lo, w_hi, i0, i1) in enumerate(queries):
+        win[:, r, : i1 - i0 + 1] = _segment_table(path)[:, i0 : i1 + 1]
+        px[r] = x
+        py[r] = y
+        lo[r] = w_lo
+        hi[r] = w_hi
+        count[r] = i1 - i0
+        last_segment[r] = path._n - 1 - i0
+        target[r] = i
     every = np.arange(rows)
     last = count - 1
     seg = win[:, :, :width]
