@@ -92,7 +92,7 @@ class IMMTrackerBank:
         self._last_seen: list[float] = []
         self._radius: list[float] = []
         self._cache: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
-        self._x_cache: FloatArray | None = None
+        self._x_cache: tuple[FloatArray, FloatArray, FloatArray] | None = None
         self._rows_index: dict[int, list[int]] | None = None
         self._owner_arr: NDArray[np.intp] | None = None
         self._prefetched: dict[int, _Request] = {}
@@ -295,17 +295,23 @@ class IMMTrackerBank:
     def _estimates(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Combined estimates of every row (cached until the bank changes)."""
         if self._cache is None:
-            self._cache = self.imm.estimates()
+            if self._x_cache is None:
+                self._cache = self.imm.estimates()
+            else:  # the combination is at hand (_combined_x): only omega_hat is left
+                x, p, mu = self._x_cache
+                self._cache = (x, p, mu, self.imm.omega_hat)
         return self._cache
 
     def _combined_x(self) -> FloatArray:
         """The combined state ``x`` (T, 4) of every row: :meth:`_estimates`' first output, without
-        the covariance-free extras (``omega_hat`` per craft group) when they are not cached yet."""
+        its ``omega_hat`` (a product per craft group) when the estimates are not cached yet."""
         if self._cache is not None:
             return self._cache[0]
         if self._x_cache is None:
-            self._x_cache = self.imm.combined(self.imm.mode_probabilities)[0]
-        return self._x_cache
+            mu = self.imm.mode_probabilities
+            x, p = self.imm.combined(mu)
+            self._x_cache = (x, p, mu)
+        return self._x_cache[0]
 
     def _fuse(
         self, times: dict[int, float], live: NDArray[np.bool_], fixes: dict[int, dict[int, RadarContact]]
