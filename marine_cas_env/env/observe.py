@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from marine_cas_env.core.batch_index import block_pairs, expand_ranges
 from marine_cas_env.core.geometry import ray_segment_ranges
 from marine_cas_env.env.observation import (
     CURVATURE_LOOKAHEAD,
@@ -83,37 +84,32 @@ def ray_ranges_over_pairs(
 
 
 def _sector_pairs(envs: Sequence[Any], xy: FloatArray, offsets: IntArray, reach: float) -> tuple[FloatArray, FloatArray, IntArray, IntArray]:
-    """Segments of every env's polygons and the (row, edge) pairs within ``reach`` of the rows."""
-    seg_a: list[FloatArray] = []
-    seg_b: list[FloatArray] = []
-    rows: list[IntArray] = []
-    edges: list[IntArray] = []
-    base = 0
-    for b, env in enumerate(envs):
-        world = env.world
-        if not world.static_obstacles:
-            continue
-        lo = int(offsets[b])
-        n = world.n
-        c = world._static_centroids
-        gap = np.sqrt(
-            (xy[lo : lo + n, None, 0] - c[None, :, 0]) ** 2 + (xy[lo : lo + n, None, 1] - c[None, :, 1]) ** 2
-        ) - world._static_radii[None, :]
-        near = gap <= reach  # (n, polygons)
-        if near.any():
-            # (row, edge) pairs of the near polygons, rows ascending, edges in world order.
-            owner = world._edge_owner
-            mask = near[:, owner]  # (n, E_b)
-            r, e = np.nonzero(mask)
-            rows.append(r + lo)
-            edges.append(e + base)
-        seg_a.append(world._edge_a)
-        seg_b.append(world._edge_b)
-        base += world._edge_a.shape[0]
-    if not rows:
-        empty = np.zeros(0, dtype=np.intp)
+    """Segments of every env's polygons and the (row, edge) pairs within ``reach`` of the rows.
+
+    A craft's pairs are the edges of its own env's polygons whose bounding circle comes within
+    ``reach``: ``sqrt(dx^2 + dy^2) - r_bound <= reach``; rows ascending, edges in world order.
+    """
+    worlds = [(b, env._world) for b, env in enumerate(envs) if env._world.static_obstacles]
+    empty = np.zeros(0, dtype=np.intp)
+    if not worlds:
         return np.zeros((0, 2)), np.zeros((0, 2)), empty, empty
-    return np.concatenate(seg_a), np.concatenate(seg_b), np.concatenate(rows), np.concatenate(edges)
+    n = np.array([w.n for _, w in worlds], dtype=np.intp)
+    polys = np.array([len(w.static_obstacles) for _, w in worlds], dtype=np.intp)
+    row, poly, block = block_pairs(n, polys)
+    row += (offsets[[b for b, _ in worlds]] - (np.cumsum(n) - n))[block]  # rows of the batch
+    c = np.concatenate([w._static_centroids for _, w in worlds])
+    radii = np.concatenate([w._static_radii for _, w in worlds])
+    gap = np.sqrt((xy[row, 0] - c[poly, 0]) ** 2 + (xy[row, 1] - c[poly, 1]) ** 2) - radii[poly]
+    near = np.flatnonzero(gap <= reach)
+    tables = [w._static_edge_tables() for _, w in worlds]
+    edges_before = np.cumsum([w._edge_a.shape[0] for _, w in worlds])
+    edges_before -= np.array([w._edge_a.shape[0] for _, w in worlds])
+    first = np.concatenate([t[0] for t in tables]) + np.repeat(edges_before, polys)
+    count = np.concatenate([t[1] for t in tables])
+    edges, pair = expand_ranges(first[poly[near]], count[poly[near]])
+    seg_a = np.concatenate([w._edge_a for _, w in worlds])
+    seg_b = np.concatenate([w._edge_b for _, w in worlds])
+    return seg_a, seg_b, row[near][pair], edges
 
 
 def _zero_beyond_env_width(block: FloatArray, counts: Sequence[int], sizes: Sequence[int]) -> None:
@@ -142,11 +138,95 @@ def _padded_slots(
     vel = np.zeros((len(rows), width, 2))
     scalar = np.zeros((len(rows), width))
     ok = np.zeros((len(rows), width), dtype=bool)
+    at_row: list[int] = []
+    at_slot: list[int] = []
+    values: list[tuple[Any, Any, Any, Any, Any]] = []
     for i, items in enumerate(rows):
         for j, item in enumerate(items):
-            pos[i, j], vel[i, j], scalar[i, j] = fields(item)
-            ok[i, j] = True
+            p, v, c = fields(item)
+            at_row.append(i)
+            at_slot.append(j)
+            values.append((p[0], p[1], v[0], v[1], c))
+    if values:  # one float64 table of the items' numbers (exact copies), scattered at once
+        table = np.array(values, dtype=float)
+        pos[at_row, at_slot] = table[:, 0:2]
+        vel[at_row, at_slot] = table[:, 2:4]
+        scalar[at_row, at_slot] = table[:, 4]
+        ok[at_row, at_slot] = True
     return width, pos, vel, scalar, ok
+
+
+def _lookahead_curvature(envs: Sequence[Any], single: bool) -> list[float] | FloatArray:
+    """Each craft's path curvature ``CURVATURE_LOOKAHEAD`` m ahead, at ``min(gamma + 20, L)`` (1/m).
+
+    Craft of a batch that share a path object (envs of one fixed scenario) are evaluated in one
+    call of its ``curvature`` (element-wise: the same numbers as one call per craft).
+    """
+    if single:
+        env = envs[0]
+        return [
+            float(p.curvature(min(g + CURVATURE_LOOKAHEAD, p.length)))
+            for p, g in zip(env.vessel_paths, env._gamma, strict=True)
+        ]
+    groups: dict[int, tuple[Any, list[int], list[float]]] = {}
+    row = 0
+    for env in envs:
+        for p, g in zip(env.vessel_paths, env._gamma.tolist(), strict=True):
+            entry = groups.get(id(p))
+            if entry is None:
+                entry = groups[id(p)] = (p, [], [])
+            entry[1].append(row)
+            entry[2].append(min(g + CURVATURE_LOOKAHEAD, p.length))
+            row += 1
+    out = np.empty(row)
+    for p, rows, s in groups.values():
+        out[rows] = p.curvature(np.array(s))
+    return out
+
+
+def _track_slots(
+    envs: Sequence[Any], single: bool
+) -> tuple[list[int], int, FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
+    """Every craft's confirmed tracks as padded slots: per-row counts, then :func:`_padded_slots`'s outputs.
+
+    When the envs' trackers are slices of one shared bank (the vector env with the IMM), the
+    slots are filled from the bank's arrays (:meth:`~marine_cas_env.tracking.bank.IMMTrackerBank.track_slots`,
+    the same numbers as the track objects', which are then not built); otherwise from each
+    craft's :class:`~marine_cas_env.tracking.base.TrackEstimate` objects.
+    """
+    bank = None if single else _shared_bank(envs)
+    if bank is None:
+        tracks = [t for env in envs for t in env._tracks]
+        width, pos, vel, rad, ok = _padded_slots(tracks, lambda tr: (tr.position, tr.velocity, tr.radius))
+        return [len(t) for t in tracks], width, pos, vel, rad, ok
+    crafts = [env._bank.offset + i for env in envs for i in range(env._world.n)]
+    counts, flat_pos, flat_vel, flat_rad = bank.track_slots(crafts)
+    f = len(crafts)
+    width = int(counts.max()) if f else 0
+    pos = np.zeros((f, width, 2))
+    vel = np.zeros((f, width, 2))
+    rad = np.zeros((f, width))
+    ok = np.zeros((f, width), dtype=bool)
+    if flat_rad.shape[0]:
+        row = np.repeat(np.arange(f), counts)
+        slot = np.arange(flat_rad.shape[0]) - np.repeat(np.cumsum(counts) - counts, counts)
+        pos[row, slot] = flat_pos
+        vel[row, slot] = flat_vel
+        rad[row, slot] = flat_rad
+        ok[row, slot] = True
+    return counts.tolist(), width, pos, vel, rad, ok
+
+
+def _shared_bank(envs: Sequence[Any]) -> Any:
+    """The tracker bank every env's tracker is a slice of (``BankSlice``), or None."""
+    bank = None
+    for env in envs:
+        view = env._bank
+        owner = getattr(view, "bank", None)
+        if owner is None or not hasattr(view, "offset") or (bank is not None and owner is not bank):
+            return None
+        bank = owner
+    return bank
 
 
 def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
@@ -159,11 +239,11 @@ def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
     single = len(envs) == 1
     if single:  # a lone env: its own arrays, no stacking
         env0 = envs[0]
-        worlds = [env0.world]
-        sizes = [env0.world.n]
+        worlds = [env0._world]
+        sizes = [env0._world.n]
         f = sizes[0]
         offsets = np.array([0, f], dtype=np.intp)
-        w0 = env0.world
+        w0 = env0._world
         eta, nu, velocities = w0.eta, w0.nu, w0.velocities()
         gamma, path_length, heading_error = env0._gamma, env0._path_length, env0._heading_error
         action, limits, cross, curv, speed_factor = (
@@ -171,7 +251,7 @@ def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
         )
         mission_speed: float | FloatArray = env0.scenario.mission_speed
     else:
-        worlds = [env.world for env in envs]
+        worlds = [env._world for env in envs]
         sizes = [w.n for w in worlds]
         f = sum(sizes)
         offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.intp)
@@ -198,11 +278,7 @@ def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
     own[:, 9] = np.sin(heading_error)
     own[:, 10] = np.cos(heading_error)
     own[:, 11] = curv
-    own[:, 12] = [
-        float(p.curvature(min(g + CURVATURE_LOOKAHEAD, p.length)))
-        for env in envs
-        for p, g in zip(env.vessel_paths, env._gamma, strict=True)
-    ]
+    own[:, 12] = _lookahead_curvature(envs, single)
     own[:, 13] = path_length - gamma
     own[:, 14] = gamma / path_length
     own[:, 16] = mission_speed
@@ -229,11 +305,10 @@ def observation_rows(envs: Sequence[Any]) -> list[NDArray[np.float32]]:
         _zero_beyond_env_width(mates, [len(b) for b in inboxes], sizes)
     obs[:, layout.teammates] = mates.reshape(f, -1)
     # Tracked obstacles, from each craft's own tracker.
-    tracks = [t for env in envs for t in env._tracks]
-    width, t_pos, t_vel, t_rad, t_ok = _padded_slots(tracks, lambda tr: (tr.position, tr.velocity, tr.radius))
+    counts, width, t_pos, t_vel, t_rad, t_ok = _track_slots(envs, single)
     slots = obstacle_block(xy, headings, velocities, t_pos, t_vel, t_rad, t_ok, layout.k)
     if not single and width:
-        _zero_beyond_env_width(slots, [len(t) for t in tracks], sizes)
+        _zero_beyond_env_width(slots, counts, sizes)
     obs[:, layout.obstacles] = slots.reshape(f, -1)
     # Sectors: free range to the own env's polygons.
     if layout.s:

@@ -19,6 +19,7 @@ the last bit of another craft's track.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
@@ -91,7 +92,9 @@ class IMMTrackerBank:
         self._last_seen: list[float] = []
         self._radius: list[float] = []
         self._cache: tuple[FloatArray, FloatArray, FloatArray, FloatArray] | None = None
+        self._x_cache: tuple[FloatArray, FloatArray, FloatArray] | None = None
         self._rows_index: dict[int, list[int]] | None = None
+        self._owner_arr: NDArray[np.intp] | None = None
         self._prefetched: dict[int, _Request] = {}
 
     def add_craft(self) -> int:
@@ -104,14 +107,22 @@ class IMMTrackerBank:
 
     def reset_craft(self, craft: int) -> None:
         """Clear the tracks of one craft (the others keep theirs)."""
-        self._time[craft] = None
-        self._tentative[craft] = {}
-        self._prefetched.pop(craft, None)
-        rows = self._owner_rows().get(craft)
-        if rows:
-            remove = np.zeros(len(self._owner), dtype=bool)
-            remove[rows] = True
-            self._remove_rows(remove)
+        self.reset_crafts([craft])
+
+    def reset_crafts(self, crafts: Sequence[int]) -> None:
+        """Clear the tracks of several craft at once (the others keep theirs, in their order)."""
+        if len(crafts) == 0:
+            return
+        for craft in crafts:
+            self._time[craft] = None
+            self._tentative[craft] = {}
+            self._prefetched.pop(craft, None)
+        if self._owner:
+            clear = np.zeros(self.n_craft, dtype=bool)
+            clear[np.asarray(crafts, dtype=np.intp)] = True
+            remove = clear[np.asarray(self._owner, dtype=np.intp)]
+            if remove.any():
+                self._remove_rows(remove)
 
     def slice(
         self, offset: int, n: int, sensor_range: float | None = None, measurement_sigma: float | None = None
@@ -132,8 +143,8 @@ class IMMTrackerBank:
                 if measurement_sigma is None
                 else finite_positive("measurement_sigma", measurement_sigma),
             )
+        self.reset_crafts(range(offset, offset + n))
         for craft in range(offset, offset + n):
-            self.reset_craft(craft)
             self._radar[craft] = radar
         self._sliced = self._sliced or radar is not None
         return BankSlice(self, offset, n)
@@ -216,7 +227,7 @@ class IMMTrackerBank:
         n = self.n_craft
         if len(contacts) != n or len(own_positions) != n:
             raise ValueError(f"need contacts and own_positions for each of the {n} craft")
-        live = [True] * n if active is None else [bool(a) for a in active]
+        live = np.ones(n, dtype=bool) if active is None else np.array([bool(a) for a in active], dtype=bool)
         if len(live) != n:
             raise ValueError(f"active must have {n} entries, got {len(live)}")
         per_craft = isinstance(time, (list, tuple, np.ndarray))
@@ -225,11 +236,10 @@ class IMMTrackerBank:
         owns: dict[int, FloatArray] = {}
         times: dict[int, float] = {}
         fixes: dict[int, dict[int, RadarContact]] = {}
-        for i in range(n):
-            if live[i]:
-                t_i = time[i] if per_craft else time  # type: ignore[index]
-                times[i], owns[i] = check_update_inputs(t_i, self._time[i], own_positions[i])
-                fixes[i] = parse_fixes(times[i], contacts[i])
+        for i in np.flatnonzero(live).tolist():
+            t_i = time[i] if per_craft else time  # type: ignore[index]
+            times[i], owns[i] = check_update_inputs(t_i, self._time[i], own_positions[i])
+            fixes[i] = parse_fixes(times[i], contacts[i])
         if self._ids:
             self._fuse(times, live, fixes)
         for i in owns:
@@ -252,16 +262,62 @@ class IMMTrackerBank:
             self.omega_grid,
         )
 
+    def track_slots(self, crafts: Sequence[int]) -> tuple[NDArray[np.intp], FloatArray, FloatArray, FloatArray]:
+        """The numbers of :meth:`tracks` of several craft as arrays, without the estimate objects.
+
+        Returns ``counts`` (C,), the number of tracks of each craft of ``crafts``, and for their
+        tracks (craft by craft in the order of ``crafts``, each craft's ordered by track id as in
+        :meth:`tracks`) the positions (T, 2) (m), velocities ``v (cos theta, sin theta)`` (T, 2)
+        (m/s) and radii (T,) (m): bit for bit the ``position``, ``velocity`` and ``radius`` of the
+        :class:`TrackEstimate` objects :meth:`tracks` would build.
+        """
+        c = len(crafts)
+        if not self._ids or c == 0:
+            return np.zeros(c, dtype=np.intp), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0)
+        rank = np.full(self.n_craft, -1, dtype=np.intp)
+        rank[np.asarray(crafts, dtype=np.intp)] = np.arange(c)
+        row_rank = rank[np.asarray(self._owner, dtype=np.intp)]
+        rows = np.flatnonzero(row_rank >= 0)
+        # Craft by craft, each by track id; lexsort is stable, so equal ids keep bank order as
+        # in make_estimates' stable sort.
+        order = rows[np.lexsort((np.asarray(self._ids)[rows], row_rank[rows]))]
+        counts = np.bincount(row_rank[rows], minlength=c).astype(np.intp)
+        x = self._combined_x()
+        positions = x[order, :2]
+        # The velocity as make_estimates computes it (Python floats, math.cos/sin), per track.
+        velocities = np.array(
+            [(v * math.cos(th), v * math.sin(th)) for th, v in x[order, 2:4].tolist()], dtype=float
+        ).reshape(len(order), 2)
+        radii = np.asarray(self._radius, dtype=float)[order]
+        return counts, positions, velocities, radii
+
     # ------------------------------------------------------------------ internals
     def _estimates(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Combined estimates of every row (cached until the bank changes)."""
         if self._cache is None:
-            self._cache = self.imm.estimates()
+            if self._x_cache is None:
+                self._cache = self.imm.estimates()
+            else:  # the combination is at hand (_combined_x): only omega_hat is left
+                x, p, mu = self._x_cache
+                self._cache = (x, p, mu, self.imm.omega_hat)
         return self._cache
 
-    def _fuse(self, times: dict[int, float], live: list[bool], fixes: dict[int, dict[int, RadarContact]]) -> None:
+    def _combined_x(self) -> FloatArray:
+        """The combined state ``x`` (T, 4) of every row: :meth:`_estimates`' first output, without
+        its ``omega_hat`` (a product per craft group) when the estimates are not cached yet."""
+        if self._cache is not None:
+            return self._cache[0]
+        if self._x_cache is None:
+            mu = self.imm.mode_probabilities
+            x, p = self.imm.combined(mu)
+            self._x_cache = (x, p, mu)
+        return self._x_cache[0]
+
+    def _fuse(
+        self, times: dict[int, float], live: NDArray[np.bool_], fixes: dict[int, dict[int, RadarContact]]
+    ) -> None:
         """One IMM cycle for the rows of the active craft; ``dt`` is per row (its craft's)."""
-        rows = [k for k, o in enumerate(self._owner) if live[o]]
+        rows = np.flatnonzero(live[self._owner_array()]).tolist()
         if not rows:
             return
         z = np.zeros((len(rows), 2))
@@ -279,7 +335,7 @@ class IMMTrackerBank:
                 all_fixed = False
             dts.append(times[owner] - self._time[owner])  # type: ignore[operator]
         dt: float | FloatArray = dts[0] if all(d == dts[0] for d in dts) else np.array(dts)
-        self._cache = None
+        self._cache = self._x_cache = None
         fixed = None if all_fixed else has_fix  # None: every row has a fix (the same update, fewer checks)
         if len(rows) == len(self._ids):
             accepted = self.imm.step(dt, z, fixed)
@@ -298,14 +354,14 @@ class IMMTrackerBank:
         self.imm.store_rows(rows, sub)
         return accepted
 
-    def _delete_stale(self, times: dict[int, float], live: list[bool], owns: dict[int, FloatArray]) -> None:
+    def _delete_stale(self, times: dict[int, float], live: NDArray[np.bool_], owns: dict[int, FloatArray]) -> None:
         """Delete the active craft's tracks that are unseen for too long or out of range."""
         if not self._ids:
             return
-        rows = [k for k, o in enumerate(self._owner) if o in owns]
+        rows = np.flatnonzero(live[self._owner_array()]).tolist()  # the rows of the craft in owns
         if not rows:
             return
-        x = self._estimates()[0]
+        x = self._combined_x()
         # stale_rows of each craft, for all its rows at once (element-wise: the same numbers).
         own = np.array([owns[self._owner[k]] for k in rows])
         clocks = {times[i] for i in owns}
@@ -325,8 +381,9 @@ class IMMTrackerBank:
 
     def _remove_rows(self, remove: NDArray[np.bool_]) -> None:
         """Delete the rows where ``remove`` is true."""
-        self._cache = None
+        self._cache = self._x_cache = None
         self._rows_index = None
+        self._owner_arr = None
         self.imm.remove_tracks(remove)
         keep = np.flatnonzero(~remove)
         self._owner = [self._owner[k] for k in keep]
@@ -340,13 +397,17 @@ class IMMTrackerBank:
         """Per active craft: tentative tracks, and the confirmed ones appended to the bank."""
         x0s, p0s, owners, variances = [], [], [], []
         rows_of = self._owner_rows()
+        ids = self._ids
         for i, own in owns.items():
+            fix = fixes[i]
+            confirmed = {ids[k] for k in rows_of.get(i, ())}
+            if not self._tentative[i] and confirmed.issuperset(fix):
+                continue  # no tentative track and every fix is a confirmed track's: nothing to do
             t = times[i]
             sensor_range, sigma = self._radar_of(i)
-            confirmed = {self._ids[k] for k in rows_of.get(i, ())}
             new = collect_tentative(
                 self._tentative[i],
-                fixes[i],
+                fix,
                 confirmed,
                 t,
                 own,
@@ -366,8 +427,9 @@ class IMMTrackerBank:
                 self._last_seen.append(t)
                 self._radius.append(track.radius)
         if x0s:
-            self._cache = None
+            self._cache = self._x_cache = None
             self._rows_index = None
+            self._owner_arr = None
             per_track = any(v is not None for v in variances) or self.imm.measurement_variances is not None
             self.imm.add_tracks(
                 np.array(x0s),
@@ -377,6 +439,12 @@ class IMMTrackerBank:
                     np.array([self.imm._r if v is None else v for v in variances]) if per_track else None
                 ),
             )
+
+    def _owner_array(self) -> NDArray[np.intp]:
+        """The owning craft of every row as an array (rebuilt after rows are added or removed)."""
+        if self._owner_arr is None or self._owner_arr.shape[0] != len(self._owner):
+            self._owner_arr = np.asarray(self._owner, dtype=np.intp)
+        return self._owner_arr
 
     def _owner_rows(self) -> dict[int, list[int]]:
         """Bank rows of each craft, in bank order (rebuilt after rows are added or removed)."""
