@@ -32,6 +32,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.stats import chi2
@@ -46,6 +47,24 @@ LEGS = ((60, 0.0), (40, 1.0), (60, 0.0), (40, -1.0), (40, 0.0))
 
 #: 95 % band of the per-step 200-run mean NEES (4 dof): chi2(800) / 200.
 NEES_BAND_200 = tuple(float(b) for b in chi2.ppf([0.025, 0.975], 4 * 200) / 200)
+
+TURN_CASES = ((1.0, (0.02, 0.04)), (1.0, (0.06, 0.1)), (3.0, (0.02, 0.04)), (3.0, (0.06, 0.1)))
+"""The CI consistency tests' cases: (noise sigma m, turn-rate band rad/s), slow and fast turns
+at the lowest and highest noise."""
+TURN_CASE_IDS = ("1m-slow", "1m-fast", "3m-slow", "3m-fast")
+
+
+def turn_case_runs(params: IMMParams) -> Any:
+    """A module-scoped pytest fixture ``run``: :func:`manoeuvre_monte_carlo` of ``params`` on
+    each of :data:`TURN_CASES` (seed 11, the CI seed). Use as ``run = turn_case_runs(...)``."""
+    import pytest
+
+    @pytest.fixture(scope="module", params=TURN_CASES, ids=TURN_CASE_IDS)
+    def run(request: Any) -> MonteCarloResult:
+        sigma, rates = request.param
+        return manoeuvre_monte_carlo(sigma, seed=11, params=params, rates=rates)
+
+    return run
 
 
 #: A stay probability so close to 1 that the models barely mix: isolates the cost of switching.

@@ -30,18 +30,10 @@ About 14 s in all.
 
 from __future__ import annotations
 
-import pytest
-
 from marine_cas_env.tracking.imm import IMMParams
-from tests.imm_monte_carlo import NEES_BAND_200, MonteCarloResult, manoeuvre_monte_carlo
+from tests.imm_monte_carlo import NEES_BAND_200, MonteCarloResult, turn_case_runs
 
-CASES = [(1.0, (0.02, 0.04)), (1.0, (0.06, 0.1)), (3.0, (0.02, 0.04)), (3.0, (0.06, 0.1))]
-
-
-@pytest.fixture(scope="module", params=CASES, ids=["1m-slow", "1m-fast", "3m-slow", "3m-fast"])
-def run(request: pytest.FixtureRequest) -> MonteCarloResult:
-    sigma, rates = request.param
-    return manoeuvre_monte_carlo(sigma, seed=11, params=IMMParams.vs_grid(), rates=rates)
+run = turn_case_runs(IMMParams.vs_grid())
 
 
 def test_straight_legs_are_inside_the_band(run: MonteCarloResult) -> None:
