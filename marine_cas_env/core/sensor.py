@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from marine_cas_env.core.batch_index import expand_ranges
 from marine_cas_env.core.contacts import RadarContact
 from marine_cas_env.core.geometry import point_segment_distance
 from marine_cas_env.core.obstacles import StaticObstacle
@@ -231,10 +232,8 @@ def pairs_within(
     the point-segment distances, negative inside by the even-odd crossing count), computed over
     (pair, edge) rows with the same per-element operations, then ``<= max_range``.
     """
-    total = int(edge_count.sum())
-    pair = np.repeat(np.arange(points.shape[0]), edge_count)
+    edge, pair = expand_ranges(edge_start, edge_count)
     first = np.cumsum(edge_count) - edge_count
-    edge = np.repeat(edge_start - first, edge_count) + np.arange(total)
     p = points[pair]
     a = edge_a[edge]
     b = edge_b[edge]
