@@ -6,6 +6,7 @@ docs/tracking.md::
     python -m tests.imm_monte_carlo            # every parameter set, 1-3 m, rate bands
     python -m tests.imm_monte_carlo ct         # the CT sets only (grid: the grid's sets)
     python -m tests.imm_monte_carlo vs         # the variable-structure grid and its trade-offs
+    python -m tests.imm_monte_carlo vs_fast    # its faster detector (vs_grid_fast) beside it
 
 Design: ``n`` runs of one noise level ``sigma`` (m per axis, fixes at 1 Hz, Cartesian Gaussian
 noise as the env's radar draws it): straight 60 s, a turn of 40 s at a rate ``w`` drawn per
@@ -21,7 +22,11 @@ Diagnostics of *why* the NEES is what it is:
 * ``cv_nees``: the NEES of the straight model's own ``(x_0, P_0)``, without the mixture;
 * ``spread_share``: the share of the combined heading variance that comes from the
   spread-of-means term ``sum_j mu_j d_j d_j^T`` (the rest is ``sum_j mu_j P_j``);
-* ``mu_straight``: the mean probability of the straight model on straight legs.
+* ``mu_straight``: the mean probability of the straight model on straight legs;
+* ``errors``: the median absolute errors over the runs and straight-leg steps of the position
+  (m, Euclidean), the heading (rad) and the speed (m/s);
+* ``undetected_share`` (variable-structure sets): the share of the turn steps' NEES sum that
+  comes from steps still in ``STRAIGHT`` (a turn the detector has not seen yet).
 
 A run that loses its target (five gated fixes in a row: the tracker would delete it after
 ``max_unseen`` and start again) is counted in ``lost`` and left out of the averages.
@@ -111,6 +116,10 @@ class MonteCarloResult:
     detect_delays: list[float] | None = None
     """Variable-structure sets only: per turn, the median over the runs that were on a
     confirmed straight leg (``STRAIGHT``) when it began of the time (s) to the first alert."""
+    errors: np.ndarray | None = None
+    """Median absolute straight-leg errors: position (m), heading (rad), speed (m/s)."""
+    undetected_share: float | None = None
+    """Variable-structure sets only: the share of the turn steps' NEES sum from ``STRAIGHT`` steps."""
 
 
 def manoeuvre_monte_carlo(
@@ -135,6 +144,7 @@ def manoeuvre_monte_carlo(
     k_total = pos.shape[1]
     nees, nis, ratio, cv_nees, mu0, share = (np.full((n, k_total), np.nan) for _ in range(6))
     comp = np.full((n, k_total, 4), np.nan)
+    abs_err = np.full((n, k_total, 3), np.nan)
     misses = np.zeros(n, dtype=int)
     lost = np.zeros(n, dtype=bool)
     vs_modes = np.full((n, k_total), -1) if hasattr(imm, "vs_mode") else None
@@ -154,6 +164,7 @@ def manoeuvre_monte_carlo(
         e[:, 2] = wrap_angle(e[:, 2])
         nees[:, k] = np.einsum("ta,tab,tb->t", e, np.linalg.inv(pc), e)
         comp[:, k] = e**2 / np.einsum("taa->ta", pc)
+        abs_err[:, k] = np.column_stack([np.hypot(e[:, 0], e[:, 1]), np.abs(e[:, 2]), np.abs(e[:, 3])])
         e0 = imm.x[:, mid, :4] - true_state
         e0[:, 2] = wrap_angle(e0[:, 2])
         cv_nees[:, k] = np.einsum("ta,tab,tb->t", e0, np.linalg.inv(imm.P[:, mid, :4, :4]), e0)
@@ -181,6 +192,10 @@ def manoeuvre_monte_carlo(
                 first = np.where(off.any(axis=1), off.argmax(axis=1), b - a)  # s after the turn began
                 detect.append(float(np.median(first)) if first.size else float("nan"))
     late_nis = nis[good, 20:]
+    undetected = None
+    if vs_modes is not None:
+        turn_nees = nees[good][:, on_turn]
+        undetected = float(turn_nees[vs_modes[good][:, on_turn] == 0].sum() / turn_nees.sum())
     return MonteCarloResult(
         lost=float(lost.mean()),
         straight=mean_nees[on_straight],
@@ -194,6 +209,8 @@ def manoeuvre_monte_carlo(
         spread_share=float(share[good][:, on_straight].mean()),
         mu_straight=float(mu0[good][:, on_straight].mean()),
         detect_delays=detect if vs_modes is not None else None,
+        errors=np.median(abs_err[good][:, on_straight].reshape(-1, 3), axis=0),
+        undetected_share=undetected,
     )
 
 
@@ -207,6 +224,8 @@ def _row(label: str, r: MonteCarloResult) -> str:
         f"{r.cv_nees:.2f} | {100 * r.spread_share:.0f} % | {t.mean():.2f} ({t.max():.2f}) | {r.nis:.2f} | "
         f"{r.delays[0]} / {r.delays[1]} s |"
         + ("" if r.detect_delays is None else f" {r.detect_delays[0]:g} / {r.detect_delays[1]:g} s |")
+        + ("" if r.undetected_share is None else f" {100 * r.undetected_share:.0f} % |")
+        + ("" if r.errors is None or r.detect_delays is None else " {:.2f} / {:.3f} / {:.3f} |".format(*r.errors))
     )
 
 
@@ -225,22 +244,34 @@ VS_VARIANTS = {
     "vs_grid(vs_straight_q_heading=0.003)": IMMParams.vs_grid(vs_straight_q_heading=0.003),
 }
 
+#: The faster detector and its neighbours on the trade-off (docs/tracking.md, "A faster detector").
+VS_FAST_VARIANTS = {
+    "vs_grid_fast()": IMMParams.vs_grid_fast(),
+    "vs_grid_fast(vs_heading_floor=0.02, vs_detector_stay_probability=0.85)": IMMParams.vs_grid_fast(
+        vs_heading_floor=0.02, vs_detector_stay_probability=0.85
+    ),
+    "vs_grid(vs_alert_probability=0.15, vs_detector_stay_probability=0.9)": IMMParams.vs_grid(
+        vs_alert_probability=0.15, vs_detector_stay_probability=0.9
+    ),
+}
+
 
 def main(which: str = "all") -> None:
     """Print the trade-off tables of docs/tracking.md (seed 2026, not the tests' seeds).
 
     ``which``: ``"grid"`` (the turn-rate grid's two sets), ``"ct"`` (the CT sets), ``"vs"`` (the
-    variable-structure grid) or ``"all"``.
+    variable-structure grid), ``"vs_fast"`` (its faster detector, with ``vs_grid()`` beside it
+    and the defaults' errors) or ``"all"``.
     """
-    if which not in ("grid", "ct", "vs", "all"):
-        raise SystemExit(f"usage: python -m tests.imm_monte_carlo [grid|ct|vs|all], got {which!r}")
-    vs_only = which == "vs"
+    if which not in ("grid", "ct", "vs", "vs_fast", "all"):
+        raise SystemExit(f"usage: python -m tests.imm_monte_carlo [grid|ct|vs|vs_fast|all], got {which!r}")
+    vs_only = which in ("vs", "vs_fast")
     print(
         "| case | straight NEES mean (min-max, steps in band) | straight e^2/P (x / y / theta / v) | "
         "straight model alone | heading var from spread | turn NEES mean (max) | NIS | half rate (1st / 2nd turn) |"
-        + (" first alert (1st / 2nd turn) |" if vs_only else "")
+        + (" first alert (1st / 2nd turn) | turn NEES from undetected steps | straight errors (m / rad / m/s) |" if vs_only else "")
     )
-    print("|---|---|---|---:|---:|---|---:|---:|" + ("---:|" if vs_only else ""))
+    print("|---|---|---|---:|---:|---|---:|---:|" + ("---:|---:|---|" if vs_only else ""))
     sets: list[tuple[str, IMMParams]] = []
     if which in ("grid", "all"):
         sets += [("defaults", IMMParams()), ("consistent()", IMMParams.consistent())]
@@ -248,6 +279,10 @@ def main(which: str = "all") -> None:
         sets += [("cv_ct()", IMMParams.cv_ct()), ("cv_ct_manoeuvre", MANOEUVRE_SET)]
     if which in ("vs", "all"):
         sets += [("vs_grid()", IMMParams.vs_grid())] + list(VS_VARIANTS.items())
+    if which == "vs_fast":
+        sets += [("vs_grid()", IMMParams.vs_grid())] + list(VS_FAST_VARIANTS.items())
+    elif which == "all":
+        sets += list(VS_FAST_VARIANTS.items())
     for sigma in (1.0, 2.0, 3.0):
         for name, params in sets:
             print(_row(f"{sigma:g} m, {name}", manoeuvre_monte_carlo(sigma, seed=2026, params=params)), flush=True)
@@ -255,6 +290,11 @@ def main(which: str = "all") -> None:
         for name, params in sets:
             r = manoeuvre_monte_carlo(2.0, seed=2026, params=params, rates=rates)
             print(_row(f"2 m, rate {rates[0]:g}-{rates[1]:g}, {name}", r), flush=True)
+    if which == "vs_fast":
+        for sigma in (1.0, 2.0, 3.0):
+            r = manoeuvre_monte_carlo(sigma, seed=2026, params=IMMParams())
+            errors = " / ".join(f"{e:.3f}" for e in r.errors)  # type: ignore[union-attr]
+            print(f"defaults (turn_grid), {sigma:g} m: straight errors {errors}")
     if which in ("grid", "all"):
         # The cause, isolated: with (almost) no model switching the straight legs are consistent.
         sticky = IMMParams.consistent(stay_probability=STICKY_STAY)

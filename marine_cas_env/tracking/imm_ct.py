@@ -109,7 +109,7 @@ class BatchedIMMCT(TrackRows):
         self.omega = params.omegas()
         with np.errstate(divide="ignore"):
             self._log_p = np.log(params.transition_matrix())
-        self._r = params.measurement_sigma**2
+        self._r = float(params.measurement_sigma) ** 2
         factor = np.ones(m)
         if m == 3:
             factor[2] = params.manoeuvre_noise_factor

@@ -258,7 +258,7 @@ class BatchedIMM(TrackRows):
         m = self.omega.size
         with np.errstate(divide="ignore"):
             self._log_p = np.log(self.params.transition_matrix())  # -inf where p_ij = 0
-        self._r = self.params.measurement_sigma**2
+        self._r = float(self.params.measurement_sigma) ** 2
         self._r_mat = self._r * np.eye(2)
         self._q2 = 2.0 * np.diag([0.0, 0.0, self.params.q_heading**2, self.params.q_speed**2])
         self._gate = self.params.gate_threshold

@@ -53,6 +53,15 @@ VS_GRID_TUNED: dict[str, object] = {
     "q_speed": 0.001,
 }
 
+#: The tuned fields of :meth:`IMMParams.vs_grid_fast` (docs/tracking.md, "A faster detector"):
+#: :meth:`IMMParams.vs_grid`'s, with the detector made more sensitive.
+VS_GRID_FAST_TUNED: dict[str, object] = {
+    **VS_GRID_TUNED,
+    "vs_heading_floor": 0.0,
+    "vs_alert_probability": 0.15,
+    "vs_detector_stay_probability": 0.9,
+}
+
 #: The tuned fields of :meth:`IMMParams.cv_ct` (docs/tracking.md, "Model sets").
 CV_CT_TUNED: dict[str, object] = {
     "model_set": "cv_ct",
@@ -209,6 +218,9 @@ class IMMParams:
     variable-structure grid (the straight model alone on confirmed straight legs): straight-leg
     NEES inside the band at 1-3 m (3.6-3.9), but turns badly overconfident until the detector
     fires (turn NEES 8-16, docs/tracking.md, "Variable structure"); not the default either.
+    :meth:`vs_grid_fast` is the same structure with a more sensitive detector: turns 4.3-6.6,
+    straight legs 3.3 / 3.6 / 3.9 at 1 / 2 / 3 m (below the band at 1 m) and heading errors 40 %
+    larger than the defaults' (docs/tracking.md, "A faster detector"); not the default.
     """
 
     n_models: int = 7
@@ -356,6 +368,18 @@ class IMMParams:
         ``q_speed = 0.001 m/s/sqrt(s)``, and the ``vs_*`` defaults; ``overrides`` replace any
         field."""
         values: dict[str, object] = dict(VS_GRID_TUNED)
+        values.update(overrides)
+        return cls(**values)  # type: ignore[arg-type]
+
+    @classmethod
+    def vs_grid_fast(cls, **overrides: object) -> IMMParams:
+        """The variable-structure grid with the detector tuned for turns (docs/tracking.md, "A
+        faster detector"): :meth:`vs_grid`'s fields with ``vs_heading_floor = 0`` (the heading
+        trigger compares with the straight model's own heading variance),
+        ``vs_alert_probability = 0.15`` and ``vs_detector_stay_probability = 0.9`` (the
+        background turning models restart from the straight model twice as often, so their
+        headings show a turn sooner); ``overrides`` replace any field."""
+        values: dict[str, object] = dict(VS_GRID_FAST_TUNED)
         values.update(overrides)
         return cls(**values)  # type: ignore[arg-type]
 
