@@ -392,3 +392,22 @@ def test_least_squares_init_exact_and_honest() -> None:
         least_squares_init([0.0], np.zeros((1, 2)), 1.0)
     with pytest.raises(ValueError, match="sigma"):
         least_squares_init([0.0, 1.0], np.zeros((2, 2)), 0.0)
+
+
+@pytest.mark.parametrize("model_set", ["turn_grid", "cv_ct", "vs_grid"])
+def test_integer_measurement_sigma_gates_like_a_float(model_set: str) -> None:
+    """An integer ``measurement_sigma`` (valid input) once broke the gating of a batch in which
+    some fixes were rejected: ``R`` was kept as an int and indexed as an array."""
+    from marine_cas_env.tracking.imm_ct import make_imm
+
+    results = []
+    for sigma in (2, 2.0):
+        imm = make_imm(IMMParams(measurement_sigma=sigma, model_set=model_set))
+        x0 = np.array([[0.0, 0.0, 0.0, 1.0], [10.0, 0.0, 0.0, 1.0]])
+        imm.add_tracks(x0, np.stack([np.diag([1.0, 1.0, 0.01, 0.01])] * 2))
+        imm.predict(1.0)
+        accepted = imm.update(np.array([[1.0, 0.0], [500.0, 0.0]]))  # the second fix is gated
+        results.append((accepted, imm.x.copy(), imm.P.copy()))
+    assert results[0][0].tolist() == [True, False]
+    for a, b in zip(results[0], results[1], strict=True):
+        assert np.array_equal(a, b)
