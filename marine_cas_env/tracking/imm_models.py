@@ -218,9 +218,10 @@ class IMMParams:
     variable-structure grid (the straight model alone on confirmed straight legs): straight-leg
     NEES inside the band at 1-3 m (3.6-3.9), but turns badly overconfident until the detector
     fires (turn NEES 8-16, docs/tracking.md, "Variable structure"); not the default either.
-    :meth:`vs_grid_fast` is the same structure with a more sensitive detector: turns 4.3-6.6,
-    straight legs 3.3 / 3.6 / 3.9 at 1 / 2 / 3 m (below the band at 1 m) and heading errors 40 %
-    larger than the defaults' (docs/tracking.md, "A faster detector"); not the default.
+    :meth:`vs_grid_fast` is the same structure with a more sensitive detector: turn NEES
+    4.3 / 5.1 / 6.6 at 1 / 2 / 3 m, straight legs 3.32 / 3.59 / 3.87 (below the band at 1 and
+    2 m) and straight-leg heading errors 30-38 % larger than the defaults' (docs/tracking.md,
+    "A faster detector"); not the default.
     """
 
     n_models: int = 7
