@@ -171,10 +171,16 @@ class HarmonicField:
         rows = None
         if source is not None:  # probe k of panel j was probe k of panel source[j]
             rows = np.where(source[:, None] >= 0, source[:, None] * n_frac + np.arange(n_frac), -1).ravel()
-        terms = panel_terms_reusing(probes, pan.start, pan.end, previous, rows, source)
+        stretch = dist_from_end[None, :] * pan.length[:, None]  # (N, 6) the inflow length each probe stands for
+        splittable = pan.length >= 2.0 * self.params.min_panel_length
+        # Only a probe whose stretch exceeds the tolerance, on a panel long enough to halve, can
+        # split its panel; the kernel terms of the others are not computed (their v . n is
+        # never read; docs/architecture.md §5).
+        needed = ((stretch > self.params.leak_tolerance) & splittable[:, None]).ravel()
+        terms = panel_terms_reusing(probes, pan.start, pan.end, previous, rows, source, needed)
         vn = self._outer_normal_speed(probes, owner, terms).reshape(pan.count, n_frac)
-        leak_len = np.where(vn <= 0.0, dist_from_end[None, :] * pan.length[:, None], 0.0).max(axis=1)
-        split = (leak_len > self.params.leak_tolerance) & (pan.length >= 2.0 * self.params.min_panel_length)
+        leak_len = np.where((vn <= 0.0) & needed.reshape(pan.count, n_frac), stretch, 0.0).max(axis=1)
+        split = (leak_len > self.params.leak_tolerance) & splittable
         return split, terms
 
     def _outer_normal_speed(

@@ -96,10 +96,14 @@ class PanelTerms:
     Attributes:
         log_ratio: ``ln(|p - A| / |p - B|)`` (P, N).
         beta: subtended angle (P, N), rad.
+        rows: which rows hold computed entries (P,) bool; ``None``: all of them. The other rows
+            are placeholders (finite, meaningless) for a caller that reads only these rows
+            (:func:`panel_terms_reusing`'s ``needed``).
     """
 
     log_ratio: FloatArray
     beta: FloatArray
+    rows: NDArray[np.bool_] | None = None
 
 
 def panel_terms_reusing(
@@ -109,6 +113,7 @@ def panel_terms_reusing(
     previous: PanelTerms | None = None,
     row_source: IntArray | None = None,
     col_source: IntArray | None = None,
+    needed: NDArray[np.bool_] | None = None,
 ) -> PanelTerms:
     """:func:`panel_terms` of ``points`` (P, 2) against panels ``a -> b`` (N, 2), reusing ``previous``.
 
@@ -117,26 +122,61 @@ def panel_terms_reusing(
     ``(a[j], b[j])`` (-1 for a new panel). Entries with both sources are copied; the rows of
     new points and the columns of new panels are computed. Without ``previous`` (or sources)
     the whole table is computed.
+
+    ``needed`` (P,) bool, optional: only these rows are wanted. The others are left as
+    placeholders (zeros, or whatever was copied: finite numbers) and the result's ``rows`` says
+    which rows are real; a row whose source in ``previous`` was a placeholder is computed anew.
+    The full (P, N) shape is kept on purpose: the caller's BLAS products on the table give
+    each row the same bits only at the same row position (docs/architecture.md §5).
     """
+    if needed is not None and bool(needed.all()):
+        needed = None
     if previous is None or row_source is None or col_source is None:
-        return PanelTerms(*panel_terms(points, a, b))
-    new_rows = np.flatnonzero(row_source < 0)
+        return _fresh(points, a, b, needed)
     new_cols = np.flatnonzero(col_source < 0)
-    if len(new_rows) == len(points) or len(new_cols) == len(a):
-        return PanelTerms(*panel_terms(points, a, b))
+    stale = row_source < 0
+    if previous.rows is not None:
+        stale = stale | ~previous.rows[np.maximum(row_source, 0)]
+    if needed is not None:
+        stale &= needed
+    new_rows = np.flatnonzero(stale)
+    n_wanted = len(points) if needed is None else int(needed.sum())
+    if len(new_rows) == n_wanted or len(new_cols) == len(a):
+        return _fresh(points, a, b, needed)
     rows = np.maximum(row_source, 0)  # new rows are overwritten below
     cols = np.maximum(col_source, 0)
     log_ratio = previous.log_ratio.take(rows, axis=0).take(cols, axis=1)
     beta = previous.beta.take(rows, axis=0).take(cols, axis=1)
     if len(new_cols):
-        lr, bt = panel_terms(points, a[new_cols], b[new_cols])
-        log_ratio[:, new_cols] = lr
-        beta[:, new_cols] = bt
+        if needed is None:
+            lr, bt = panel_terms(points, a[new_cols], b[new_cols])
+            log_ratio[:, new_cols] = lr
+            beta[:, new_cols] = bt
+        else:
+            want = np.flatnonzero(needed)
+            lr, bt = panel_terms(points[want], a[new_cols], b[new_cols])
+            block = np.ix_(want, new_cols)
+            log_ratio[block] = lr
+            beta[block] = bt
     if len(new_rows):
         lr, bt = panel_terms(points[new_rows], a, b)
         log_ratio[new_rows] = lr
         beta[new_rows] = bt
-    return PanelTerms(log_ratio, beta)
+    return PanelTerms(log_ratio, beta, needed)
+
+
+def _fresh(points: FloatArray, a: FloatArray, b: FloatArray, needed: NDArray[np.bool_] | None) -> PanelTerms:
+    """The whole table (``needed`` None), or only the ``needed`` rows with zeros elsewhere."""
+    if needed is None:
+        return PanelTerms(*panel_terms(points, a, b))
+    want = np.flatnonzero(needed)
+    log_ratio = np.zeros((len(points), len(a)))
+    beta = np.zeros((len(points), len(a)))
+    if len(want):
+        lr, bt = panel_terms(points[want], a, b)
+        log_ratio[want] = lr
+        beta[want] = bt
+    return PanelTerms(log_ratio, beta, needed)
 
 
 def refined_sources(counts: IntArray) -> IntArray:
