@@ -21,7 +21,9 @@ def test_needed_rows_equal_the_full_table_and_are_flagged() -> None:
     sub = panel_terms_reusing(pts, a, b, needed=needed)
     lr, beta = panel_terms(pts, a, b)
     assert sub.rows is not None and np.array_equal(sub.rows, needed)
-    assert np.array_equal(sub.log_ratio[needed], lr[needed]) and np.array_equal(sub.beta[needed], beta[needed])
+    assert np.array_equal(sub.log_ratio[needed], lr[needed]) and np.array_equal(
+        sub.beta[needed], beta[needed]
+    )
     assert np.all(np.isfinite(sub.log_ratio)) and np.all(np.isfinite(sub.beta))
     # After a refinement: reused rows, new rows and new columns of the needed rows are exact,
     # and a row needed now whose source was a placeholder is computed anew.

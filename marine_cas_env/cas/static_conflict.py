@@ -18,6 +18,9 @@ window, and :func:`~marine_cas_env.cas.prediction.choose_action` picks path re-p
 
 from __future__ import annotations
 
+import bisect
+import math
+import weakref
 from collections.abc import Mapping
 
 import numpy as np
@@ -30,7 +33,8 @@ from marine_cas_env.cas.prediction import (
     PredictionParams,
     window_length,
 )
-from marine_cas_env.core.geometry import polygon_distance
+from marine_cas_env.core.geometry import point_segment_distance, polygon_distance
+from marine_cas_env.guidance.path import Path, SampledPath
 
 FloatArray = NDArray[np.float64]
 
@@ -56,6 +60,97 @@ def bounding_circle(vertices: FloatArray) -> tuple[FloatArray, float]:
         _CIRCLES.clear()
     _CIRCLES[id(vertices)] = (vertices, centre, reach)
     return centre, reach
+
+
+CLEARANCE_SLACK = 1e-6
+"""Metres taken off the segment lower bound against rounding (coordinates of ``1e4`` m round at
+``~1e-12`` m): the shortcut of :func:`_plan_clear_of` is exact with a wide margin."""
+
+
+SHORT_PATH = 32
+"""Polylines with at most this many vertices are bounded segment by segment, without a table."""
+
+
+class _SegmentClearance:
+    """Per polyline: its vertex parameters as a list, and per bounding circle ``(c, R)`` the
+    range-minimum table of ``m_k = dist(c, [x_k, x_{k+1}]) - R`` over its segments ``k``.
+
+    ``levels[j][k] = min(m_k, ..., m_{k + 2^j - 1})`` (a sparse table), so the minimum over any
+    segment range ``[lo, hi]`` is ``min(levels[j][lo], levels[j][hi - 2^j + 1])`` with
+    ``2^j <= hi - lo + 1 < 2^{j+1}``: two look-ups, whatever the length of the range.
+    """
+
+    __slots__ = ("s", "xy", "tables")
+
+    def __init__(self, path: SampledPath) -> None:
+        self.s: list[float] = path.s_values.tolist()
+        self.xy = path.points
+        self.tables: dict[tuple[float, float, float], list[list[float]]] = {}
+
+    def levels(self, centre: FloatArray, reach: float) -> list[list[float]]:
+        key = (float(centre[0]), float(centre[1]), float(reach))
+        hit = self.tables.get(key)
+        if hit is None:
+            m = point_segment_distance(centre, self.xy[:-1], self.xy[1:]) - reach
+            hit = [m.tolist()]
+            n_seg = len(m)
+            width = 1
+            while 2 * width <= n_seg:
+                m = np.minimum(m[:-width], m[width:])
+                hit.append(m.tolist())
+                width *= 2
+            if len(self.tables) > 64:
+                self.tables.clear()
+            self.tables[key] = hit
+        return hit
+
+
+_CLEARANCES: weakref.WeakKeyDictionary[Path, _SegmentClearance] = weakref.WeakKeyDictionary()
+
+
+def _plan_clear_of(
+    polygons: Mapping[int, FloatArray], plan: OwnPlan, delta: float, time_step: float, eps: float
+) -> bool:
+    """Whether no sample of ``plan`` over the window can come within ``eps`` of any polygon's
+    bounding circle (then :func:`predict_static_conflicts` with ``collisions_only`` returns
+    nothing), shown without sampling the plan (docs/architecture.md §5).
+
+    On a polyline (:class:`~marine_cas_env.guidance.path.SampledPath`), ``P_v(tau) =
+    p(gamma(tau)) + offset e^{-tau / T}`` with ``p(gamma)`` on the segments spanning
+    ``[gamma(0), gamma(delta + time_step)]`` and the offset term no longer than ``|offset|``, so
+    ``|P_v - c| - R >= min_k (dist(c, segment_k) - R) - |offset|``. False (no conclusion) for
+    any other path.
+    """
+    path = plan.path
+    if not isinstance(path, SampledPath):
+        return False
+    margin = eps + math.hypot(plan.offset[0], plan.offset[1]) + CLEARANCE_SLACK
+    reach_g = plan.gamma0 + plan.gamma_rate * (delta + time_step)
+    if len(path.points) <= SHORT_PATH:
+        # A short polyline (the craft's actual-motion line): every segment, no table to build.
+        xy = path.points
+        for vertices in polygons.values():
+            centre, reach = bounding_circle(vertices)
+            if float((point_segment_distance(centre, xy[:-1], xy[1:]) - reach).min()) < margin:
+                return False
+        return True
+    table = _CLEARANCES.get(path)
+    if table is None:
+        table = _CLEARANCES[path] = _SegmentClearance(path)
+    s = table.s
+    length = s[-1]
+    g_lo = min(max(plan.gamma0, 0.0), length)
+    g_hi = min(max(reach_g, 0.0), length)
+    # Segment k spans [s_k, s_{k+1}]; one more segment each side against ties.
+    lo = max(bisect.bisect_right(s, g_lo) - 2, 0)
+    hi = min(bisect.bisect_left(s, g_hi), len(s) - 2)
+    j = (hi - lo + 1).bit_length() - 1
+    for vertices in polygons.values():
+        centre, reach = bounding_circle(vertices)
+        level = table.levels(centre, reach)[j]
+        if level[lo] < margin or level[hi - (1 << j) + 1] < margin:
+            return False
+    return True
 
 
 def static_track_id(obstacle_id: int) -> int:
@@ -85,6 +180,9 @@ def predict_static_conflicts(
         return []
     params = params or PredictionParams()
     delta = window_length(own_speed, max_deceleration, params.zeta)
+    eps = own_radius + params.safety_margin
+    if collisions_only and _plan_clear_of(polygons, plan, delta, params.time_step, eps):
+        return []  # every polygon would be shown clear by its bounding circle below
     taus = np.arange(0.0, delta + 1e-9, params.time_step)
     times = t0 + taus
     # = plan.gamma_at(taus): clip(gamma0 + rate tau, 0, L) (gamma0 >= 0, so no -0.0 to keep)
@@ -93,7 +191,6 @@ def predict_static_conflicts(
     off = plan.offset_at(taus)
     if off is not None:
         own = own + np.stack([off.real, off.imag], axis=-1)
-    eps = own_radius + params.safety_margin
     out: list[ConflictPrediction] = []
     for oid, vertices in polygons.items():
         centre, reach = bounding_circle(vertices)
