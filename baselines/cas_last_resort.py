@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from baselines.cas_state import CASInputs
 from baselines.cas_team_guard import TeammateContact, teammate_contacts
-from marine_cas_env.cas.prediction import ConflictPrediction, OwnPlan
+from marine_cas_env.cas.prediction import ConflictPrediction, OwnPlan, may_conflict_within
 from marine_cas_env.cas.static_conflict import bounding_circle
 from marine_cas_env.guidance.los import los_course
 from marine_cas_env.guidance.path import SampledPath
@@ -68,6 +68,14 @@ class LastResortMixin:
         theta = float(own[2])
         c, s = math.cos(theta), math.sin(theta)
         near = [tr for tr in tracks if math.hypot(*(np.asarray(tr.position) - own[:2])) < reach + 60.0]
+        # Only the tracks that could meet the motion within the horizon (docs/architecture.md §5):
+        # the others' predictions are dropped below anyway, and each track's is its own.
+        radius = self.mission.vessel.radius
+        near = [
+            tr
+            for tr in near
+            if may_conflict_within(tr, own[:2], reach, t, horizon, radius, self.params.prediction)
+        ]
         if not near and not self._polygons_within(own, reach):
             return []
         r = float(own[5]) if self.params.motion_arc else 0.0

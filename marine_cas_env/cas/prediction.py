@@ -69,6 +69,7 @@ __all__ = [
     "propagate_obstacle",
     "predict_conflict",
     "predict_conflicts",
+    "may_conflict_within",
     "choose_action",
     "DEFAULT_THRESHOLD",
 ]
@@ -613,6 +614,38 @@ def predict_conflicts(
             )
         )
     return out
+
+
+#: Metres added to the bound of :func:`may_conflict_within` against rounding: the complex form of
+#: model (1) cancels terms of size ``|u| / |omega|`` (up to ~1e10 m at the smallest turn rate
+#: propagated as an arc), which leaves errors of ~1e-5 m.
+REACH_SLACK = 0.01
+
+
+def may_conflict_within(
+    track: TrackEstimate,
+    centre: FloatArray,
+    reach: float,
+    t0: float,
+    horizon: float,
+    own_radius: float,
+    params: PredictionParams = PredictionParams(),
+) -> bool:
+    """Whether :func:`predict_conflicts` could predict a collision with ``track`` at a sample
+    time ``t <= t0 + horizon`` for an own plan that stays within ``reach`` (m) of ``centre``.
+
+    False only when it cannot: the obstacle moves at most ``|u| |tt|`` from its estimate in a
+    time ``tt`` (the arc of model (1) is at least its chord), ``|tt| <= |t0 - t_track| + horizon
+    + time_step``, so it stays farther than ``eps`` (:func:`predict_conflicts`' radius) from
+    every own position if ``|p_track - centre| - |u| |tt| - reach - slack >= eps``
+    (docs/architecture.md §5).
+    """
+    dx = float(track.position[0]) - float(centre[0])
+    dy = float(track.position[1]) - float(centre[1])
+    speed = math.hypot(float(track.velocity[0]), float(track.velocity[1]))
+    tt = abs(t0 - track.time) + horizon + params.time_step
+    eps = own_radius + params.safety_margin + track.radius + params.k_sigma * _position_std(track.position_cov)
+    return math.hypot(dx, dy) - speed * tt - reach - REACH_SLACK < eps
 
 
 def predict_conflict(
