@@ -15,13 +15,14 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from marine_cas_env.core.geometry import polygon_distance
-from marine_cas_env.guidance.path import Path
+from marine_cas_env.guidance.path import Path, SampledPath
+from marine_cas_env.guidance.projection import project_points
 
 FloatArray = NDArray[np.float64]
 
@@ -104,20 +105,26 @@ def tangential_rejoin(
     if len(p) < 3:
         return whole
     window = max(gamma_max - gamma_min, 1.0) + 60.0
-    # The points are projected in order, as far as the scan needs (each projection is
-    # independent of the others: the same hint and window for all).
-    projections = (path.project(q, s_hint=gamma_min, window=window) for q in p)
+    # Every point's projection with the same hint and window: on a polyline all at once
+    # (project_points, the same numbers as one project() call each), else one by one.
+    if type(path) is SampledPath:
+        gam_all, dist_all = project_points(path, p, gamma_min, window)
+        projections: Iterator[tuple[float, float]] = zip(dist_all.tolist(), gam_all.tolist(), strict=True)
+    else:
+        projections = (
+            (pr.distance, pr.s) for pr in (path.project(q, s_hint=gamma_min, window=window) for q in p)
+        )
     first_away = None
-    for k, pr in enumerate(projections):
-        if pr.distance > join_distance:
+    for k, (dist_k, _) in enumerate(projections):
+        if dist_k > join_distance:
             first_away = k
             break
     if first_away is None:
         return whole
     tan = math.tan(max_angle)
     polys = [np.asarray(o, dtype=float) for o in obstacles]
-    for k, pr in enumerate(projections, start=first_away + 1):
-        dist_k, gam_k = float(pr.distance), float(pr.s)
+    for k, (dist_p, gam_p) in enumerate(projections, start=first_away + 1):
+        dist_k, gam_k = float(dist_p), float(gam_p)
         if dist_k > join_distance or gam_k < gamma_min:
             continue
         g_j = gam_k + max(lead_min, dist_k / tan)

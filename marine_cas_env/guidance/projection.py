@@ -196,3 +196,52 @@ def _project_sampled(
     cross[target] = -win[_SIN][every, jh] * (px - qx) + win[_COS][every, jh] * (py - qy)
     heading[target] = win[_PSI][every, jh]
     speed_factor[target] = win[_H][every, jh]
+
+
+def project_points(
+    path: SampledPath, points: FloatArray, s_hint: float | None, window: float | None
+) -> tuple[FloatArray, FloatArray]:
+    """``s`` and ``distance`` of ``path.project(q, s_hint=s_hint, window=window)`` for every row
+    ``q`` of ``points`` (P, 2), as two (P,) arrays, bit for bit.
+
+    All the points share the search window, so its segments ``i0 .. i1 - 1`` are one slice of
+    the path's segment table, and the per-segment arithmetic of :meth:`SampledPath.project`
+    runs on a (P, W) table with the same operations in the same order (element-wise; the first
+    minimum wins). Used by the rejoin scan of a re-plan, which projects a streamline's points.
+
+    Raises:
+        ValueError: ``points`` not (P, 2) or not finite; a bad hint or window (as ``project``).
+    """
+    pts = np.asarray(points, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise ValueError(f"points must have shape (P, 2), got {pts.shape}")
+    if not np.all(np.isfinite(pts)):
+        raise ValueError("points must be finite")
+    if len(pts) == 0:
+        return np.empty(0), np.empty(0)
+    lo, hi = path._window(s_hint, window)
+    n = path._n
+    s_list = path._s_list
+    i0 = min(max(bisect.bisect_right(s_list, lo) - 1, 0), n - 1)
+    i1 = min(max(bisect.bisect_left(s_list, hi), i0 + 1), n)
+    seg = _segment_table(path)[:, i0:i1]
+    dx = pts[:, 0:1] - seg[_AX]
+    dy = pts[:, 1:2] - seg[_AY]
+    sx = seg[_DX]
+    sy = seg[_DY]
+    t = (dx * sx + dy * sy) * seg[_INV]
+    np.clip(t, 0.0, 1.0, out=t)
+    t_lo = (lo - s_list[i0]) / path._ds_list[i0]
+    first = t[:, 0]
+    np.maximum(first, t_lo, out=first)  # the window's first segment starts at lo
+    t_hi = (hi - s_list[i1 - 1]) / path._ds_list[i1 - 1]
+    last = t[:, -1]
+    np.minimum(last, t_hi, out=last)  # ... and its last one ends at hi
+    ex = dx - t * sx
+    ey = dy - t * sy
+    d2 = ex * ex + ey * ey
+    j = d2.argmin(axis=1)
+    rows = np.arange(len(pts))
+    tk = t[rows, j]
+    s = seg[_S, j] + tk * seg[_DS, j]
+    return s, np.sqrt(d2[rows, j])
