@@ -34,12 +34,20 @@ def densify(points: ArrayLike, spacing: float) -> FloatArray:
     p = np.asarray(points, dtype=float)
     if len(p) < 2:
         return p
-    out = [p[:1]]
-    for a, b in zip(p[:-1], p[1:], strict=True):
-        n = max(1, math.ceil(math.hypot(*(b - a)) / spacing))
-        f = np.arange(1, n + 1)[:, None] / n
-        out.append(a + f * (b - a))
-    return np.vstack(out)
+    # Segment k gets n_k pieces, points a_k + (i / n_k)(b_k - a_k) for i = 1 .. n_k: all
+    # segments at once, with the per-element operations of a loop over them (n_k from
+    # math.hypot, as such a loop computes it).
+    step = p[1:] - p[:-1]
+    counts = [max(1, math.ceil(math.hypot(dx, dy) / spacing)) for dx, dy in step.tolist()]
+    n = np.array(counts)
+    seg = np.repeat(np.arange(len(step)), n)
+    first = np.cumsum(n) - n
+    i = np.arange(len(seg)) - first[seg] + 1
+    f = (i / n[seg])[:, None]
+    out = np.empty((len(seg) + 1, 2))
+    out[0] = p[0]
+    out[1:] = p[:-1][seg] + f * step[seg]
+    return out
 
 
 def static_clearance(points: ArrayLike, polygons: Iterable[ArrayLike], spacing: float = 0.5) -> float:
