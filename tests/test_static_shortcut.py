@@ -8,7 +8,8 @@ import pytest
 
 from marine_cas_env.cas import static_conflict
 from marine_cas_env.cas.prediction import OwnPlan, PredictionParams
-from marine_cas_env.cas.static_conflict import predict_static_conflicts
+from marine_cas_env.cas.static_conflict import predict_static_conflicts, static_track_id
+from marine_cas_env.core.geometry import polygon_distance
 from marine_cas_env.guidance.path import SampledPath, WaypointPath
 
 
@@ -52,31 +53,27 @@ def _cases(seed: int, n: int):  # type: ignore[no-untyped-def]
         yield polys, plan, speed, PredictionParams(zeta=zeta)
 
 
-def _same(a, b) -> bool:  # type: ignore[no-untyped-def]
-    if len(a) != len(b):
-        return False
-    for p, q in zip(a, b, strict=True):
-        if (p.track_id, p.collision, p.t_i, p.t_f, p.gamma_i, p.gamma_f, p.min_distance) != (
-            q.track_id,
-            q.collision,
-            q.t_i,
-            q.t_f,
-            q.gamma_i,
-            q.gamma_f,
-            q.min_distance,
-        ):
-            return False
-        if not np.array_equal(p.distances, q.distances):
-            return False
-    return True
+def _reference(polys, plan, v, prm):  # type: ignore[no-untyped-def]
+    """The collisions of the plain algorithm: exact distances of every sample to every polygon."""
+    delta = v / 0.2 + prm.zeta
+    taus = np.arange(0.0, delta + 1e-9, prm.time_step)
+    gammas = np.minimum(np.maximum(plan.gamma0 + plan.gamma_rate * taus, 0.0), plan.path.length)
+    own = plan.path.point(gammas)
+    off = plan.offset_at(taus)
+    if off is not None:
+        own = own + np.stack([off.real, off.imag], axis=-1)
+    eps = 1.0 + prm.safety_margin
+    out = []
+    for oid, vertices in polys.items():
+        d = polygon_distance(own, vertices)
+        inside = np.flatnonzero(d < eps)
+        if len(inside):
+            out.append((static_track_id(oid), float(gammas[inside[0]]), float(gammas[inside[-1]]), d))
+    return out
 
 
-def test_shortcut_gives_the_same_predictions(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_shortcuts_give_the_plain_collisions(monkeypatch: pytest.MonkeyPatch) -> None:
     cases = list(_cases(0, 400))
-    fast = [
-        predict_static_conflicts(pol, plan, 3.0, v, 1.0, 0.2, prm, collisions_only=True)
-        for pol, plan, v, prm in cases
-    ]
     hits = []
     original = static_conflict._plan_clear_of
 
@@ -86,17 +83,16 @@ def test_shortcut_gives_the_same_predictions(monkeypatch: pytest.MonkeyPatch) ->
         return out
 
     monkeypatch.setattr(static_conflict, "_plan_clear_of", record)
+    found = 0
     for pol, plan, v, prm in cases:
-        predict_static_conflicts(pol, plan, 3.0, v, 1.0, 0.2, prm, collisions_only=True)
-    monkeypatch.setattr(static_conflict, "_plan_clear_of", lambda *args: False)
-    slow = [
-        predict_static_conflicts(pol, plan, 3.0, v, 1.0, 0.2, prm, collisions_only=True)
-        for pol, plan, v, prm in cases
-    ]
-    assert all(_same(a, b) for a, b in zip(fast, slow, strict=True))
-    # The test means something: both outcomes occur, and collisions are found.
+        fast = predict_static_conflicts(pol, plan, 3.0, v, 1.0, 0.2, prm, collisions_only=True)
+        ref = _reference(pol, plan, v, prm)
+        assert [(p.track_id, p.gamma_i, p.gamma_f) for p in fast] == [r[:3] for r in ref]
+        assert all(np.array_equal(p.distances, r[3]) for p, r in zip(fast, ref, strict=True))
+        found += bool(ref)
+    # The test means something: both outcomes of the bound occur, and collisions are found.
     assert 50 < sum(hits) < len(hits) - 50
-    assert sum(1 for r in slow if r) > 20
+    assert found > 20
 
 
 def test_shortcut_is_a_true_lower_bound() -> None:

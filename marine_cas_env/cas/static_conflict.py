@@ -198,6 +198,13 @@ def predict_static_conflicts(
         sq *= sq
         d = np.sqrt(sq[:, 0] + sq[:, 1]) - reach  # a lower bound of the distance ...
         if np.minimum.reduce(d) < eps:
+            if collisions_only:
+                # Samples whose lower bound is at least eps (+ slack) cannot collide: the exact
+                # distance of the others first, and of all only for a collision
+                # (docs/architecture.md §5; the distance of a point is its own row).
+                close = d < eps + CLEARANCE_SLACK
+                if not np.logical_or.reduce(polygon_distance(own[close], vertices) < eps):
+                    continue
             d = polygon_distance(own, vertices)  # ... replaced by the exact one only when it matters
         elif collisions_only:
             continue
