@@ -122,7 +122,7 @@ def _plan_clear_of(
     any other path.
     """
     path = plan.path
-    if not isinstance(path, SampledPath):
+    if type(path) is not SampledPath:  # a subclass could sample differently
         return False
     margin = eps + math.hypot(plan.offset[0], plan.offset[1]) + CLEARANCE_SLACK
     reach_g = plan.gamma0 + plan.gamma_rate * (delta + time_step)
