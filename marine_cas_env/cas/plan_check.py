@@ -15,13 +15,14 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from marine_cas_env.core.geometry import polygon_distance
-from marine_cas_env.guidance.path import Path
+from marine_cas_env.guidance.path import Path, SampledPath
+from marine_cas_env.guidance.projection import project_points
 
 FloatArray = NDArray[np.float64]
 
@@ -33,12 +34,20 @@ def densify(points: ArrayLike, spacing: float) -> FloatArray:
     p = np.asarray(points, dtype=float)
     if len(p) < 2:
         return p
-    out = [p[:1]]
-    for a, b in zip(p[:-1], p[1:], strict=True):
-        n = max(1, math.ceil(math.hypot(*(b - a)) / spacing))
-        f = np.arange(1, n + 1)[:, None] / n
-        out.append(a + f * (b - a))
-    return np.vstack(out)
+    # Segment k gets n_k pieces, points a_k + (i / n_k)(b_k - a_k) for i = 1 .. n_k: all
+    # segments at once, with the per-element operations of a loop over them (n_k from
+    # math.hypot, as such a loop computes it).
+    step = p[1:] - p[:-1]
+    counts = [max(1, math.ceil(math.hypot(dx, dy) / spacing)) for dx, dy in step.tolist()]
+    n = np.array(counts)
+    seg = np.repeat(np.arange(len(step)), n)
+    first = np.cumsum(n) - n
+    i = np.arange(len(seg)) - first[seg] + 1
+    f = (i / n[seg])[:, None]
+    out = np.empty((len(seg) + 1, 2))
+    out[0] = p[0]
+    out[1:] = p[:-1][seg] + f * step[seg]
+    return out
 
 
 def static_clearance(points: ArrayLike, polygons: Iterable[ArrayLike], spacing: float = 0.5) -> float:
@@ -104,20 +113,26 @@ def tangential_rejoin(
     if len(p) < 3:
         return whole
     window = max(gamma_max - gamma_min, 1.0) + 60.0
-    # The points are projected in order, as far as the scan needs (each projection is
-    # independent of the others: the same hint and window for all).
-    projections = (path.project(q, s_hint=gamma_min, window=window) for q in p)
+    # Every point's projection with the same hint and window: on a polyline all at once
+    # (project_points, the same numbers as one project() call each), else one by one.
+    if type(path) is SampledPath:
+        gam_all, dist_all = project_points(path, p, gamma_min, window)
+        projections: Iterator[tuple[float, float]] = zip(dist_all.tolist(), gam_all.tolist(), strict=True)
+    else:
+        projections = (
+            (pr.distance, pr.s) for pr in (path.project(q, s_hint=gamma_min, window=window) for q in p)
+        )
     first_away = None
-    for k, pr in enumerate(projections):
-        if pr.distance > join_distance:
+    for k, (dist_k, _) in enumerate(projections):
+        if dist_k > join_distance:
             first_away = k
             break
     if first_away is None:
         return whole
     tan = math.tan(max_angle)
     polys = [np.asarray(o, dtype=float) for o in obstacles]
-    for k, pr in enumerate(projections, start=first_away + 1):
-        dist_k, gam_k = float(pr.distance), float(pr.s)
+    for k, (dist_p, gam_p) in enumerate(projections, start=first_away + 1):
+        dist_k, gam_k = float(dist_p), float(gam_p)
         if dist_k > join_distance or gam_k < gamma_min:
             continue
         g_j = gam_k + max(lead_min, dist_k / tan)
