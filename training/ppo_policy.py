@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.base import Action, Policy
+from training.obs_features import ObservationFeatures, ObservationPipeline
 from training.policy_format import POLICY_JSON, WEIGHTS_FILE, has_safe_checkpoint
 from training.trust import TRUST_ENV_VAR, trust_requested
 
@@ -116,7 +117,9 @@ class ObservationNormalizer:
 class PPOController:
     """One craft's decision-maker: the shared model applied to this craft's observation only."""
 
-    def __init__(self, model: Any, normalizer: ObservationNormalizer | None) -> None:
+    def __init__(self, model: Any, normalizer: Any) -> None:
+        """``normalizer``: a callable from the env's observation to the model's input (an
+        :class:`ObservationNormalizer`, an :class:`~training.obs_features.ObservationPipeline`), or None."""
         self.model = model
         self.normalizer = normalizer
 
@@ -297,16 +300,33 @@ def _observation_shape(model: Any) -> tuple[int, ...]:
     return tuple(shape)
 
 
-def policy_from_model(model: Any, normalizer: ObservationNormalizer | None, name: str, env: Any) -> Policy:
-    """A team :class:`Policy` of :class:`PPOController` s sharing ``model`` (SB3 model or safe actor)."""
+def policy_from_model(
+    model: Any,
+    normalizer: ObservationNormalizer | None,
+    name: str,
+    env: Any,
+    features: ObservationFeatures | None = None,
+) -> Policy:
+    """A team :class:`Policy` of :class:`PPOController` s sharing ``model`` (SB3 model or safe actor).
+
+    ``features`` (from the checkpoint's ``features.json``) are appended to each craft's
+    observation before it is normalised (:class:`~training.obs_features.ObservationPipeline`).
+    """
+    features = features or ObservationFeatures()
+    preprocess: Any = normalizer
     if env is not None and getattr(env, "possible_agents", None):
-        expected = env.observation_space(env.possible_agents[0]).shape
+        expected = (env.observation_space(env.possible_agents[0]).shape[0] + features.size,)
         if _observation_shape(model) != tuple(expected):
             raise ValueError(
                 f"PPO policy {name!r} expects observations of shape {_observation_shape(model)}, "
-                f"but the env's are {expected} (different n_obstacle_slots / n_teammate_slots / n_sectors?)"
+                f"but the env's are {expected} with the checkpoint's observation features "
+                "(different n_obstacle_slots / n_teammate_slots / n_sectors, or features.json?)"
             )
-    return Policy(lambda agent, info: PPOController(model, normalizer), name=name, env=env)
+        if features:
+            preprocess = ObservationPipeline(features, env.observation_layout, normalizer)
+    elif features:
+        raise ValueError(f"PPO policy {name!r} reads observation features: it needs the env to know its layout")
+    return Policy(lambda agent, info: PPOController(model, preprocess), name=name, env=env)
 
 
 def load_ppo_policy(path: str, env: Any, trust_checkpoint: bool | None = None) -> Policy:
@@ -324,7 +344,8 @@ def load_ppo_policy(path: str, env: Any, trust_checkpoint: bool | None = None) -
         ValueError: the checkpoint's observation shape does not match the env's.
     """
     model, normalizer = load_model(path, trust_checkpoint)
-    return policy_from_model(model, normalizer, f"ppo:{path}", env)
+    features = ObservationFeatures.read(resolve_checkpoint(path).parent)
+    return policy_from_model(model, normalizer, f"ppo:{path}", env, features=features)
 
 
 def export_safe(

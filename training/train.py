@@ -33,10 +33,12 @@ from typing import Any
 import numpy as np
 import yaml
 
+from training.obs_features import FEATURES_JSON
 from training.policy_format import sb3_ppo_kwargs
 from training.train_config import PPO_DEFAULTS, TrainConfig
 from training.vec_env import (
     AgentVecMonitor,
+    FeatureVecEnv,
     MaskedVecNormalize,
     MultiAgentVecEnv,
     unwrap_multi_agent,
@@ -91,6 +93,15 @@ def _write_safe_format(model: Any, folder: Path, normalizer_file: str | None) ->
     )
 
 
+def _features_of(venv: Any) -> Any:
+    """The :class:`~training.obs_features.ObservationFeatures` of a :class:`FeatureVecEnv` in ``venv``'s wrappers, or None."""
+    while venv is not None:
+        if isinstance(venv, FeatureVecEnv):
+            return venv.features
+        venv = getattr(venv, "venv", None)
+    return None
+
+
 def save_checkpoint(
     target: Path, model: Any, venv: Any, state: Mapping[str, Any], normalizer: Any = None
 ) -> Path:
@@ -127,6 +138,9 @@ def save_checkpoint(
             normalizer.to_json(tmp / NORMALIZER_JSON)
             normalizer_file = NORMALIZER_JSON
         _write_safe_format(model, tmp, normalizer_file)
+        features = _features_of(venv)
+        if features is not None:
+            features.write(tmp)
         _write_json(tmp / STATE_FILE, dict(state))
         if target.exists():
             old = target.with_name(f".{target.name}.old")
@@ -305,7 +319,7 @@ def evaluate_held_out(model: Any, normalizer: Any, cfg: TrainConfig) -> dict[str
     episodes = []
     for seed in cfg.eval_seeds:
         env = parallel_env(random_scenario(seed, params, name=f"heldout_{seed}"), **cfg.eval_env)
-        policy = policy_from_model(model, normalizer, "ppo:training", env)
+        policy = policy_from_model(model, normalizer, "ppo:training", env, features=cfg.features)
         observations, infos = env.reset(seed=seed)
         policy.reset(seed)
         while env.agents:
@@ -351,6 +365,8 @@ def _make_venv(
     monitor_dir = out_dir / "monitor"
     monitor_dir.mkdir(parents=True, exist_ok=True)
     venv = AgentVecMonitor(base, filename=str(monitor_dir / f"part_{segment:03d}"))
+    if cfg.features:
+        venv = FeatureVecEnv(venv, cfg.features, cfg.sampler.observation_layout())
     norm = cfg.normalize
     if normalize_from is not None and normalize_from.is_file():
         venv = MaskedVecNormalize.load(str(normalize_from), venv)
@@ -625,7 +641,7 @@ def export_run(
     """Copy a finished run's final policy into ``target`` with what documents it.
 
     ``target`` receives ``model.zip``, the safe format (``policy.json``, ``policy_weights.pt``,
-    ``normalizer.json``), ``state.json`` (from
+    ``normalizer.json``, ``features.json`` if the policy reads observation features), ``state.json`` (from
     ``run_dir/final``), ``config.yaml``, ``train_summary.json``, ``eval.jsonl``, the monitor
     log (``monitor.csv``, all segments), ``imitation_rounds.jsonl`` (the imitation stage's
     rounds, if the run had one), ``training_curve.png`` and ``metrics.json``: the
@@ -639,6 +655,8 @@ def export_run(
     out.mkdir(parents=True, exist_ok=True)
     for name in SHIPPED_FILES:
         shutil.copy2(run / "final" / name, out / name)
+    if (run / "final" / FEATURES_JSON).is_file():  # the observation features the policy reads
+        shutil.copy2(run / "final" / FEATURES_JSON, out / FEATURES_JSON)
     for name in ("config.yaml", "train_summary.json", "eval.jsonl"):
         if (run / name).is_file():
             shutil.copy2(run / name, out / name)

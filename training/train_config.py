@@ -26,6 +26,8 @@ said otherwise; defaults in :class:`TrainConfig`)::
     imitation: {expert: velocity_obstacle, iterations: 8, ...}   # optional DAgger stage first
                                         # (training/imitation.py; not with init_from)
     critic_warmup_agent_steps: 150000   # PPO trains the critic alone first (needs a starting actor)
+    observation_features:               # appended to the observation (docs/observation_features.md;
+      heading_risk: {n_headings: 16}    # recorded in the checkpoint's features.json; not with imitation)
 
 Training seeds (``scenarios.seed_range``) and the held-out evaluation seeds
 (``evaluation.seeds``, used by the periodic evaluation callback) are checked with
@@ -45,6 +47,7 @@ import yaml
 
 from marine_cas_env.scenarios.suites import check_training_seeds
 from training.imitation import ImitationConfig
+from training.obs_features import ObservationFeatures
 from training.vec_env import CurriculumStage, ScenarioSampler
 from training.warm_start import WarmStart
 
@@ -107,6 +110,7 @@ class TrainConfig:
     init_from: WarmStart | None = None
     imitation: ImitationConfig | None = None
     critic_warmup_agent_steps: int = 0
+    features: ObservationFeatures = field(default_factory=ObservationFeatures)
     raw: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
@@ -134,6 +138,7 @@ class TrainConfig:
             "init_from",
             "imitation",
             "critic_warmup_agent_steps",
+            "observation_features",
         }
         unknown = sorted(set(raw) - known)
         if unknown:
@@ -186,6 +191,7 @@ class TrainConfig:
             init_from=None if raw.get("init_from") is None else WarmStart.from_raw(raw["init_from"]),
             imitation=None if raw.get("imitation") is None else ImitationConfig.from_raw(raw["imitation"]),
             critic_warmup_agent_steps=int(raw.get("critic_warmup_agent_steps", 0)),
+            features=ObservationFeatures.from_raw(raw.get("observation_features")),
             raw=dict(raw),
         )
         cfg.check()
@@ -231,6 +237,10 @@ class TrainConfig:
         if self.imitation is not None and self.init_from is not None:
             raise ValueError(
                 "a config has either init_from or an imitation stage (which starts PPO itself), not both"
+            )
+        if self.features and self.imitation is not None:
+            raise ValueError(
+                "observation_features cannot be combined with an imitation stage (its samples hold the plain observation)"
             )
         if self.checkpoint_every < 1 or self.checkpoint_keep < 1:
             raise ValueError("checkpoint.every_agent_steps and checkpoint.keep must be >= 1")

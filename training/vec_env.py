@@ -163,8 +163,15 @@ class ScenarioSampler:
 
     def observation_space(self) -> spaces.Box:
         """The per-craft observation Box of the envs this sampler makes."""
+        return self._probe_env().observation_space("asc_0")
+
+    def observation_layout(self) -> Any:
+        """The :class:`~marine_cas_env.env.observation.ObservationLayout` of the envs this sampler makes."""
+        return self._probe_env().observation_layout
+
+    def _probe_env(self) -> MarineCASParallelEnv:
         config = {k: v for k, v in self.env_config.items() if k != "max_steps"}
-        return parallel_env("paper_fig1", **config).observation_space("asc_0")
+        return parallel_env("paper_fig1", **config)
 
 
 def _evaluation_overlap(seeds: range) -> Iterable[int]:
@@ -648,3 +655,29 @@ class MaskedVecNormalize(VecNormalize):
                 infos[idx]["terminal_observation"] = self.normalize_obs(infos[idx]["terminal_observation"])
         self.returns[dones] = 0
         return obs, rewards, dones, infos
+
+
+class FeatureVecEnv(VecEnvWrapper):
+    """Appends :class:`ObservationFeatures` to every slot's observation (and terminal observation)."""
+
+    def __init__(self, venv: VecEnv, features: Any, layout: Any) -> None:
+        if venv.observation_space.shape != (layout.size,):
+            raise ValueError(
+                f"observations of shape {venv.observation_space.shape} do not match the layout's ({layout.size},)"
+            )
+        self.features = features
+        self.layout = layout
+        super().__init__(venv, observation_space=features.space(venv.observation_space))
+
+    def reset(self) -> VecEnvObs:
+        """Reset and append the features."""
+        return self.features.augment(self.venv.reset(), self.layout)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        """Step and append the features to the observations and terminal observations."""
+        obs, rewards, dones, infos = self.venv.step_wait()
+        for idx in np.flatnonzero(dones):
+            terminal = infos[idx].get("terminal_observation")
+            if terminal is not None:
+                infos[idx]["terminal_observation"] = self.features.augment(terminal.reshape(1, -1), self.layout)[0]
+        return self.features.augment(obs, self.layout), rewards, dones, infos

@@ -1,0 +1,135 @@
+"""Heading-risk features: how soon each candidate heading would bring a craft into contact.
+
+For learned policies (docs/observation_features.md). The features are a fixed function of one
+craft's observation vector (:mod:`marine_cas_env.env.observation`), so they add no information
+the craft does not already have; they put the tracked obstacles and the teammates' broadcasts
+into the form a collision-avoidance decision needs, one number per direction, aligned with the
+static-obstacle sectors.
+
+For candidate heading ``a_k = 2 pi k / H`` counter-clockwise from the bow (body frame), the
+craft is assumed to sail at its nominal speed ``s = v_L h_i`` (mission speed times its path
+speed factor), so its candidate velocity is ``w_k = s (cos a_k, sin a_k)``. A slot ``j`` (a
+tracked obstacle or a teammate) at body-frame position ``p_j`` with velocity ``v_j`` (its
+observed velocity relative to the craft plus the craft's own ``(u, v)``) and contact radius
+``R_j`` (own radius + its radius + ``margin_m``; a teammate's radius is taken equal to the
+craft's own) is first met at the smallest ``t >= 0`` with ``|p_j + (v_j - w_k) t| = R_j``:
+
+    q = v_j - w_k,  c = |p_j|^2 - R_j^2,  b = p_j . q,  D = b^2 - |q|^2 c
+    t = 0 if c <= 0;  t = c / (-b + sqrt(D)) if b < 0 and D >= 0;  no contact otherwise.
+
+The feature is the urgency ``max_j clip(1 - t_jk / horizon_s, 0, 1)``: 0 when no slot is met
+within the horizon along heading ``k``, 1 when already in contact. An empty observation (all
+zeros, as a padded training slot) gives all zeros.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from marine_cas_env.env.observation import OBSTACLE_FIELDS, TEAMMATE_FIELDS, ObservationLayout
+
+FloatArray = NDArray[np.float64]
+
+_OWN_U, _OWN_V, _OWN_RADIUS, _MISSION_SPEED, _SPEED_FACTOR = 0, 1, 7, 16, 17
+MIN_NOMINAL_SPEED = 0.1
+"""Floor of the candidate speed ``s`` (m/s), so a craft at rest still sees what comes at it."""
+
+
+@dataclass(frozen=True)
+class HeadingRisk:
+    """Parameters of the heading-risk features.
+
+    Attributes:
+        n_headings: H, number of candidate headings, evenly spaced from the bow.
+        horizon_s: look-ahead of the contact time (s).
+        margin_m: added to the contact radius (m).
+    """
+
+    n_headings: int = 16
+    horizon_s: float = 90.0
+    margin_m: float = 5.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.n_headings, int) and not isinstance(self.n_headings, bool) and 1 <= self.n_headings <= 360):
+            raise ValueError(f"heading_risk n_headings must be an integer in [1, 360], got {self.n_headings!r}")
+        for name, lo in (("horizon_s", 0.0), ("margin_m", -math.inf)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= lo:
+                allowed = "a finite number > 0 (s)" if name == "horizon_s" else "a finite number (m)"
+                raise ValueError(f"heading_risk {name} must be {allowed}, got {value!r}")
+        if self.margin_m < 0:
+            raise ValueError(f"heading_risk margin_m must be >= 0 (m), got {self.margin_m!r}")
+
+    @classmethod
+    def from_json(cls, raw: Any) -> HeadingRisk:
+        """Parse ``{"n_headings": ..., "horizon_s": ..., "margin_m": ...}`` (missing keys: defaults)."""
+        if not isinstance(raw, dict):
+            raise ValueError(f"heading_risk must be a mapping, got {type(raw).__name__}")
+        allowed = {"n_headings", "horizon_s", "margin_m"}
+        unknown = sorted(set(raw) - allowed)
+        if unknown:
+            raise ValueError(f"unknown heading_risk keys {unknown}; allowed: {sorted(allowed)}")
+        return cls(**raw)
+
+    def to_json(self) -> dict[str, Any]:
+        """The parameters as a JSON object."""
+        return {"n_headings": self.n_headings, "horizon_s": float(self.horizon_s), "margin_m": float(self.margin_m)}
+
+    @property
+    def angles(self) -> FloatArray:
+        """Candidate headings from the bow, counter-clockwise (rad)."""
+        return 2.0 * math.pi * np.arange(self.n_headings) / self.n_headings
+
+    def features(self, obs: NDArray[Any], layout: ObservationLayout) -> FloatArray:
+        """(n, H) urgencies in [0, 1] of observations ``obs`` (n, layout.size) (module docstring)."""
+        obs = np.asarray(obs, dtype=np.float64)
+        if obs.ndim != 2 or obs.shape[1] != layout.size:
+            raise ValueError(f"observations have shape {obs.shape}; expected (n, {layout.size})")
+        n = obs.shape[0]
+        own_v = obs[:, [_OWN_U, _OWN_V]]
+        own_r = obs[:, _OWN_RADIUS]
+        speed = np.maximum(obs[:, _MISSION_SPEED] * obs[:, _SPEED_FACTOR], MIN_NOMINAL_SPEED)
+        slots_p, slots_v, slots_r, slots_ok = [], [], [], []
+        if layout.k:
+            o = obs[:, layout.obstacles].reshape(n, layout.k, len(OBSTACLE_FIELDS))
+            slots_p.append(o[..., 0:2])
+            slots_v.append(o[..., 2:4])
+            slots_r.append(o[..., 4])
+            slots_ok.append(o[..., 7] > 0.5)
+        if layout.m:
+            m = obs[:, layout.teammates].reshape(n, layout.m, len(TEAMMATE_FIELDS))
+            slots_p.append(m[..., 0:2])
+            slots_v.append(m[..., 2:4])
+            slots_r.append(np.broadcast_to(own_r[:, None], (n, layout.m)))
+            slots_ok.append(m[..., 5] > 0.5)
+        out = np.zeros((n, self.n_headings))
+        if not slots_p:
+            return out
+        p = np.concatenate(slots_p, axis=1)  # (n, J, 2)
+        v = np.concatenate(slots_v, axis=1) + own_v[:, None, :]  # absolute, body frame
+        radius = np.concatenate(slots_r, axis=1) + own_r[:, None] + self.margin_m
+        ok = np.concatenate(slots_ok, axis=1)
+        w = speed[:, None, None] * np.stack([np.cos(self.angles), np.sin(self.angles)], axis=-1)[None]  # (n, H, 2)
+        q = v[:, None, :, :] - w[:, :, None, :]  # (n, H, J, 2)
+        c = (p[..., 0] ** 2 + p[..., 1] ** 2 - radius**2)[:, None, :]  # (n, 1, J)
+        b = q[..., 0] * p[:, None, :, 0] + q[..., 1] * p[:, None, :, 1]
+        a = q[..., 0] ** 2 + q[..., 1] ** 2
+        disc = b * b - a * c
+        meets = (b < 0.0) & (disc >= 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(meets, c / (-b + np.sqrt(np.maximum(disc, 0.0))), np.inf)
+        t = np.where(c <= 0.0, 0.0, t)
+        t = np.where(ok[:, None, :], t, np.inf)
+        urgency = np.clip(1.0 - t / self.horizon_s, 0.0, 1.0)
+        return urgency.max(axis=2) if urgency.shape[2] else out
+
+    def augment(self, obs: NDArray[Any], layout: ObservationLayout) -> NDArray[np.float32]:
+        """``obs`` (n, D) with its (n, H) features appended, float32."""
+        obs = np.asarray(obs)
+        return np.concatenate([obs.astype(np.float32), self.features(obs, layout).astype(np.float32)], axis=1)
+
