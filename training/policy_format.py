@@ -211,6 +211,7 @@ def sb3_ppo_kwargs(ppo: Mapping[str, Any]) -> dict[str, Any]:
     :data:`ACTIVATIONS` (``relu``, ``tanh``, ...); it becomes the torch class SB3 expects.
     """
     out = dict(ppo)
+    out.pop("learning_rate_final", None)  # ours: the annealing of training/train.py, not an SB3 keyword
     kwargs = dict(out.get("policy_kwargs") or {})
     if isinstance(kwargs.get("activation_fn"), str):
         kwargs["activation_fn"] = activation_class(kwargs["activation_fn"])

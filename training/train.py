@@ -199,6 +199,21 @@ def freeze_actor(model: Any, frozen: bool) -> None:
         param.requires_grad_(not frozen)
 
 
+def annealed_learning_rate(ppo: Mapping[str, Any], progress: float) -> float | None:
+    """``lr_0 + (lr_1 - lr_0) * progress`` with ``lr_0 = ppo["learning_rate"]`` and
+    ``lr_1 = ppo["learning_rate_final"]``; None when no final rate is set (SB3's own constant).
+
+    ``progress`` is the fraction of the budget's agent-steps done, so a resumed run continues
+    the same schedule (SB3's ``progress_remaining`` counts its own timesteps, which here run to
+    an open-ended ``total_timesteps``). The rate is set at each rollout start.
+    """
+    final = ppo.get("learning_rate_final")
+    if final is None:
+        return None
+    start = float(ppo["learning_rate"])
+    return start + (float(final) - start) * min(max(progress, 0.0), 1.0)
+
+
 def make_training_callback(
     cfg: TrainConfig,
     out_dir: Path,
@@ -238,6 +253,12 @@ def make_training_callback(
                 normalizer.freeze_obs_stats = warming_up
             progress = min(1.0, venv.agent_steps / cfg.budget_agent_steps)
             venv.set_progress(progress)
+            rate = annealed_learning_rate(cfg.ppo, progress)
+            if rate is not None:
+                from stable_baselines3.common.utils import ConstantSchedule
+
+                self.model.lr_schedule = ConstantSchedule(rate)
+                self.logger.record("train/annealed_learning_rate", rate)
             self.logger.record("train/curriculum_progress", progress)
             self.logger.record("train/agent_steps", venv.agent_steps)
             if venv.agent_steps >= self.next_checkpoint:
@@ -636,7 +657,10 @@ SHIPPED_FILES = ("model.zip", "normalizer.json", "policy.json", "policy_weights.
 
 
 def export_run(
-    run_dir: str | os.PathLike[str], target: str | os.PathLike[str], episodes: Sequence[tuple[str, str]]
+    run_dir: str | os.PathLike[str],
+    target: str | os.PathLike[str],
+    episodes: Sequence[tuple[str, str]],
+    source: str = "final",
 ) -> Path:
     """Copy a finished run's final policy into ``target`` with what documents it.
 
@@ -646,17 +670,22 @@ def export_run(
     log (``monitor.csv``, all segments), ``imitation_rounds.jsonl`` (the imitation stage's
     rounds, if the run had one), ``training_curve.png`` and ``metrics.json``: the
     policy's metrics on ``episodes`` (``(suite, episode_id)`` pairs), which
-    ``tests/test_training.py`` replays.
+    ``tests/test_training.py`` replays. ``source`` names the run's folder to ship: ``final``,
+    or a checkpoint such as ``checkpoints/step_0004750954`` (a policy chosen on a development
+    set; its ``state.json`` records the agent-steps at which the run wrote it).
     """
     from training.ppo_policy import write_checkpoint_metrics
 
     run = Path(run_dir)
     out = Path(target)
     out.mkdir(parents=True, exist_ok=True)
+    chosen = run / source
+    if not (chosen / "policy.json").is_file():
+        raise FileNotFoundError(f"{chosen} holds no checkpoint (no policy.json)")
     for name in SHIPPED_FILES:
-        shutil.copy2(run / "final" / name, out / name)
-    if (run / "final" / FEATURES_JSON).is_file():  # the observation features the policy reads
-        shutil.copy2(run / "final" / FEATURES_JSON, out / FEATURES_JSON)
+        shutil.copy2(chosen / name, out / name)
+    if (chosen / FEATURES_JSON).is_file():  # the observation features the policy reads
+        shutil.copy2(chosen / FEATURES_JSON, out / FEATURES_JSON)
     for name in ("config.yaml", "train_summary.json", "eval.jsonl"):
         if (run / name).is_file():
             shutil.copy2(run / name, out / name)

@@ -38,6 +38,7 @@ range; a violation raises ``ValueError`` before anything runs.
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -53,6 +54,9 @@ from training.warm_start import WarmStart
 
 PPO_DEFAULTS: dict[str, Any] = {
     "learning_rate": 3.0e-4,
+    # None: a constant learning rate; a number: annealed linearly from learning_rate to it over
+    # the budget's agent-steps (training/train.py, annealed_learning_rate).
+    "learning_rate_final": None,
     "n_steps": 256,
     "batch_size": 512,
     "n_epochs": 5,
@@ -262,6 +266,9 @@ class TrainConfig:
                 f"held-out evaluation seeds {overlap[:5]} lie in the training seed range [{lo}, {hi}); "
                 "choose seeds outside it"
             )
+        final = self.ppo.get("learning_rate_final")
+        if final is not None and (isinstance(final, bool) or not isinstance(final, (int, float)) or not 0 < final < math.inf):
+            raise ValueError(f"ppo.learning_rate_final must be None or a number > 0, got {final!r}")
         bad = sorted(k for k in self.normalize if k not in ("obs", "reward", "clip_obs", "clip_reward"))
         if bad:
             raise ValueError(f"unknown normalize key(s) {bad}; valid: clip_obs, clip_reward, obs, reward")

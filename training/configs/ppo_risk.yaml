@@ -29,7 +29,10 @@ scenarios:
     - {until: 0.3, traffic_density: [0.5, 5.0], generator: {team_size: [1, 4]}}
     - {until: 1.0, traffic_density: [0.5, 8.0]}
 env:
-  collision_ends: agent
+  # Nothing ends at a collision (it is penalised once per contact). With "agent", a craft that
+  # had fallen behind the schedule gained by colliding: the -100 ended a stream of per-step
+  # schedule penalties (a first run's collision rate rose from 19 % to 83 % as its return rose).
+  collision_ends: none
   near_miss_distance: 20.0
   clearance_distance: 30.0
   reward_weights:
