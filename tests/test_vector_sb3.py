@@ -129,3 +129,24 @@ def test_rejects_wrong_action_shape() -> None:
         sb3.step(np.zeros((2, 2)))
     with pytest.raises(TypeError, match="MarineCASVectorEnv"):
         SB3VecEnv(object())
+
+
+def test_episode_end_reports_a_collision_that_ended_nothing() -> None:
+    """With ``collision_ends="none"`` the craft sails on after contact; its episode end still
+    reports ``collision`` (at some step of the episode), not only a contact at the last step."""
+    import marine_cas_env
+    from marine_cas_env.vector.slots import AgentSlots
+
+    venv = marine_cas_env.vector_env("imazu_01", num_envs=1, collision_ends="none", max_steps=400)
+    slots = AgentSlots(venv)
+    slots.reset(seed=0)
+    contact_steps = []
+    for t in range(400):
+        _, _, dones, infos, _ = slots.step(np.zeros((slots.n_slots, 2), np.float32))
+        if dones[0]:
+            break
+        if venv.envs[0].outcome["collision"][0]:
+            contact_steps.append(t)
+    assert contact_steps and contact_steps[-1] < t - 10  # contact well before the end
+    assert infos[0]["TimeLimit.truncated"] is True and infos[0]["collision"] is True
+    venv.close()

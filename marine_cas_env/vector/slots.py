@@ -5,8 +5,9 @@ This is the view SB3 and other single-agent learners need for parameter sharing
 
 * A live craft's slot carries its observation, reward and end. At its episode end: ``done``,
   ``info["terminal_observation"]`` (its last observation), ``info["TimeLimit.truncated"]`` (True
-  only for the step limit), ``is_success`` (the team completed its mission), ``collision``,
-  ``agent`` and ``scenario_seed``.
+  only for the step limit), ``is_success`` (the team completed its mission), ``collision`` (the
+  craft collided at some step of its episode: with ``collision_ends="none"`` a collision ends
+  nothing, so the last step alone would not show it), ``agent`` and ``scenario_seed``.
 * A slot with no live craft (a team smaller than N, or a craft that ended while its teammates
   go on) is *padding*: zero observation, reward 0, ``done`` False, ``info["padding"]``. When the
   next episode's craft takes the slot, that step reports ``done`` with ``info["padding_end"]``,
@@ -33,6 +34,7 @@ class AgentSlots:
         self.venv = venv
         self.n_slots = venv.num_envs * venv.num_agents
         self.obs_dim = venv.obs_dim
+        self._collided = np.zeros(self.n_slots, dtype=bool)
 
     def _seed_of(self, b: int) -> int | None:
         return self.venv.scenario_seeds[b]
@@ -40,6 +42,7 @@ class AgentSlots:
     def reset(self, seed: Any = None) -> tuple[NDArray[np.float32], list[dict[str, Any]]]:
         """Reset every env; returns the slot observations and reset infos."""
         obs, _ = self.venv.reset(seed=seed)
+        self._collided[:] = False
         live = self.venv.agent_mask.ravel()
         infos: list[dict[str, Any]] = []
         n = self.venv.num_agents
@@ -75,7 +78,7 @@ class AgentSlots:
         # row (the vector env's rule); the slot turns to padding from the next step.
         dones = np.zeros(self.n_slots, dtype=bool)
         out: list[dict[str, Any]] = []
-        collision = step_info["collision"].ravel()
+        self._collided |= step_info["collision"].ravel() & acted
         completed = step_info["mission_completed"]
         for s in range(self.n_slots):
             b, i = divmod(s, n)
@@ -86,7 +89,8 @@ class AgentSlots:
                     info["terminal_observation"] = terminal[s].copy()
                     info["TimeLimit.truncated"] = bool(trunc.flat[s] and not term.flat[s])
                     info["is_success"] = bool(completed[b])
-                    info["collision"] = bool(collision[s])
+                    info["collision"] = bool(self._collided[s])
+                    self._collided[s] = False
                     info["agent"] = f"asc_{i}"
                     info["scenario_seed"] = seeds_before[b]
             else:
