@@ -345,14 +345,15 @@ def test_evaluate_workers_honour_the_trust_flag(tmp_path: Path, monkeypatch) -> 
 
 
 def test_docs_snippets_give_the_shipped_policy_actions(monkeypatch) -> None:
-    """The two Python blocks of docs/checkpoints.md (plain SB3 + JSON normaliser; torch alone) work."""
+    """The Python blocks of docs/checkpoints.md work: plain SB3 + JSON normaliser and torch alone
+    give ``ppo_small``'s actions, the features block gives ``ppo_risk``'s."""
     import re
 
     import marine_cas_env
 
     text = (REPO / "docs" / "checkpoints.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
-    assert len(blocks) == 2
+    assert len(blocks) == 3
     monkeypatch.chdir(REPO)
     env = marine_cas_env.parallel_env("paper_fig1")
     observations, infos = env.reset(seed=0)
@@ -362,9 +363,12 @@ def test_docs_snippets_give_the_shipped_policy_actions(monkeypatch) -> None:
         observations, _, _, _, infos = env.step(policy.act(observations, infos))
     agent = env.agents[0]
     want = policy.controller(agent).act(observations[agent], infos[agent])
-    for block in blocks:
-        namespace = {"obs": observations[agent]}
+    risk = load_ppo_policy("ppo_risk", env)
+    risk.reset(0)
+    want_risk = risk.act(observations, infos)[agent]
+    for block, expected in zip(blocks, (want, want, want_risk), strict=True):
+        namespace = {"obs": observations[agent], "env": env}
         exec(compile(block, "docs/checkpoints.md", "exec"), namespace)  # noqa: S102 - our own doc
         got = np.clip(np.asarray(namespace["action"], dtype=np.float64), -1.0, 1.0)
-        assert np.max(np.abs(got - want)) < 1e-6
+        assert np.max(np.abs(got - expected)) < 1e-6
     env.close()
