@@ -33,10 +33,12 @@ from typing import Any
 import numpy as np
 import yaml
 
+from training.obs_features import FEATURES_JSON
 from training.policy_format import sb3_ppo_kwargs
 from training.train_config import PPO_DEFAULTS, TrainConfig
 from training.vec_env import (
     AgentVecMonitor,
+    FeatureVecEnv,
     MaskedVecNormalize,
     MultiAgentVecEnv,
     unwrap_multi_agent,
@@ -91,6 +93,15 @@ def _write_safe_format(model: Any, folder: Path, normalizer_file: str | None) ->
     )
 
 
+def _features_of(venv: Any) -> Any:
+    """The :class:`~training.obs_features.ObservationFeatures` of a :class:`FeatureVecEnv` in ``venv``'s wrappers, or None."""
+    while venv is not None:
+        if isinstance(venv, FeatureVecEnv):
+            return venv.features
+        venv = getattr(venv, "venv", None)
+    return None
+
+
 def save_checkpoint(
     target: Path, model: Any, venv: Any, state: Mapping[str, Any], normalizer: Any = None
 ) -> Path:
@@ -127,6 +138,9 @@ def save_checkpoint(
             normalizer.to_json(tmp / NORMALIZER_JSON)
             normalizer_file = NORMALIZER_JSON
         _write_safe_format(model, tmp, normalizer_file)
+        features = _features_of(venv)
+        if features is not None:
+            features.write(tmp)
         _write_json(tmp / STATE_FILE, dict(state))
         if target.exists():
             old = target.with_name(f".{target.name}.old")
@@ -185,6 +199,21 @@ def freeze_actor(model: Any, frozen: bool) -> None:
         param.requires_grad_(not frozen)
 
 
+def annealed_learning_rate(ppo: Mapping[str, Any], progress: float) -> float | None:
+    """``lr_0 + (lr_1 - lr_0) * progress`` with ``lr_0 = ppo["learning_rate"]`` and
+    ``lr_1 = ppo["learning_rate_final"]``; None when no final rate is set (SB3's own constant).
+
+    ``progress`` is the fraction of the budget's agent-steps done, so a resumed run continues
+    the same schedule (SB3's ``progress_remaining`` counts its own timesteps, which here run to
+    an open-ended ``total_timesteps``). The rate is set at each rollout start.
+    """
+    final = ppo.get("learning_rate_final")
+    if final is None:
+        return None
+    start = float(ppo["learning_rate"])
+    return start + (float(final) - start) * min(max(progress, 0.0), 1.0)
+
+
 def make_training_callback(
     cfg: TrainConfig,
     out_dir: Path,
@@ -224,6 +253,12 @@ def make_training_callback(
                 normalizer.freeze_obs_stats = warming_up
             progress = min(1.0, venv.agent_steps / cfg.budget_agent_steps)
             venv.set_progress(progress)
+            rate = annealed_learning_rate(cfg.ppo, progress)
+            if rate is not None:
+                from stable_baselines3.common.utils import ConstantSchedule
+
+                self.model.lr_schedule = ConstantSchedule(rate)
+                self.logger.record("train/annealed_learning_rate", rate)
             self.logger.record("train/curriculum_progress", progress)
             self.logger.record("train/agent_steps", venv.agent_steps)
             if venv.agent_steps >= self.next_checkpoint:
@@ -305,7 +340,7 @@ def evaluate_held_out(model: Any, normalizer: Any, cfg: TrainConfig) -> dict[str
     episodes = []
     for seed in cfg.eval_seeds:
         env = parallel_env(random_scenario(seed, params, name=f"heldout_{seed}"), **cfg.eval_env)
-        policy = policy_from_model(model, normalizer, "ppo:training", env)
+        policy = policy_from_model(model, normalizer, "ppo:training", env, features=cfg.features)
         observations, infos = env.reset(seed=seed)
         policy.reset(seed)
         while env.agents:
@@ -351,6 +386,8 @@ def _make_venv(
     monitor_dir = out_dir / "monitor"
     monitor_dir.mkdir(parents=True, exist_ok=True)
     venv = AgentVecMonitor(base, filename=str(monitor_dir / f"part_{segment:03d}"))
+    if cfg.features:
+        venv = FeatureVecEnv(venv, cfg.features, cfg.sampler.observation_layout())
     norm = cfg.normalize
     if normalize_from is not None and normalize_from.is_file():
         venv = MaskedVecNormalize.load(str(normalize_from), venv)
@@ -620,25 +657,35 @@ SHIPPED_FILES = ("model.zip", "normalizer.json", "policy.json", "policy_weights.
 
 
 def export_run(
-    run_dir: str | os.PathLike[str], target: str | os.PathLike[str], episodes: Sequence[tuple[str, str]]
+    run_dir: str | os.PathLike[str],
+    target: str | os.PathLike[str],
+    episodes: Sequence[tuple[str, str]],
+    source: str = "final",
 ) -> Path:
     """Copy a finished run's final policy into ``target`` with what documents it.
 
     ``target`` receives ``model.zip``, the safe format (``policy.json``, ``policy_weights.pt``,
-    ``normalizer.json``), ``state.json`` (from
+    ``normalizer.json``, ``features.json`` if the policy reads observation features), ``state.json`` (from
     ``run_dir/final``), ``config.yaml``, ``train_summary.json``, ``eval.jsonl``, the monitor
     log (``monitor.csv``, all segments), ``imitation_rounds.jsonl`` (the imitation stage's
     rounds, if the run had one), ``training_curve.png`` and ``metrics.json``: the
     policy's metrics on ``episodes`` (``(suite, episode_id)`` pairs), which
-    ``tests/test_training.py`` replays.
+    ``tests/test_training.py`` replays. ``source`` names the run's folder to ship: ``final``,
+    or a checkpoint such as ``checkpoints/step_0004750954`` (a policy chosen on a development
+    set; its ``state.json`` records the agent-steps at which the run wrote it).
     """
     from training.ppo_policy import write_checkpoint_metrics
 
     run = Path(run_dir)
     out = Path(target)
     out.mkdir(parents=True, exist_ok=True)
+    chosen = run / source
+    if not (chosen / "policy.json").is_file():
+        raise FileNotFoundError(f"{chosen} holds no checkpoint (no policy.json)")
     for name in SHIPPED_FILES:
-        shutil.copy2(run / "final" / name, out / name)
+        shutil.copy2(chosen / name, out / name)
+    if (chosen / FEATURES_JSON).is_file():  # the observation features the policy reads
+        shutil.copy2(chosen / FEATURES_JSON, out / FEATURES_JSON)
     for name in ("config.yaml", "train_summary.json", "eval.jsonl"):
         if (run / name).is_file():
             shutil.copy2(run / name, out / name)

@@ -26,6 +26,8 @@ said otherwise; defaults in :class:`TrainConfig`)::
     imitation: {expert: velocity_obstacle, iterations: 8, ...}   # optional DAgger stage first
                                         # (training/imitation.py; not with init_from)
     critic_warmup_agent_steps: 150000   # PPO trains the critic alone first (needs a starting actor)
+    observation_features:               # appended to the observation (docs/observation_features.md;
+      heading_risk: {n_headings: 16}    # recorded in the checkpoint's features.json; not with imitation)
 
 Training seeds (``scenarios.seed_range``) and the held-out evaluation seeds
 (``evaluation.seeds``, used by the periodic evaluation callback) are checked with
@@ -36,6 +38,7 @@ range; a violation raises ``ValueError`` before anything runs.
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -45,11 +48,15 @@ import yaml
 
 from marine_cas_env.scenarios.suites import check_training_seeds
 from training.imitation import ImitationConfig
+from training.obs_features import ObservationFeatures
 from training.vec_env import CurriculumStage, ScenarioSampler
 from training.warm_start import WarmStart
 
 PPO_DEFAULTS: dict[str, Any] = {
     "learning_rate": 3.0e-4,
+    # None: a constant learning rate; a number: annealed linearly from learning_rate to it over
+    # the budget's agent-steps (training/train.py, annealed_learning_rate).
+    "learning_rate_final": None,
     "n_steps": 256,
     "batch_size": 512,
     "n_epochs": 5,
@@ -107,6 +114,7 @@ class TrainConfig:
     init_from: WarmStart | None = None
     imitation: ImitationConfig | None = None
     critic_warmup_agent_steps: int = 0
+    features: ObservationFeatures = field(default_factory=ObservationFeatures)
     raw: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
@@ -134,6 +142,7 @@ class TrainConfig:
             "init_from",
             "imitation",
             "critic_warmup_agent_steps",
+            "observation_features",
         }
         unknown = sorted(set(raw) - known)
         if unknown:
@@ -186,6 +195,7 @@ class TrainConfig:
             init_from=None if raw.get("init_from") is None else WarmStart.from_raw(raw["init_from"]),
             imitation=None if raw.get("imitation") is None else ImitationConfig.from_raw(raw["imitation"]),
             critic_warmup_agent_steps=int(raw.get("critic_warmup_agent_steps", 0)),
+            features=ObservationFeatures.from_raw(raw.get("observation_features")),
             raw=dict(raw),
         )
         cfg.check()
@@ -232,6 +242,10 @@ class TrainConfig:
             raise ValueError(
                 "a config has either init_from or an imitation stage (which starts PPO itself), not both"
             )
+        if self.features and self.imitation is not None:
+            raise ValueError(
+                "observation_features cannot be combined with an imitation stage (its samples hold the plain observation)"
+            )
         if self.checkpoint_every < 1 or self.checkpoint_keep < 1:
             raise ValueError("checkpoint.every_agent_steps and checkpoint.keep must be >= 1")
         if self.eval_every < 0:
@@ -252,6 +266,9 @@ class TrainConfig:
                 f"held-out evaluation seeds {overlap[:5]} lie in the training seed range [{lo}, {hi}); "
                 "choose seeds outside it"
             )
+        final = self.ppo.get("learning_rate_final")
+        if final is not None and (isinstance(final, bool) or not isinstance(final, (int, float)) or not 0 < final < math.inf):
+            raise ValueError(f"ppo.learning_rate_final must be None or a number > 0, got {final!r}")
         bad = sorted(k for k in self.normalize if k not in ("obs", "reward", "clip_obs", "clip_reward"))
         if bad:
             raise ValueError(f"unknown normalize key(s) {bad}; valid: clip_obs, clip_reward, obs, reward")
