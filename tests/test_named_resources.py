@@ -24,7 +24,7 @@ def test_shipped_checkpoint_and_configs_resolve_from_any_directory(tmp_path: Pat
         assert resolve_checkpoint("training/checkpoints/ppo_small") == resolve_checkpoint("ppo_small")
         assert resolve_config("smoke").name == "smoke.yaml"
         assert resolve_config("training/configs/smoke.yaml") == resolve_config("smoke")
-        with pytest.raises(FileNotFoundError, match="shipped policy name: ppo_small"):
+        with pytest.raises(FileNotFoundError, match="shipped policy name: .*ppo_small"):
             resolve_checkpoint("no_such_policy")
         with pytest.raises(ValueError, match="shipped configs: .*smoke"):
             resolve_config("nothing.yaml")
