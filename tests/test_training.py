@@ -331,7 +331,9 @@ def test_shipped_checkpoint_reproduces_recorded_metrics(name: str) -> None:
     assert (shipped / "training_curve.png").is_file() and (shipped / "normalizer.json").is_file()
     assert not (shipped / "vecnormalize.pkl").exists()  # nothing shipped is a pickle
     shipped_config = yaml.safe_load((shipped / "config.yaml").read_text())
-    assert shipped_config == yaml.safe_load((REPO / "training" / "configs" / f"{name}.yaml").read_text())
+    # The run's config is the repository config of the run's name (ppo_risk ships a run of ppo_risk_lr.yaml).
+    source = REPO / "training" / "configs" / f"{shipped_config['name']}.yaml"
+    assert shipped_config == yaml.safe_load(source.read_text())
     for episode in recorded["episodes"]:
         replay = run_checkpoint_episode(shipped, episode["suite"], episode["episode_id"])  # the safe format
         assert replay["env_seed"] == episode["env_seed"]

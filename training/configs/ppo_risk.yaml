@@ -4,6 +4,11 @@
 # 16 heading-risk features (docs/observation_features.md): for each heading from the bow, how
 # soon sailing it at the nominal speed would meet a tracked vessel or a teammate.
 # Curriculum over clutter, team size and traffic. One process, torch on one thread.
+#
+# NOT SHIPPED: the first run of this policy (5 M agent-steps, 46.8 min). Its best checkpoint on
+# the development set (4.75 M agent-steps, 22.9 % collision episodes there) collided in 32.5 %
+# of random-200. ppo_risk_lr.yaml (annealed learning rate, collision weight 200) trains the
+# shipped ppo_risk.
 name: ppo_risk
 algorithm: PPO
 seed: 21

@@ -4,6 +4,11 @@
 # 16 heading-risk features (docs/observation_features.md): for each heading from the bow, how
 # soon sailing it at the nominal speed would meet a tracked vessel or a teammate.
 # Curriculum over clutter, team size and traffic. One process, torch on one thread.
+#
+# The SHIPPED ppo_risk (training/checkpoints/ppo_risk) is this run's checkpoint at 4,752,973
+# agent-steps, chosen on the development set among the four the run keeps (its README). Against
+# ppo_risk.yaml: the learning rate anneals linearly from 3e-4 to 3e-5 over the budget, the
+# collision weight is 200 instead of 100, and the seed is 22. 5 M agent-steps in 36.9 min.
 name: ppo_risk_lr
 algorithm: PPO
 seed: 22

@@ -1,6 +1,6 @@
-name: ppo_risk
+name: ppo_risk_lr
 algorithm: PPO
-seed: 21
+seed: 22
 budget_agent_steps: 5000000
 n_envs: 32
 n_processes: 1
@@ -60,7 +60,7 @@ env:
     formation: 0.2
     schedule: 0.5
     speed: 0.5
-    collision: 100.0
+    collision: 200.0
     near_miss: 1.0
     control_effort: 0.05
     clearance_polygon: 0.3
@@ -73,6 +73,7 @@ normalize:
   clip_reward: 10.0
 ppo:
   learning_rate: 0.0003
+  learning_rate_final: 3.0e-05
   n_steps: 128
   batch_size: 2048
   n_epochs: 5
