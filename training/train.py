@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+from stable_baselines3.common.vec_env import unwrap_vec_wrapper
 
 from training.obs_features import FEATURES_JSON
 from training.policy_format import sb3_ppo_kwargs
@@ -93,15 +94,6 @@ def _write_safe_format(model: Any, folder: Path, normalizer_file: str | None) ->
     )
 
 
-def _features_of(venv: Any) -> Any:
-    """The :class:`~training.obs_features.ObservationFeatures` of a :class:`FeatureVecEnv` in ``venv``'s wrappers, or None."""
-    while venv is not None:
-        if isinstance(venv, FeatureVecEnv):
-            return venv.features
-        venv = getattr(venv, "venv", None)
-    return None
-
-
 def save_checkpoint(
     target: Path, model: Any, venv: Any, state: Mapping[str, Any], normalizer: Any = None
 ) -> Path:
@@ -138,9 +130,9 @@ def save_checkpoint(
             normalizer.to_json(tmp / NORMALIZER_JSON)
             normalizer_file = NORMALIZER_JSON
         _write_safe_format(model, tmp, normalizer_file)
-        features = _features_of(venv)
-        if features is not None:
-            features.write(tmp)
+        feature_env = None if venv is None else unwrap_vec_wrapper(venv, FeatureVecEnv)
+        if feature_env is not None:
+            feature_env.features.write(tmp)
         _write_json(tmp / STATE_FILE, dict(state))
         if target.exists():
             old = target.with_name(f".{target.name}.old")

@@ -31,11 +31,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from marine_cas_env.env.observation import OBSTACLE_FIELDS, TEAMMATE_FIELDS, ObservationLayout
+from marine_cas_env.env.observation import OBSTACLE_FIELDS, OWN_FIELDS, TEAMMATE_FIELDS, ObservationLayout
 
 FloatArray = NDArray[np.float64]
 
-_OWN_U, _OWN_V, _OWN_RADIUS, _MISSION_SPEED, _SPEED_FACTOR = 0, 1, 7, 16, 17
+def _positions(table: tuple[tuple[str, str, str, float, float], ...]) -> dict[str, int]:
+    """Field name -> position within its block, from the layout's own field tables."""
+    return {row[0]: k for k, row in enumerate(table)}
+
+
+_OWN, _OBST, _MATE = _positions(OWN_FIELDS), _positions(OBSTACLE_FIELDS), _positions(TEAMMATE_FIELDS)
 MIN_NOMINAL_SPEED = 0.1
 """Floor of the candidate speed ``s`` (m/s), so a craft at rest still sees what comes at it."""
 
@@ -57,13 +62,13 @@ class HeadingRisk:
     def __post_init__(self) -> None:
         if not (isinstance(self.n_headings, int) and not isinstance(self.n_headings, bool) and 1 <= self.n_headings <= 360):
             raise ValueError(f"heading_risk n_headings must be an integer in [1, 360], got {self.n_headings!r}")
-        for name, lo in (("horizon_s", 0.0), ("margin_m", -math.inf)):
+        for name, ok, allowed in (
+            ("horizon_s", lambda x: x > 0, "a finite number > 0 (s)"),
+            ("margin_m", lambda x: x >= 0, "a finite number >= 0 (m)"),
+        ):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= lo:
-                allowed = "a finite number > 0 (s)" if name == "horizon_s" else "a finite number (m)"
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or not ok(value):
                 raise ValueError(f"heading_risk {name} must be {allowed}, got {value!r}")
-        if self.margin_m < 0:
-            raise ValueError(f"heading_risk margin_m must be >= 0 (m), got {self.margin_m!r}")
 
     @classmethod
     def from_json(cls, raw: Any) -> HeadingRisk:
@@ -91,22 +96,23 @@ class HeadingRisk:
         if obs.ndim != 2 or obs.shape[1] != layout.size:
             raise ValueError(f"observations have shape {obs.shape}; expected (n, {layout.size})")
         n = obs.shape[0]
-        own_v = obs[:, [_OWN_U, _OWN_V]]
-        own_r = obs[:, _OWN_RADIUS]
-        speed = np.maximum(obs[:, _MISSION_SPEED] * obs[:, _SPEED_FACTOR], MIN_NOMINAL_SPEED)
+        own = obs[:, layout.own]
+        own_v = own[:, [_OWN["u"], _OWN["v"]]]
+        own_r = own[:, _OWN["radius"]]
+        speed = np.maximum(own[:, _OWN["mission_speed"]] * own[:, _OWN["speed_factor"]], MIN_NOMINAL_SPEED)
         slots_p, slots_v, slots_r, slots_ok = [], [], [], []
         if layout.k:
             o = obs[:, layout.obstacles].reshape(n, layout.k, len(OBSTACLE_FIELDS))
-            slots_p.append(o[..., 0:2])
-            slots_v.append(o[..., 2:4])
-            slots_r.append(o[..., 4])
-            slots_ok.append(o[..., 7] > 0.5)
+            slots_p.append(o[..., [_OBST["x_b"], _OBST["y_b"]]])
+            slots_v.append(o[..., [_OBST["vx_b"], _OBST["vy_b"]]])
+            slots_r.append(o[..., _OBST["radius"]])
+            slots_ok.append(o[..., _OBST["present"]] > 0.5)
         if layout.m:
             m = obs[:, layout.teammates].reshape(n, layout.m, len(TEAMMATE_FIELDS))
-            slots_p.append(m[..., 0:2])
-            slots_v.append(m[..., 2:4])
+            slots_p.append(m[..., [_MATE["x_b"], _MATE["y_b"]]])
+            slots_v.append(m[..., [_MATE["vx_b"], _MATE["vy_b"]]])
             slots_r.append(np.broadcast_to(own_r[:, None], (n, layout.m)))
-            slots_ok.append(m[..., 5] > 0.5)
+            slots_ok.append(m[..., _MATE["present"]] > 0.5)
         out = np.zeros((n, self.n_headings))
         if not slots_p:
             return out
@@ -126,7 +132,7 @@ class HeadingRisk:
         t = np.where(c <= 0.0, 0.0, t)
         t = np.where(ok[:, None, :], t, np.inf)
         urgency = np.clip(1.0 - t / self.horizon_s, 0.0, 1.0)
-        return urgency.max(axis=2) if urgency.shape[2] else out
+        return urgency.max(axis=2)
 
     def augment(self, obs: NDArray[Any], layout: ObservationLayout) -> NDArray[np.float32]:
         """``obs`` (n, D) with its (n, H) features appended, float32."""
