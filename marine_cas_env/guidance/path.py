@@ -800,6 +800,20 @@ class SampledPath(Path):
         idx, scalar = self._segment(s)
         return _scalar_or_array(self._h[idx], scalar)
 
+    def _window_segments(self, s_hint: float | None, window: float | None) -> tuple[float, float, int, int]:
+        """The search window ``[lo, hi]`` of :meth:`project` and its segments ``i0 .. i1 - 1``.
+
+        ``i0`` is the segment containing ``lo`` and ``i1 - 1`` the one containing ``hi`` (at
+        least one segment). Shared by :meth:`project` and the batched projections of
+        ``marine_cas_env/guidance/projection.py``, which must search the same segments.
+        """
+        lo, hi = self._window(s_hint, window)
+        n = self._n
+        s_list = self._s_list
+        i0 = min(max(bisect.bisect_right(s_list, lo) - 1, 0), n - 1)
+        i1 = min(max(bisect.bisect_left(s_list, hi), i0 + 1), n)
+        return lo, hi, i0, i1
+
     def project(
         self, p: ArrayLike, s_hint: float | None = None, window: float | None = None
     ) -> PathProjection:
@@ -811,11 +825,9 @@ class SampledPath(Path):
         See :meth:`Path.project` for the arguments.
         """
         px, py = _finite_xy(p)
-        lo, hi = self._window(s_hint, window)
+        lo, hi, i0, i1 = self._window_segments(s_hint, window)
         n = self._n
         s_list = self._s_list
-        i0 = min(max(bisect.bisect_right(s_list, lo) - 1, 0), n - 1)
-        i1 = min(max(bisect.bisect_left(s_list, hi), i0 + 1), n)
         dx = px - self._ax[i0:i1]
         dy = py - self._ay[i0:i1]
         sx = self._dx[i0:i1]

@@ -16,7 +16,6 @@ the call: the env projects its own craft this way and the vector env all its env
 
 from __future__ import annotations
 
-import bisect
 import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -71,11 +70,7 @@ def project_many(paths: Sequence[Path], points: FloatArray, hints: FloatArray, w
             curvature[i], speed_factor[i] = proj.curvature, proj.speed_factor
             continue
         px, py = _finite_xy(points[i])
-        lo, hi = path._window(float(hints[i]), window)
-        n = path._n
-        s_list = path._s_list
-        i0 = min(max(bisect.bisect_right(s_list, lo) - 1, 0), n - 1)
-        i1 = min(max(bisect.bisect_left(s_list, hi), i0 + 1), n)
+        lo, hi, i0, i1 = path._window_segments(float(hints[i]), window)
         sampled.append((i, path, px, py, lo, hi, i0, i1))
     if sampled:
         _project_sampled(sampled, s, heading, cross, curvature, speed_factor)
@@ -219,11 +214,8 @@ def project_points(
         raise ValueError("points must be finite")
     if len(pts) == 0:
         return np.empty(0), np.empty(0)
-    lo, hi = path._window(s_hint, window)
-    n = path._n
+    lo, hi, i0, i1 = path._window_segments(s_hint, window)
     s_list = path._s_list
-    i0 = min(max(bisect.bisect_right(s_list, lo) - 1, 0), n - 1)
-    i1 = min(max(bisect.bisect_left(s_list, hi), i0 + 1), n)
     seg = _segment_table(path)[:, i0:i1]
     dx = pts[:, 0:1] - seg[_AX]
     dy = pts[:, 1:2] - seg[_AY]
