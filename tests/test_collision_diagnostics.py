@@ -7,7 +7,9 @@ import pytest
 
 from baselines import make_policy
 from marine_cas_env import parallel_env
+from marine_cas_env.encounters import GIVE_WAY_CLASSES
 from marine_cas_env.metrics import CONTACT_KINDS, EpisodeMetrics
+from training.aggregate import VESSEL_CONTACT_ROLES
 from training.evaluate import aggregate, policy_diagnostics, run_suite_episode
 
 
@@ -79,6 +81,41 @@ def test_episode_record_carries_policy_diagnostics_or_none() -> None:
     agg = aggregate([rec, {**rec, "contacts": [], "collisions": 0}])
     assert agg["collisions_vessel"] == 1 and agg["collision_episodes_vessel"] == 1
     assert all(f"collisions_{k}" in agg for k in CONTACT_KINDS)
+    # The contact is matched to the craft's encounter record with the same vessel.
+    (enc,) = [e for e in rec["encounters"] if e["agent"] == rec["contacts"][0]["agent"] and e["obstacle"] == 0]
+    role = "give_way" if enc["class"] in GIVE_WAY_CLASSES else "stand_on"
+    assert agg[f"collisions_vessel_{role}"] == 1
+    assert sum(agg[f"collisions_vessel_{r}"] for r in VESSEL_CONTACT_ROLES) == 1
+
+
+def test_vessel_contacts_are_split_by_the_craft_colreg_role() -> None:
+    def contact(agent: str, ident: object, kind: str = "vessel") -> dict[str, object]:
+        return {"agent": agent, "kind": kind, "id": ident, "time_s": 5.0, "clearance_m": -0.1}
+
+    def encounter(agent: str, obstacle: int, cls: str) -> dict[str, object]:
+        return {"agent": agent, "obstacle": obstacle, "class": cls, "risk": True}
+
+    record = {
+        "collisions": 5,
+        "contacts": [
+            contact("a_0", 0),  # head-on: give way
+            contact("a_1", 0),  # overtaken by vessel 0: the vessel's duty
+            contact("a_0", 1),  # crossing stand-on
+            contact("a_1", 2),  # no record of (a_1, 2): unclassified
+            contact("a_0", 3, kind="static"),  # not a vessel: not counted by role
+        ],
+        "encounters": [
+            encounter("a_0", 0, "head_on"),
+            encounter("a_1", 0, "overtaken"),
+            encounter("a_0", 1, "crossing_stand_on"),
+            encounter("a_0", 2, "crossing_give_way"),  # another craft's pair: must not match a_1
+        ],
+    }
+    agg = aggregate([record])
+    assert agg["collisions_vessel"] == 4 and agg["collisions_static"] == 1
+    assert (agg["collisions_vessel_give_way"], agg["collisions_vessel_stand_on"]) == (1, 2)
+    assert agg["collisions_vessel_unclassified"] == 1
+    assert aggregate([])["collisions_vessel_give_way"] == 0
 
 
 def test_cas_diagnostics_report_state_and_predicted_conflicts() -> None:

@@ -66,7 +66,8 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     least one collision) and ``collision_rate_ci95`` (Wilson); ``collisions_total``;
     ``collisions_<kind>`` and ``collision_episodes_<kind>`` for each kind of
     :data:`~marine_cas_env.metrics.CONTACT_KINDS` (contacts, and episodes with one, by what was
-    hit: ``vessel``, ``static``, ``teammate``);
+    hit: ``vessel``, ``static``, ``teammate``); ``collisions_vessel_<role>`` for each role of
+    :data:`VESSEL_CONTACT_ROLES` (the vessel contacts by the craft's COLREG role);
     ``completion_rate`` and ``completion_rate_ci95``; ``mean_completion_time_s`` /
     ``median_completion_time_s`` (over completed episodes); ``mean_time_s``;
     ``mean_min_separation_m``, ``min_separation_p5_m``, ``min_separation_median_m``,
@@ -125,7 +126,8 @@ def aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
 
 
 def _collision_kinds(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """Collisions by what was hit (see :func:`aggregate`): contacts and episodes per kind."""
+    """Collisions by what was hit (see :func:`aggregate`): contacts and episodes per kind, and
+    the vessel contacts by the COLREG role of the craft in that encounter."""
     from marine_cas_env.metrics import CONTACT_KINDS
 
     out: dict[str, Any] = {}
@@ -133,7 +135,37 @@ def _collision_kinds(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         hits = [sum(1 for c in (r.get("contacts") or []) if c.get("kind") == kind) for r in records]
         out[f"collisions_{kind}"] = sum(hits)
         out[f"collision_episodes_{kind}"] = sum(1 for h in hits if h > 0)
+    roles = [_vessel_contact_role(r, c) for r in records for c in (r.get("contacts") or []) if c.get("kind") == "vessel"]
+    for role in VESSEL_CONTACT_ROLES:
+        out[f"collisions_vessel_{role}"] = roles.count(role)
     return out
+
+
+VESSEL_CONTACT_ROLES: tuple[str, ...] = ("give_way", "stand_on", "unclassified")
+"""Roles of a craft in a vessel contact (``collisions_vessel_<role>`` of :func:`aggregate`):
+``give_way`` (its encounter with that vessel was head-on, crossing give-way or overtaking: the
+craft had to keep clear by COLREG), ``stand_on`` (crossing stand-on or overtaken: the vessel
+had to, but the scenarios' vessels are non-cooperative, sailing prescribed legs, and the team
+gives way to every non-team vessel: docs/design.md §4.6) and ``unclassified`` (no encounter
+record of that craft and vessel)."""
+
+
+def _vessel_contact_role(record: Mapping[str, Any], contact: Mapping[str, Any]) -> str:
+    """The role of the craft in one vessel contact: the class of the episode's encounter record
+    with the same craft and obstacle (``contact["id"]`` is the obstacle index, as ``obstacle``
+    of an encounter)."""
+    from marine_cas_env.encounters import GIVE_WAY_CLASSES
+
+    for enc in record.get("encounters") or []:
+        if (
+            isinstance(enc, Mapping)
+            and enc.get("agent") == contact.get("agent")
+            and contact.get("id") is not None
+            and enc.get("obstacle") == contact.get("id")
+            and enc.get("class")
+        ):
+            return "give_way" if enc["class"] in GIVE_WAY_CLASSES else "stand_on"
+    return "unclassified"
 
 
 def _encounter_aggregate(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:

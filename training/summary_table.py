@@ -56,6 +56,8 @@ def _f2(x: float) -> str:
 ROWS: tuple[MetricRow, ...] = (
     MetricRow("collision rate (95 % CI)", "collision_rate", _pct, "low", "collision_rate_ci95"),
     MetricRow("collisions with vessels", "collisions_vessel", _int, "low"),
+    MetricRow("&nbsp;&nbsp;of which the craft was to give way", "collisions_vessel_give_way", _int, "low"),
+    MetricRow("&nbsp;&nbsp;of which the vessel was to give way", "collisions_vessel_stand_on", _int, "low"),
     MetricRow("collisions with static polygons", "collisions_static", _int, "low"),
     MetricRow("collisions with teammates", "collisions_teammate", _int, "low"),
     MetricRow("mission completion (95 % CI)", "completion_rate", _pct, "high", "completion_rate_ci95"),
