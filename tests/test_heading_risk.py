@@ -68,7 +68,7 @@ def test_contact_empty_and_teammate() -> None:
 
 def test_matches_brute_force_first_contact() -> None:
     rng = np.random.default_rng(11)
-    risk = HeadingRisk(n_headings=8, horizon_s=60.0, margin_m=2.0)
+    risk = HeadingRisk(n_headings=8, horizon_s=60.0, margin_m=2.0, speed_factors=(0.5, 1.0, 1.75))
     t_grid = np.linspace(0.0, 60.0, 60001)
     for _ in range(40):
         p = rng.uniform(-150, 150, 2)
@@ -80,12 +80,38 @@ def test_matches_brute_force_first_contact() -> None:
         v_abs = x32[LAYOUT.obstacles][2:4] + np.array([x32[0], x32[1]])
         reach = 2.0 + float(x32[LAYOUT.obstacles][4]) + 2.0
         f = risk.features(x, LAYOUT)[0]
-        for k, a in enumerate(risk.angles):
-            w = 1.2 * np.array([math.cos(a), math.sin(a)])
-            d = p32[None, :] + (v_abs - w)[None, :] * t_grid[:, None]
-            hit = np.flatnonzero(np.hypot(d[:, 0], d[:, 1]) <= reach)
-            expected = 0.0 if hit.size == 0 else 1.0 - t_grid[hit[0]] / 60.0
-            assert f[k] == pytest.approx(expected, abs=2e-4), (p, v_rel, k)
+        assert f.shape == (24,)
+        for lf, factor in enumerate(risk.speed_factors):
+            for k, a in enumerate(risk.angles):
+                w = factor * 1.2 * np.array([math.cos(a), math.sin(a)])
+                d = p32[None, :] + (v_abs - w)[None, :] * t_grid[:, None]
+                hit = np.flatnonzero(np.hypot(d[:, 0], d[:, 1]) <= reach)
+                expected = 0.0 if hit.size == 0 else 1.0 - t_grid[hit[0]] / 60.0
+                # factor-major order: the H headings of each speed factor in turn
+                assert f[lf * 8 + k] == pytest.approx(expected, abs=2e-4), (p, v_rel, factor, k)
+
+
+def test_nominal_speed_factor_is_the_default_bit_for_bit() -> None:
+    rng = np.random.default_rng(5)
+    x = np.concatenate(
+        [
+            _obs(obstacles=tuple(tuple(rng.uniform(-80, 80, 4)) + (3.0,) for _ in range(3)), mates=((30.0, 5.0, -1.0, 0.2),))
+            for _ in range(6)
+        ]
+    )
+    plain = HeadingRisk().features(x, LAYOUT)
+    assert np.array_equal(HeadingRisk(speed_factors=(1.0,)).features(x, LAYOUT), plain)
+    both = HeadingRisk(speed_factors=(0.5, 1.0)).features(x, LAYOUT)
+    assert both.shape == (6, 32) and np.array_equal(both[:, 16:], plain)
+    # Slower candidate speeds meet a vessel dead ahead later (or not at all): lower urgency.
+    ahead = _obs(obstacles=((60.0, 0.0, -1.5, 0.0, 3.0),))
+    slow, nominal = HeadingRisk(speed_factors=(0.5, 1.0)).features(ahead, LAYOUT)[0, [0, 16]]
+    assert 0.0 < slow < nominal
+    # features.json of a nominal-speed policy does not change; other factors round-trip.
+    assert "speed_factors" not in HeadingRisk().to_json()
+    risk = HeadingRisk(speed_factors=(0.5, 1.0, 1.5))
+    assert HeadingRisk.from_json(json.loads(json.dumps(risk.to_json()))) == risk
+    assert ObservationFeatures(risk).size == 48
 
 
 @pytest.mark.parametrize(
@@ -97,6 +123,14 @@ def test_matches_brute_force_first_contact() -> None:
         ({"horizon_s": float("nan")}, "horizon_s"),
         ({"margin_m": -1.0}, "margin_m"),
         ({"margin": 1.0}, "unknown heading_risk keys"),
+        ({"speed_factors": []}, "speed_factors"),
+        ({"speed_factors": [0.0]}, "speed_factors"),
+        ({"speed_factors": [1.0, 1.0]}, "speed_factors"),
+        ({"speed_factors": [3.5]}, "speed_factors"),
+        ({"speed_factors": [True]}, "speed_factors"),
+        ({"speed_factors": 1.0}, "speed_factors"),
+        ({"speed_factors": [float("inf")]}, "speed_factors"),
+        ({"speed_factors": [0.2 * (i + 1) for i in range(9)]}, "speed_factors"),
     ],
 )
 def test_bad_parameters_are_refused(raw: dict, match: str) -> None:

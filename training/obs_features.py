@@ -61,7 +61,7 @@ class ObservationFeatures:
     @property
     def size(self) -> int:
         """Number of values appended."""
-        return 0 if self.heading_risk is None else self.heading_risk.n_headings
+        return 0 if self.heading_risk is None else self.heading_risk.size
 
     def __bool__(self) -> bool:
         return self.size > 0
