@@ -13,9 +13,9 @@ so its candidate velocity is ``w_kl = f_l s (cos a_k, sin a_k)``. A slot ``j`` (
 tracked obstacle or a teammate) at body-frame position ``p_j`` with velocity ``v_j`` (its
 observed velocity relative to the craft plus the craft's own ``(u, v)``) and contact radius
 ``R_j`` (own radius + its radius + ``margin_m``; a teammate's radius is taken equal to the
-craft's own) is first met at the smallest ``t >= 0`` with ``|p_j + (v_j - w_k) t| = R_j``:
+craft's own) is first met at the smallest ``t >= 0`` with ``|p_j + (v_j - w_kl) t| = R_j``:
 
-    q = v_j - w_k,  c = |p_j|^2 - R_j^2,  b = p_j . q,  D = b^2 - |q|^2 c
+    q = v_j - w_kl,  c = |p_j|^2 - R_j^2,  b = p_j . q,  D = b^2 - |q|^2 c
     t = 0 if c <= 0;  t = c / (-b + sqrt(D)) if b < 0 and D >= 0;  no contact otherwise.
 
 The feature is the urgency ``max_j clip(1 - t_jkl / horizon_s, 0, 1)``: 0 when no slot is met
