@@ -1,5 +1,7 @@
-# ppo_risk_vs: ppo_risk_xt_s015.yaml with heading risk at three candidate speeds (half, nominal
-# and 1.5 times the nominal speed: 48 features) and 6 M agent-steps.
+# ppo_risk_vs: ppo_risk_xt.yaml with heading risk at three candidate speeds (half, nominal and
+# 1.5 times the nominal speed: 48 features), the schedule weight 0.15 (was 0.5: with 5 w < 1 a
+# craft far ahead of the schedule still earns more by keeping to it than by arriving early,
+# docs/rewards.md) and 6 M agent-steps.
 # (Session 9 candidate; see the shipped checkpoint README for which run is shipped.)
 name: ppo_risk_vs
 algorithm: PPO
