@@ -171,6 +171,9 @@ def write_results_md(
         "Compare any runs with `marine-cas compare DIR...`.",
         "",
         "Collision rate: fraction of episodes with at least one collision (95 % Wilson interval). "
+        "Collisions with vessels are split by the craft's COLREG role in that encounter: it was to give way "
+        "(head-on, crossing give-way, overtaking) or the vessel was (crossing stand-on, overtaken; the "
+        "scenarios' vessels never give way, so the team keeps clear of them too). "
         "Mission completion: every remaining craft reached the end of its path. Min separation: smallest "
         "surface-to-surface clearance to any obstacle, polygon or teammate over the episode (<= 0 is contact). "
         "Schedule fairness: the mission is cooperative path following at the mission speed, and the random "
