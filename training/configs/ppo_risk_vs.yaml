@@ -2,7 +2,9 @@
 # 1.5 times the nominal speed: 48 features), the schedule weight 0.15 (was 0.5: with 5 w < 1 a
 # craft far ahead of the schedule still earns more by keeping to it than by arriving early,
 # docs/rewards.md) and 6 M agent-steps.
-# (Session 9 candidate; see the shipped checkpoint README for which run is shipped.)
+# NOT SHIPPED (docs/training.md §4): its last four checkpoints collided in 24.0 / 15.6 / 21.9 /
+# 16.7 % of the 96-episode development set, against 6.2 % for the shipped ppo_risk. 83.7 min
+# beside other runs and evaluations on the shared 2-core machine.
 name: ppo_risk_vs
 algorithm: PPO
 seed: 23

@@ -1,5 +1,7 @@
-# ppo_risk_xt: ppo_risk_lr.yaml with the cross-track weight 0.5 (was 0.2) and 7 M agent-steps.
-# (Session 9 candidate; see the shipped checkpoint README for which run is shipped.)
+# ppo_risk_xt: ppo_risk_lr.yaml with the cross-track weight 0.5 (was 0.2), seed 23 and 7 M
+# agent-steps (82.5 min beside other runs and evaluations on the shared 2-core machine).
+# NOT SHIPPED (docs/training.md §4): its last four checkpoints collided in 25.0 / 27.1 / 13.5 /
+# 15.6 % of the 96-episode development set, against 6.2 % for the shipped ppo_risk.
 name: ppo_risk_xt
 algorithm: PPO
 seed: 23
