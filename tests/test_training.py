@@ -436,3 +436,23 @@ def test_rllib_example_smoke_or_clear_import_error(tmp_path: Path) -> None:
     assert history[0]["num_env_steps_sampled_lifetime"] >= 200
     assert history[0]["modules"] == ["shared"]  # parameter sharing: every craft trains one module
     assert any((tmp_path / "rllib").iterdir())
+
+
+def test_seed_override_is_recorded_and_kept_on_resume(tmp_path: Path) -> None:
+    """``train(..., seed=N)`` (``--seed N``) replaces the config's seed; a resume must use the same."""
+    raw = yaml.safe_load(SMOKE.read_text())
+    raw["budget_agent_steps"] = 600
+    raw["evaluation"] = {}
+    config = tmp_path / "short.yaml"
+    config.write_text(yaml.safe_dump(raw))
+    out = tmp_path / "run"
+    train(config, out, progress=False, seed=41)
+    assert yaml.safe_load((out / "config.yaml").read_text())["seed"] == 41
+    raw["budget_agent_steps"] = 1200
+    config.write_text(yaml.safe_dump(raw))
+    with pytest.raises(ValueError, match=r"started with seed 41, not 3; resume with --seed 41"):
+        train(config, out, resume=True, progress=False)
+    resumed = train(config, out, resume=True, progress=False, seed=41)
+    assert resumed["segment"] == 1 and resumed["agent_steps"] >= 1200
+    with pytest.raises(ValueError, match="evaluation block"):
+        train(config, tmp_path / "other", progress=False, seed=15000)

@@ -485,10 +485,26 @@ def write_safe_checkpoint(
         The path of ``policy.json``. Both files are written through temporary files and
         ``os.replace``, weights first, so a reader never sees a JSON naming missing weights.
     """
+    spec, tensors = actor_spec_from_sb3(policy)
+    return write_actor_tensors(spec, tensors, directory, normalizer_file, extra)
+
+
+def write_actor_tensors(
+    spec: ActorSpec,
+    tensors: Mapping[str, Any],
+    directory: str | os.PathLike[str],
+    normalizer_file: str | None,
+    extra: Mapping[str, Any] | None = None,
+) -> Path:
+    """Write ``policy.json`` and ``policy_weights.pt`` for an actor given as spec and tensors.
+
+    The tensors are checked as a reader checks them (:func:`build_actor`) before anything is
+    written; the rest is :func:`write_safe_checkpoint`'s.
+    """
     import torch
 
-    spec, tensors = actor_spec_from_sb3(policy)
     build_actor(spec, tensors)  # the same checks a reader makes
+    tensors = dict(tensors)
     folder = Path(directory)
     weights = folder / WEIGHTS_FILE
     tmp = folder / f".{WEIGHTS_FILE}.tmp"

@@ -45,6 +45,7 @@ from training.vec_env import (
     unwrap_multi_agent,
 )
 from training.warm_start import WarmStart, apply_warm_start
+from training.weight_average import ActorWeightAverage, WeightAverageConfig
 
 __all__ = ["PPO_DEFAULTS", "TrainConfig", "train", "save_checkpoint", "checkpoint_dirs", "latest_checkpoint", "export_run"]
 
@@ -95,7 +96,12 @@ def _write_safe_format(model: Any, folder: Path, normalizer_file: str | None) ->
 
 
 def save_checkpoint(
-    target: Path, model: Any, venv: Any, state: Mapping[str, Any], normalizer: Any = None
+    target: Path,
+    model: Any,
+    venv: Any,
+    state: Mapping[str, Any],
+    normalizer: Any = None,
+    weight_average: ActorWeightAverage | None = None,
 ) -> Path:
     """Write ``model.zip``, ``vecnormalize.pkl``, the safe format and ``state.json`` into ``target`` atomically.
 
@@ -106,6 +112,8 @@ def save_checkpoint(
     The safe format (``policy.json``, ``policy_weights.pt``, ``normalizer.json``;
     ``docs/checkpoints.md``) is what ``ppo:DIR`` loads without unpickling; ``model.zip`` and
     ``vecnormalize.pkl`` are for resuming the run (our own files) and for plain SB3 users.
+    With ``weight_average``, the averaged actor goes to ``target/ema/`` as a safe checkpoint of
+    its own (``training/weight_average.py``).
 
     Everything goes to a temporary sibling directory first, which is then renamed to
     ``target`` (replacing an older one), so ``target`` is either absent, the previous version
@@ -133,6 +141,8 @@ def save_checkpoint(
         feature_env = None if venv is None else unwrap_vec_wrapper(venv, FeatureVecEnv)
         if feature_env is not None:
             feature_env.features.write(tmp)
+        if weight_average is not None:
+            weight_average.write(model.policy, tmp, normalizer_file)
         _write_json(tmp / STATE_FILE, dict(state))
         if target.exists():
             old = target.with_name(f".{target.name}.old")
@@ -213,10 +223,13 @@ def make_training_callback(
     start_wall: float,
     start_agent_steps: int,
     progress: bool = True,
+    weight_average: ActorWeightAverage | None = None,
 ) -> Any:
     """The callback that drives budget, curriculum, checkpoints and held-out evaluation.
 
     With ``progress``, a progress bar over agent-steps and one line per held-out evaluation.
+    With ``weight_average``, the average is updated at each rollout start (that is, after each
+    PPO update) before any checkpoint of that step is written.
     """
     BaseCallback = _callback_base()
     from tqdm import tqdm
@@ -238,6 +251,9 @@ def make_training_callback(
 
         def _on_rollout_start(self) -> None:
             venv = unwrap_multi_agent(self.training_env)
+            if weight_average is not None:
+                keep = weight_average.update(self.model.policy, venv.agent_steps)
+                self.logger.record("train/weight_average_keep", keep)
             warming_up = venv.agent_steps < cfg.critic_warmup_agent_steps
             freeze_actor(self.model, warming_up)
             normalizer = self.model.get_vec_normalize_env()
@@ -294,7 +310,9 @@ def make_training_callback(
             }
 
         def save(self, target: Path) -> None:
-            save_checkpoint(target, self.model, self.model.get_vec_normalize_env(), self.state())
+            save_checkpoint(
+                target, self.model, self.model.get_vec_normalize_env(), self.state(), weight_average=weight_average
+            )
 
         def evaluate(self) -> None:
             from training.ppo_policy import ObservationNormalizer
@@ -401,6 +419,7 @@ def train(
     out_dir: str | os.PathLike[str],
     resume: bool = False,
     progress: bool = True,
+    seed: int | None = None,
 ) -> dict[str, Any]:
     """Train (or resume) a PPO run; returns the ``train_summary.json`` content.
 
@@ -409,21 +428,30 @@ def train(
         out_dir: run directory (created).
         resume: continue from the newest checkpoint in ``out_dir`` (a fresh start if none).
         progress: show a progress bar over agent-steps and a line per held-out evaluation.
+        seed: replaces the config's ``seed`` (several runs of one config); ``out_dir/config.yaml``
+            records the seed used.
 
     Raises:
-        ValueError: a bad config, seeds that meet the evaluation block, or an ``out_dir``
-            that already holds checkpoints while ``resume`` is False.
+        ValueError: a bad config, seeds that meet the evaluation block, an ``out_dir``
+            that already holds checkpoints while ``resume`` is False, or a resume whose seed
+            differs from the run's.
     """
     import torch
     from stable_baselines3 import PPO
 
     cfg = TrainConfig.from_yaml(config_path)
+    if seed is not None:
+        cfg = TrainConfig.from_dict({**cfg.raw, "seed": seed})
     out = Path(out_dir)
     latest = latest_checkpoint(out)
     if latest is not None and not resume:
         raise ValueError(
             f"{out} already holds checkpoints (newest {latest.name}); pass --resume or another --out"
         )
+    if latest is not None and (out / "config.yaml").is_file():
+        started = (yaml.safe_load((out / "config.yaml").read_text()) or {}).get("seed", 0)
+        if started != cfg.seed:
+            raise ValueError(f"{out} was started with seed {started}, not {cfg.seed}; resume with --seed {started}")
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "config.yaml", "w") as fh:
         yaml.safe_dump(cfg.raw, fh, sort_keys=False)
@@ -479,9 +507,16 @@ def train(
                 out / "tb" / f"{cfg.name}_{segment}", lambda: unwrap_multi_agent(venv).agent_steps
             )
         )
+        average = _weight_average(cfg.weight_average, model, latest, start_agent_steps)
         t0 = time.time()
         callback = make_training_callback(
-            cfg, out, segment, t0 - float(state.get("wall_time_s", 0.0)), start_agent_steps, progress=progress
+            cfg,
+            out,
+            segment,
+            t0 - float(state.get("wall_time_s", 0.0)),
+            start_agent_steps,
+            progress=progress,
+            weight_average=average,
         )
         model.learn(
             total_timesteps=10**12,
@@ -494,11 +529,15 @@ def train(
         agent_steps = unwrap_multi_agent(venv).agent_steps
         final_state = {**callback.state(), "agent_steps": agent_steps}
         save_checkpoint(
-            out / "checkpoints" / f"{CHECKPOINT_PREFIX}{agent_steps:010d}", model, venv, final_state
+            out / "checkpoints" / f"{CHECKPOINT_PREFIX}{agent_steps:010d}",
+            model,
+            venv,
+            final_state,
+            weight_average=average,
         )
         for old in checkpoint_dirs(out)[: -cfg.checkpoint_keep]:
             shutil.rmtree(old, ignore_errors=True)
-        save_checkpoint(out / "final", model, venv, final_state)
+        save_checkpoint(out / "final", model, venv, final_state, weight_average=average)
     finally:
         venv.close()
     if cfg.eval_every and cfg.eval_seeds:
@@ -530,6 +569,17 @@ def train(
     except (ValueError, OSError) as exc:  # a run too short to plot still trains
         summary["plot_error"] = str(exc)
     return summary
+
+
+def _weight_average(
+    config: WeightAverageConfig | None, model: Any, latest: Path | None, start_agent_steps: int
+) -> ActorWeightAverage | None:
+    """The run's actor average: resumed from ``latest/ema/`` if there is one, else started now."""
+    if config is None:
+        return None
+    if latest is None:
+        return ActorWeightAverage(config, model.policy, start_agent_steps)
+    return ActorWeightAverage.resume(config, model.policy, latest, start_agent_steps)
 
 
 def _finish_without_ppo(cfg: TrainConfig, out: Path, started: Path) -> dict[str, Any]:

@@ -1,4 +1,4 @@
-"""``marine-cas train --config training/configs/NAME.yaml [--out DIR] [--resume]``.
+"""``marine-cas train --config training/configs/NAME.yaml [--out DIR] [--resume] [--seed N]``.
 
 Wired into ``marine-cas`` by :func:`add_train_arguments` (it adds the ``train`` sub-command
 to the CLI's sub-parsers); :func:`cmd_train` runs it. Without ``--out`` the run goes to
@@ -31,6 +31,13 @@ def add_train_arguments(subparsers: Any) -> argparse.ArgumentParser:
         "--resume", action="store_true", help="continue from the newest checkpoint in the run directory"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar or evaluation lines")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="replace the config's seed (torch and the scenario streams), for several runs of one config; "
+        "the run's config.yaml records it",
+    )
     parser.set_defaults(func=cmd_train)
     return parser
 
@@ -71,7 +78,7 @@ def cmd_train(args: argparse.Namespace) -> int:
             "pip install 'marine-cas-env[train]' (see README, 'About torch')"
         ) from exc
     out = Path(args.out) if args.out else Path("runs") / config.stem
-    summary = train(config, out, resume=bool(args.resume), progress=not args.quiet)
+    summary = train(config, out, resume=bool(args.resume), progress=not args.quiet, seed=args.seed)
     print(json.dumps(summary, indent=2, sort_keys=True))
     print(f"wrote {out / 'final'} (evaluate with --policy ppo:{out / 'final'})")
     return 0

@@ -28,6 +28,8 @@ said otherwise; defaults in :class:`TrainConfig`)::
     critic_warmup_agent_steps: 150000   # PPO trains the critic alone first (needs a starting actor)
     observation_features:               # appended to the observation (docs/observation_features.md;
       heading_risk: {n_headings: 16}    # recorded in the checkpoint's features.json; not with imitation)
+    weight_average:                     # an exponential moving average of the actor's weights,
+      half_life_agent_steps: 250000     # written as ema/ in every checkpoint (training/weight_average.py)
 
 Training seeds (``scenarios.seed_range``) and the held-out evaluation seeds
 (``evaluation.seeds``, used by the periodic evaluation callback) are checked with
@@ -51,6 +53,7 @@ from training.imitation import ImitationConfig
 from training.obs_features import ObservationFeatures
 from training.vec_env import CurriculumStage, ScenarioSampler
 from training.warm_start import WarmStart
+from training.weight_average import WeightAverageConfig
 
 PPO_DEFAULTS: dict[str, Any] = {
     "learning_rate": 3.0e-4,
@@ -115,6 +118,7 @@ class TrainConfig:
     imitation: ImitationConfig | None = None
     critic_warmup_agent_steps: int = 0
     features: ObservationFeatures = field(default_factory=ObservationFeatures)
+    weight_average: WeightAverageConfig | None = None
     raw: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
@@ -143,6 +147,7 @@ class TrainConfig:
             "imitation",
             "critic_warmup_agent_steps",
             "observation_features",
+            "weight_average",
         }
         unknown = sorted(set(raw) - known)
         if unknown:
@@ -196,6 +201,9 @@ class TrainConfig:
             imitation=None if raw.get("imitation") is None else ImitationConfig.from_raw(raw["imitation"]),
             critic_warmup_agent_steps=int(raw.get("critic_warmup_agent_steps", 0)),
             features=ObservationFeatures.from_raw(raw.get("observation_features")),
+            weight_average=(
+                None if raw.get("weight_average") is None else WeightAverageConfig.from_raw(raw["weight_average"])
+            ),
             raw=dict(raw),
         )
         cfg.check()

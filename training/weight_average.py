@@ -1,0 +1,186 @@
+"""An exponential moving average of the actor's weights over a PPO run (``weight_average:``).
+
+Late in a PPO run the actor still moves a lot from one update to the next: on the same 96
+development episodes, four checkpoints of one run 250,000 agent-steps apart collided in 13.5 to
+27.1 % of them (``docs/training.md`` §4.2). Choosing one checkpoint then picks the luckiest. An
+average of the weights over the last updates (Polyak averaging) is a policy that does not
+depend on where in that wandering the run stopped. It does not change training at all: PPO
+keeps updating its own weights, and the average is only read and written.
+
+After every PPO update, at the start of the next rollout, with ``s`` the run's agent-steps::
+
+    d      = 0.5 ** ((s - s_prev) / h)          h: half_life_agent_steps
+    w_bar <- d * w_bar + (1 - d) * w             every actor tensor (policy_net, action_net, log_std)
+
+so a weight learnt ``h`` agent-steps ago counts half as much as one learnt now, whatever the
+number of envs or the rollout length. ``w_bar`` starts at the weights the PPO stage starts
+from. The tensors stay float32, as the safe format stores them, so a resumed run carries on
+with exactly the average it saved (``ema/`` in every checkpoint, read back with
+``torch.load(weights_only=True)``).
+
+Every checkpoint folder of a run with ``weight_average:`` gets an ``ema/`` subfolder that is a
+complete safe checkpoint (``policy.json``, ``policy_weights.pt``, the same ``normalizer.json`` and
+``features.json``) plus ``weight_average.json``; ``ppo:RUN/checkpoints/step_N/ema`` evaluates it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+EMA_DIR = "ema"
+"""The subfolder of a checkpoint that holds the averaged actor."""
+
+EMA_JSON = "weight_average.json"
+"""The averaged actor's record: half-life, agent-steps of its last update, number of updates."""
+
+
+@dataclass(frozen=True)
+class WeightAverageConfig:
+    """The ``weight_average:`` section of a training config.
+
+    Attributes:
+        half_life_agent_steps: agent-steps after which an update's weights count half (> 0).
+    """
+
+    half_life_agent_steps: int
+
+    @classmethod
+    def from_raw(cls, raw: Any) -> WeightAverageConfig:
+        """Parse ``{half_life_agent_steps: N}``.
+
+        Raises:
+            ValueError: not a mapping, an unknown or missing key, or a half-life that is not an
+                integer >= 1.
+        """
+        if not isinstance(raw, Mapping):
+            raise ValueError(f"weight_average must be a mapping like {{half_life_agent_steps: 250000}}, got {raw!r}")
+        bad = sorted(set(raw) - {"half_life_agent_steps"})
+        if bad or "half_life_agent_steps" not in raw:
+            raise ValueError(
+                f"weight_average needs exactly 'half_life_agent_steps'; unknown key(s) {bad}"
+            )
+        h = raw["half_life_agent_steps"]
+        if isinstance(h, bool) or not isinstance(h, int) or h < 1:
+            raise ValueError(f"weight_average.half_life_agent_steps must be an integer >= 1, got {h!r}")
+        return cls(half_life_agent_steps=h)
+
+    def to_json(self) -> dict[str, Any]:
+        """The section as written in the config."""
+        return {"half_life_agent_steps": self.half_life_agent_steps}
+
+
+def _live_actor_tensors(policy: Any) -> dict[str, Any]:
+    """The actor's parameters of an SB3 ``ActorCriticPolicy``, under the safe format's names.
+
+    The tensors share storage with the policy's parameters (``state_dict`` without copies).
+    """
+    tensors = {f"policy_net.{k}": v for k, v in policy.mlp_extractor.policy_net.state_dict().items()}
+    tensors.update({f"action_net.{k}": v for k, v in policy.action_net.state_dict().items()})
+    tensors["log_std"] = policy.log_std.detach()
+    return tensors
+
+
+class ActorWeightAverage:
+    """The running average ``w_bar`` of one policy's actor (see the module docstring)."""
+
+    def __init__(self, config: WeightAverageConfig, policy: Any, agent_steps: int) -> None:
+        """Start the average at ``policy``'s current actor weights, at ``agent_steps``."""
+        self.config = config
+        self.tensors = {k: v.detach().clone() for k, v in _live_actor_tensors(policy).items()}
+        self.last_agent_steps = int(agent_steps)
+        self.updates = 0
+
+    def update(self, policy: Any, agent_steps: int) -> float:
+        """Fold the policy's current actor into the average; returns the weight ``d`` kept.
+
+        Nothing happens (and 1.0 is returned) when no agent-step passed since the last update.
+        """
+        import torch
+
+        gap = int(agent_steps) - self.last_agent_steps
+        if gap <= 0:
+            return 1.0
+        keep = 0.5 ** (gap / self.config.half_life_agent_steps)
+        with torch.no_grad():
+            for name, live in _live_actor_tensors(policy).items():
+                self.tensors[name].mul_(keep).add_(live.detach(), alpha=1.0 - keep)
+        self.last_agent_steps = int(agent_steps)
+        self.updates += 1
+        return keep
+
+    def record(self) -> dict[str, Any]:
+        """What ``weight_average.json`` holds."""
+        return {
+            **self.config.to_json(),
+            "last_update_agent_steps": self.last_agent_steps,
+            "updates": self.updates,
+        }
+
+    def write(self, policy: Any, checkpoint: Path, normalizer_file: str | None) -> Path:
+        """Write the averaged actor as ``checkpoint/ema/``, a complete safe checkpoint.
+
+        ``policy`` gives the architecture; ``normalizer_file`` and ``features.json`` are copied
+        from ``checkpoint``, which must already hold them (the caller writes the checkpoint's own
+        files first, into a folder that is renamed into place afterwards).
+        """
+        from training.obs_features import FEATURES_JSON
+        from training.policy_format import actor_spec_from_sb3, write_actor_tensors
+
+        spec, _ = actor_spec_from_sb3(policy)
+        folder = checkpoint / EMA_DIR
+        folder.mkdir(exist_ok=True)
+        for name in (normalizer_file, FEATURES_JSON):
+            if name is not None and (checkpoint / name).is_file():
+                shutil.copyfile(checkpoint / name, folder / name)
+        write_actor_tensors(
+            spec,
+            {k: v.detach().cpu().clone().contiguous() for k, v in self.tensors.items()},
+            folder,
+            normalizer_file,
+            extra={"source": "exponential moving average of the actor's weights", **self.record()},
+        )
+        tmp = folder / f".{EMA_JSON}.tmp"
+        tmp.write_text(json.dumps(self.record(), indent=2, sort_keys=True) + "\n")
+        os.replace(tmp, folder / EMA_JSON)
+        return folder
+
+    @classmethod
+    def resume(cls, config: WeightAverageConfig, policy: Any, checkpoint: Path, agent_steps: int) -> ActorWeightAverage:
+        """The average saved in ``checkpoint/ema/`` (loaded without unpickling), or a fresh one.
+
+        A checkpoint without ``ema/`` (a run that had no ``weight_average:`` until now) starts
+        the average at the policy's current weights. A saved half-life that differs from
+        ``config`` is refused: the average would silently mix two definitions.
+
+        Raises:
+            ValueError: a different half-life, or tensors that do not fit the policy's actor.
+        """
+        from training.policy_format import load_safe_actor
+
+        average = cls(config, policy, agent_steps)
+        folder = checkpoint / EMA_DIR
+        if not (folder / EMA_JSON).is_file():
+            return average
+        saved = json.loads((folder / EMA_JSON).read_text())
+        if saved.get("half_life_agent_steps") != config.half_life_agent_steps:
+            raise ValueError(
+                f"{folder / EMA_JSON}: half-life {saved.get('half_life_agent_steps')!r} agent-steps, but the "
+                f"config says {config.half_life_agent_steps}; resume with the run's own config"
+            )
+        actor, _, _ = load_safe_actor(folder)
+        tensors = {k: v.detach().clone() for k, v in actor.state_dict().items()}
+        if set(tensors) != set(average.tensors) or any(
+            tensors[k].shape != average.tensors[k].shape for k in tensors
+        ):
+            raise ValueError(f"{folder}: the averaged actor does not fit the run's policy")
+        average.tensors = tensors
+        average.last_agent_steps = int(saved["last_update_agent_steps"])
+        average.updates = int(saved["updates"])
+        return average
+
