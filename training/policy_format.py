@@ -209,9 +209,15 @@ def sb3_ppo_kwargs(ppo: Mapping[str, Any]) -> dict[str, Any]:
 
     ``policy_kwargs.activation_fn`` may be given in YAML as an activation name of
     :data:`ACTIVATIONS` (``relu``, ``tanh``, ...); it becomes the torch class SB3 expects.
+    ``padding_in_loss: false`` becomes ``rollout_buffer_class=ActiveRolloutBuffer``
+    (``training/active_buffer.py``); absent or true, SB3's own buffer.
     """
     out = dict(ppo)
     out.pop("learning_rate_final", None)  # ours: the annealing of training/train.py, not an SB3 keyword
+    if not out.pop("padding_in_loss", True):  # ours: train on live craft's decisions only
+        from training.active_buffer import ActiveRolloutBuffer
+
+        out["rollout_buffer_class"] = ActiveRolloutBuffer
     kwargs = dict(out.get("policy_kwargs") or {})
     if isinstance(kwargs.get("activation_fn"), str):
         kwargs["activation_fn"] = activation_class(kwargs["activation_fn"])

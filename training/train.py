@@ -34,6 +34,7 @@ import numpy as np
 import yaml
 from stable_baselines3.common.vec_env import unwrap_vec_wrapper
 
+from training.active_buffer import ActiveRolloutBuffer
 from training.obs_features import FEATURES_JSON
 from training.policy_format import sb3_ppo_kwargs
 from training.train_config import PPO_DEFAULTS, TrainConfig
@@ -278,6 +279,11 @@ def make_training_callback(
                 self.evaluate()
                 self.next_eval = (venv.agent_steps // cfg.eval_every + 1) * cfg.eval_every
 
+        def _on_rollout_end(self) -> None:
+            buffer = getattr(self.model, "rollout_buffer", None)
+            if isinstance(buffer, ActiveRolloutBuffer):
+                self.logger.record("train/active_fraction", buffer.active_fraction)
+
         def _on_training_start(self) -> None:
             self.bar = tqdm(
                 total=cfg.budget_agent_steps,
@@ -294,6 +300,9 @@ def make_training_callback(
                 self.bar.close()
 
         def _on_step(self) -> bool:
+            buffer = getattr(self.model, "rollout_buffer", None)
+            if isinstance(buffer, ActiveRolloutBuffer):
+                buffer.mark(self.locals["infos"])  # before SB3 adds this step's transition
             steps = self.agent_steps
             if self.bar is not None:
                 self.bar.update(max(0, min(steps, cfg.budget_agent_steps) - self.bar.n))

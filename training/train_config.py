@@ -70,6 +70,9 @@ PPO_DEFAULTS: dict[str, Any] = {
     "vf_coef": 0.5,
     "max_grad_norm": 0.5,
     "policy_kwargs": {"net_arch": [64, 64], "log_std_init": -0.5},
+    # False: the PPO loss sees only the decisions of live craft, not the padded slots
+    # (training/active_buffer.py); True: every slot, as SB3's own buffer (the runs before it).
+    "padding_in_loss": False,
 }
 """PPO hyper-parameters used where the config's ``ppo`` section is silent."""
 
@@ -274,6 +277,8 @@ class TrainConfig:
                 f"held-out evaluation seeds {overlap[:5]} lie in the training seed range [{lo}, {hi}); "
                 "choose seeds outside it"
             )
+        if not isinstance(self.ppo.get("padding_in_loss"), bool):
+            raise ValueError(f"ppo.padding_in_loss must be true or false, got {self.ppo.get('padding_in_loss')!r}")
         final = self.ppo.get("learning_rate_final")
         if final is not None and (isinstance(final, bool) or not isinstance(final, (int, float)) or not 0 < final < math.inf):
             raise ValueError(f"ppo.learning_rate_final must be None or a number > 0, got {final!r}")

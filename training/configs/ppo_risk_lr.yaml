@@ -66,6 +66,8 @@ ppo:
   vf_coef: 0.5
   max_grad_norm: 0.5
   policy_kwargs: {net_arch: [128, 128], log_std_init: -0.5}
+  # every slot in the loss, padding included, as the run this config records (training/active_buffer.py)
+  padding_in_loss: true
 checkpoint: {every_agent_steps: 250000, keep: 4}
 evaluation:
   # Held-out generator seeds: outside the training range and the evaluation block.

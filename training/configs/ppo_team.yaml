@@ -74,6 +74,8 @@ ppo:
   vf_coef: 0.5
   max_grad_norm: 0.5
   policy_kwargs: {net_arch: [64, 64], log_std_init: -1.0}
+  # every slot in the loss, padding included, as the run this config records (training/active_buffer.py)
+  padding_in_loss: true
 checkpoint: {every_agent_steps: 50000, keep: 20}
 evaluation:
   # Held-out generator seeds: outside the training range and the evaluation block.

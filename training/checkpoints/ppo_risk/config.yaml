@@ -88,6 +88,7 @@ ppo:
     - 128
     - 128
     log_std_init: -0.5
+  padding_in_loss: true  # added when the key came: this run trained on every slot
 checkpoint:
   every_agent_steps: 250000
   keep: 4

@@ -65,6 +65,7 @@ ppo:
     - 64
     - 64
     log_std_init: -0.5
+  padding_in_loss: true  # added when the key came: this run trained on every slot
 checkpoint:
   every_agent_steps: 100000
   keep: 3
