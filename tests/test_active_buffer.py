@@ -36,7 +36,7 @@ def _filled(cls: type, acted: np.ndarray | None = None) -> RolloutBuffer:
 
 
 def _batches(buffer: RolloutBuffer, seed: int, batch_size: int) -> list[np.ndarray]:
-    np.random.seed(seed)
+    np.random.seed(seed)  # noqa: NPY002  (SB3's buffers draw their minibatches from the global RNG)
     return [b.observations.numpy().reshape(-1).copy() for b in buffer.get(batch_size)]
 
 

@@ -66,7 +66,8 @@ class ActiveRolloutBuffer(RolloutBuffer):  # type: ignore[misc]
         valid = np.flatnonzero(self._active_flat)
         if valid.size == 0:  # a rollout of padding only: train on it as SB3 would rather than on nothing
             valid = np.arange(self._active_flat.size)
-        indices = valid[np.random.permutation(valid.size)]
+        # SB3's own minibatch RNG (the global one, seeded by PPO's set_random_seed): the same draws as its buffer
+        indices = valid[np.random.permutation(valid.size)]  # noqa: NPY002
         if not self.generator_ready:
             for tensor in ("observations", "actions", "values", "log_probs", "advantages", "returns"):
                 self.__dict__[tensor] = self.swap_and_flatten(self.__dict__[tensor])

@@ -489,6 +489,7 @@ def train(
 
     venv = _make_venv(cfg, out, segment, start_agent_steps, latest / "vecnormalize.pkl" if latest else None)
     warm_record: dict[str, Any] | None = None
+    logger: Any = None
     try:
         if latest is not None:
             model = PPO.load(
@@ -511,12 +512,9 @@ def train(
             freeze_actor(model, True)  # from the first reset on (the callback keeps it up to date)
             if isinstance(venv, MaskedVecNormalize):
                 venv.freeze_obs_stats = True
-        model.set_logger(
-            agent_step_logger(
-                out / "tb" / f"{cfg.name}_{segment}", lambda: unwrap_multi_agent(venv).agent_steps
-            )
-        )
         average = _weight_average(cfg.weight_average, model, latest, start_agent_steps)
+        logger = agent_step_logger(out / "tb" / f"{cfg.name}_{segment}", lambda: unwrap_multi_agent(venv).agent_steps)
+        model.set_logger(logger)
         t0 = time.time()
         callback = make_training_callback(
             cfg,
@@ -548,6 +546,8 @@ def train(
             shutil.rmtree(old, ignore_errors=True)
         save_checkpoint(out / "final", model, venv, final_state, weight_average=average)
     finally:
+        if logger is not None:
+            logger.close()  # its TensorBoard and CSV files
         venv.close()
     if cfg.eval_every and cfg.eval_seeds:
         from training.ppo_policy import load_model
