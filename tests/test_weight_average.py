@@ -155,3 +155,22 @@ def test_resume_reads_the_saved_tensors(tmp_path: Path) -> None:
     assert fresh.updates == 0 and fresh.last_agent_steps == 50
     live = dict(model.policy.action_net.state_dict())
     assert torch.equal(fresh.tensors["action_net.weight"], live["weight"])
+
+
+def test_the_average_does_not_change_training(tmp_path: Path) -> None:
+    """The same config with and without weight_average: the run's own weights are the same bits."""
+    from training.train import train
+
+    raw = yaml.safe_load(SMOKE.read_text())
+    raw["evaluation"] = {}
+    finals = []
+    for name, average in (("plain", None), ("averaged", {"half_life_agent_steps": 300})):
+        if average is not None:
+            raw["weight_average"] = average
+        config = tmp_path / f"{name}.yaml"
+        config.write_text(yaml.safe_dump(raw))
+        train(config, tmp_path / name, progress=False)
+        finals.append(torch.load(tmp_path / name / "final" / "policy_weights.pt", weights_only=True))
+    assert (tmp_path / "averaged" / "final" / EMA_DIR).is_dir() and not (tmp_path / "plain" / "final" / EMA_DIR).exists()
+    plain, averaged = finals
+    assert set(plain) == set(averaged) and all(torch.equal(plain[k], averaged[k]) for k in plain)

@@ -129,6 +129,8 @@ class ActorWeightAverage:
         from ``checkpoint``, which must already hold them (the caller writes the checkpoint's own
         files first, into a folder that is renamed into place afterwards).
         """
+        import torch
+
         from training.obs_features import FEATURES_JSON
         from training.policy_format import actor_spec_from_sb3, write_actor_tensors
 
@@ -138,13 +140,16 @@ class ActorWeightAverage:
         for name in (normalizer_file, FEATURES_JSON):
             if name is not None and (checkpoint / name).is_file():
                 shutil.copyfile(checkpoint / name, folder / name)
-        write_actor_tensors(
-            spec,
-            {k: v.detach().cpu().clone().contiguous() for k, v in self.tensors.items()},
-            folder,
-            normalizer_file,
-            extra={"source": "exponential moving average of the actor's weights", **self.record()},
-        )
+        # Building the actor to check it initialises layers from torch's global generator; the
+        # run's own draws must not see that, or training would differ from a run without it.
+        with torch.random.fork_rng(devices=[]):
+            write_actor_tensors(
+                spec,
+                {k: v.detach().cpu().clone().contiguous() for k, v in self.tensors.items()},
+                folder,
+                normalizer_file,
+                extra={"source": "exponential moving average of the actor's weights", **self.record()},
+            )
         tmp = folder / f".{EMA_JSON}.tmp"
         tmp.write_text(json.dumps(self.record(), indent=2, sort_keys=True) + "\n")
         os.replace(tmp, folder / EMA_JSON)
@@ -173,7 +178,10 @@ class ActorWeightAverage:
                 f"{folder / EMA_JSON}: half-life {saved.get('half_life_agent_steps')!r} agent-steps, but the "
                 f"config says {config.half_life_agent_steps}; resume with the run's own config"
             )
-        actor, _, _ = load_safe_actor(folder)
+        import torch
+
+        with torch.random.fork_rng(devices=[]):  # as in write: leave the run's generator alone
+            actor, _, _ = load_safe_actor(folder)
         tensors = {k: v.detach().clone() for k, v in actor.state_dict().items()}
         if set(tensors) != set(average.tensors) or any(
             tensors[k].shape != average.tensors[k].shape for k in tensors

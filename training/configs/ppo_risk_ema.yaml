@@ -1,9 +1,9 @@
 # ppo_risk_ema: ppo_risk_lr.yaml (the config of the shipped ppo_risk) unchanged, plus an
 # exponential moving average of the actor's weights with a half-life of 250,000 agent-steps
 # (training/weight_average.py; every checkpoint gets an ema/ subfolder, a safe checkpoint of its
-# own). The average does not change training: with seed 22 the run's own checkpoints are those
-# of ppo_risk_lr. Its purpose is a policy that does not depend on which update the run stopped
-# at (docs/training.md §4). Run several seeds with --seed N.
+# own). The average does not change training: the run's own weights are those of the same
+# config without it (tests/test_weight_average.py). Its purpose is a policy that does not depend
+# on which update the run stopped at (docs/training.md §4). Run several seeds with --seed N.
 name: ppo_risk_ema
 algorithm: PPO
 seed: 22
