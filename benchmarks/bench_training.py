@@ -5,6 +5,7 @@ Usage::
 
     python benchmarks/bench_training.py [--agent-steps 40000] [--config training/configs/ppo_small.yaml]
         [--main-ref /path/to/a/checkout/of/main] [--processes 1,2]
+        [--padding-in-loss true,false] [--repeats 1]
 
 Each configuration trains the config's PPO (network, batch sizes, envs, curriculum) from scratch
 for ``--agent-steps`` craft decisions into a fresh temporary directory, with the periodic
@@ -13,7 +14,10 @@ evaluation and checkpoints of the config switched off so only rollout and learni
 :func:`training.ppo_policy.decision_cost` of the shipped checkpoint against ``cas`` on
 ``paper_fig1``. ``--main-ref`` also trains with the code of another checkout (the old path: a
 subprocess with that checkout first on ``PYTHONPATH``), so new path against old is a same-run
-ratio. Prints Markdown tables; the machines are shared, so read the ratios.
+ratio. ``--padding-in-loss true,false`` times the config with the PPO loss over every slot
+(SB3's buffer) and over the live craft's decisions only (``training/active_buffer.py``), in
+alternating rounds (``--repeats``, median reported). Prints Markdown tables; the machines are
+shared, so read the ratios.
 """
 
 from __future__ import annotations
@@ -35,8 +39,13 @@ import yaml  # noqa: E402
 REPO = Path(__file__).resolve().parents[1]
 
 
-def train_rate(config: Path, agent_steps: int, processes: int, work: Path) -> float:
-    """Agent-steps per second of one short training run with ``processes`` env processes."""
+def train_rate(
+    config: Path, agent_steps: int, processes: int, work: Path, padding_in_loss: bool | None = None, tag: str = ""
+) -> float:
+    """Agent-steps per second of one short training run with ``processes`` env processes.
+
+    ``padding_in_loss`` (when not None) replaces the config's ``ppo.padding_in_loss``.
+    """
     from training.train import train
 
     raw = yaml.safe_load(config.read_text())
@@ -44,9 +53,11 @@ def train_rate(config: Path, agent_steps: int, processes: int, work: Path) -> fl
     raw["n_processes"] = processes
     raw["checkpoint"] = {"every_agent_steps": 10 * agent_steps, "keep": 1}
     raw.pop("evaluation", None)
-    cfg_path = work / f"bench_{processes}.yaml"
+    if padding_in_loss is not None:
+        raw.setdefault("ppo", {})["padding_in_loss"] = padding_in_loss
+    cfg_path = work / f"bench_{processes}{tag}.yaml"
     cfg_path.write_text(yaml.safe_dump(raw))
-    summary = train(cfg_path, work / f"run_{processes}")
+    summary = train(cfg_path, work / f"run_{processes}{tag}")
     return float(summary["agent_steps_per_s"])
 
 
@@ -74,10 +85,19 @@ def main() -> None:
     parser.add_argument("--checkpoint", default=str(REPO / "training/checkpoints/ppo_small"))
     parser.add_argument("--main-ref", default=None, help="a checkout of main: also time its (old) path")
     parser.add_argument("--processes", default="1,2", help="env process counts to time")
+    parser.add_argument(
+        "--padding-in-loss",
+        default=None,
+        help="true,false: time the config with padding in the PPO loss and without (1 process each)",
+    )
+    parser.add_argument("--repeats", type=int, default=1, help="alternating rounds of --padding-in-loss")
     args = parser.parse_args()
     from training.ppo_policy import decision_cost
 
     procs = [int(p) for p in args.processes.split(",")]
+    if args.padding_in_loss is not None:
+        padding_rates(Path(args.config), args.agent_steps, args.padding_in_loss, args.repeats)
+        return
     with tempfile.TemporaryDirectory() as tmp:
         rates = {p: train_rate(Path(args.config), args.agent_steps, p, Path(tmp)) for p in procs}
         old = (
@@ -103,6 +123,30 @@ def main() -> None:
             f"| {label} | {c['per_agent_ms_mean']:.3f} | {c['per_agent_ms_median']:.3f} | "
             f"{c['per_step_ms_mean']:.3f} |"
         )
+
+
+def padding_rates(config: Path, agent_steps: int, choices: str, repeats: int) -> None:
+    """Print the training rate with and without padding in the loss, alternating rounds."""
+    import statistics
+
+    values = {"true": True, "false": False}
+    wanted = [c.strip().lower() for c in choices.split(",")]
+    bad = [c for c in wanted if c not in values]
+    if bad or not wanted:
+        raise SystemExit(f"--padding-in-loss takes true and/or false, comma-separated; got {choices!r}")
+    rates: dict[str, list[float]] = {c: [] for c in wanted}
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(repeats):
+            for c in wanted:
+                rates[c].append(train_rate(config, agent_steps, 1, Path(tmp), values[c], tag=f"_{c}_{k}"))
+    first = statistics.median(rates[wanted[0]])
+    print(f"Training `{config.name}`, {agent_steps} agent-steps per run, 1 process, {repeats} round(s):\n")
+    print("| padding_in_loss | agent-steps/s (median) | each round | ratio to the first row |")
+    print("|---|---:|---|---:|")
+    for c in wanted:
+        med = statistics.median(rates[c])
+        each = ", ".join(f"{r:,.0f}" for r in rates[c])
+        print(f"| {c} | {med:,.0f} | {each} | {med / first:.2f}x |")
 
 
 if __name__ == "__main__":
