@@ -3,6 +3,9 @@
 # the padded slots (about 40 % of a rollout with teams of 1-6 in 6 slots) no longer take part
 # in the minibatches or their advantage normalisation. Nothing else differs. Run several seeds
 # with --seed N (docs/training.md §4).
+# NOT SHIPPED (docs/training.md §4.3): seeds 22, 24 and 26, raw weights at 5 M agent-steps,
+# collided in 5.2 %, 11.5 % and 19.8 % of the 96-scenario development set (the seed's spread,
+# and the faster seeds collide less: 1.19, 1.26 and 1.08 times the mission speed).
 name: ppo_risk_active
 algorithm: PPO
 seed: 22

@@ -4,6 +4,8 @@
 # own). The average does not change training: the run's own weights are those of the same
 # config without it (tests/test_weight_average.py). Its purpose is a policy that does not depend
 # on which update the run stopped at (docs/training.md §4). Run several seeds with --seed N.
+# NOT SHIPPED (docs/training.md §4.3): seeds 22 and 24, raw weights at 5 M agent-steps, collided in
+# 9.4 % and 12.5 % of the 96-scenario development set, their averaged checkpoints in 9.4-16.7 %.
 name: ppo_risk_ema
 algorithm: PPO
 seed: 22
