@@ -4,9 +4,10 @@
 # instead of 0.1, against at most 1 of progress) and the schedule weight 0.15 instead of 0.5
 # (5 w < 1: a craft at the 50 m cap ahead of the schedule still earns more by keeping to it
 # than by arriving; docs/rewards.md, "Finishing early"). Nothing else differs (docs/training.md §4).
-# NOT SHIPPED (docs/training.md §4.3): seed 22 sails at 1.06-1.08 times the mission speed and
-# collides in 10.4 % (raw) / 11.5 % (average) of the 96-scenario development set and 16.7 % /
-# 12.5 % of the fresh one, where the shipped ppo_risk collides in 17.7 % at 1.14.
+# NOT SHIPPED (docs/training.md §4.3; not yet run on the suites): seeds 22, 24 and 26 sail at
+# 1.05-1.08 times the mission speed; their final weights collide in 10.4 / 9.4 / 4.2 % of the
+# 96-scenario development set and 16.7 / 14.6 / 9.4 % of a fresh one (averaged weights 12.5 /
+# 11.5 / 12.5 %), where the shipped ppo_risk collides in 17.7 % at 1.14.
 name: ppo_risk_pace
 algorithm: PPO
 seed: 22
