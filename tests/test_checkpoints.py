@@ -197,6 +197,25 @@ print(sorted(m for m in sys.modules if m.split(".")[0] in ("stable_baselines3", 
     assert out.stdout.split("\n")[:2] == ["MlpActor", "[]"]
 
 
+CANDIDATES = sorted((REPO / "training" / "candidates").glob("*/seed_*"))
+
+
+@pytest.mark.parametrize("folder", CANDIDATES, ids=[f"{c.parent.name}/{c.name}" for c in CANDIDATES])
+def test_candidate_policies_load_and_act_in_range(folder: Path) -> None:
+    """The kept candidates (training/candidates/README.md) are complete safe checkpoints with features."""
+    import marine_cas_env
+
+    env = marine_cas_env.parallel_env("paper_fig1", max_steps=5)
+    observations, infos = env.reset(seed=0)
+    policy = load_ppo_policy(str(folder), env, trust_checkpoint=False)
+    policy.reset(0)
+    actions = policy.act(observations, infos)
+    assert set(actions) == set(env.agents)
+    for action in actions.values():
+        assert np.all(np.isfinite(action)) and np.all(np.abs(action) <= 1.0)
+    assert json.loads((folder / "weight_average.json").read_text())["half_life_agent_steps"] == 250_000
+
+
 def test_training_writes_the_safe_format(tmp_path: Path) -> None:
     """save_checkpoint writes policy.json + weights beside model.zip, and they act like the model."""
     import torch
