@@ -94,10 +94,10 @@ def main() -> None:
     args = parser.parse_args()
     from training.ppo_policy import decision_cost
 
-    procs = [int(p) for p in args.processes.split(",")]
     if args.padding_in_loss is not None:
         padding_rates(Path(args.config), args.agent_steps, args.padding_in_loss, args.repeats)
         return
+    procs = [int(p) for p in args.processes.split(",")]
     with tempfile.TemporaryDirectory() as tmp:
         rates = {p: train_rate(Path(args.config), args.agent_steps, p, Path(tmp)) for p in procs}
         old = (
@@ -132,7 +132,7 @@ def padding_rates(config: Path, agent_steps: int, choices: str, repeats: int) ->
     values = {"true": True, "false": False}
     wanted = [c.strip().lower() for c in choices.split(",")]
     bad = [c for c in wanted if c not in values]
-    if bad or not wanted:
+    if bad:
         raise SystemExit(f"--padding-in-loss takes true and/or false, comma-separated; got {choices!r}")
     rates: dict[str, list[float]] = {c: [] for c in wanted}
     with tempfile.TemporaryDirectory() as tmp:

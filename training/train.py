@@ -241,6 +241,7 @@ def make_training_callback(
         def __init__(self) -> None:
             super().__init__(verbose=0)
             self.bar: Any = None
+            self.active_buffer: ActiveRolloutBuffer | None = None  # set at the start of training
             self.next_checkpoint = (start_agent_steps // cfg.checkpoint_every + 1) * cfg.checkpoint_every
             self.next_eval = (
                 (start_agent_steps // cfg.eval_every + 1) * cfg.eval_every if cfg.eval_every else math.inf
@@ -280,11 +281,12 @@ def make_training_callback(
                 self.next_eval = (venv.agent_steps // cfg.eval_every + 1) * cfg.eval_every
 
         def _on_rollout_end(self) -> None:
-            buffer = getattr(self.model, "rollout_buffer", None)
-            if isinstance(buffer, ActiveRolloutBuffer):
-                self.logger.record("train/active_fraction", buffer.active_fraction)
+            if self.active_buffer is not None:
+                self.logger.record("train/active_fraction", self.active_buffer.active_fraction)
 
         def _on_training_start(self) -> None:
+            buffer = self.model.rollout_buffer
+            self.active_buffer = buffer if isinstance(buffer, ActiveRolloutBuffer) else None
             self.bar = tqdm(
                 total=cfg.budget_agent_steps,
                 initial=min(start_agent_steps, cfg.budget_agent_steps),
@@ -300,9 +302,8 @@ def make_training_callback(
                 self.bar.close()
 
         def _on_step(self) -> bool:
-            buffer = getattr(self.model, "rollout_buffer", None)
-            if isinstance(buffer, ActiveRolloutBuffer):
-                buffer.mark(self.locals["infos"])  # before SB3 adds this step's transition
+            if self.active_buffer is not None:
+                self.active_buffer.mark(self.locals["infos"])  # before SB3 adds this step's transition
             steps = self.agent_steps
             if self.bar is not None:
                 self.bar.update(max(0, min(steps, cfg.budget_agent_steps) - self.bar.n))
