@@ -48,7 +48,15 @@ from training.vec_env import (
 from training.warm_start import WarmStart, apply_warm_start
 from training.weight_average import ActorWeightAverage, WeightAverageConfig
 
-__all__ = ["PPO_DEFAULTS", "TrainConfig", "train", "save_checkpoint", "checkpoint_dirs", "latest_checkpoint", "export_run"]
+__all__ = [
+    "PPO_DEFAULTS",
+    "TrainConfig",
+    "train",
+    "save_checkpoint",
+    "checkpoint_dirs",
+    "latest_checkpoint",
+    "export_run",
+]
 
 CHECKPOINT_PREFIX = "step_"
 STATE_FILE = "state.json"
@@ -198,7 +206,11 @@ def freeze_actor(model: Any, frozen: bool) -> None:
     (``MaskedVecNormalize.freeze_obs_stats``), so the held actor sees the inputs it learnt on.
     """
     policy = model.policy
-    for param in [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters(), policy.log_std]:
+    for param in [
+        *policy.mlp_extractor.policy_net.parameters(),
+        *policy.action_net.parameters(),
+        policy.log_std,
+    ]:
         param.requires_grad_(not frozen)
 
 
@@ -321,7 +333,11 @@ def make_training_callback(
 
         def save(self, target: Path) -> None:
             save_checkpoint(
-                target, self.model, self.model.get_vec_normalize_env(), self.state(), weight_average=weight_average
+                target,
+                self.model,
+                self.model.get_vec_normalize_env(),
+                self.state(),
+                weight_average=weight_average,
             )
 
         def evaluate(self) -> None:
@@ -461,7 +477,9 @@ def train(
     if latest is not None and (out / "config.yaml").is_file():
         started = (yaml.safe_load((out / "config.yaml").read_text()) or {}).get("seed", 0)
         if started != cfg.seed:
-            raise ValueError(f"{out} was started with seed {started}, not {cfg.seed}; resume with --seed {started}")
+            raise ValueError(
+                f"{out} was started with seed {started}, not {cfg.seed}; resume with --seed {started}"
+            )
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "config.yaml", "w") as fh:
         yaml.safe_dump(cfg.raw, fh, sort_keys=False)
@@ -514,7 +532,9 @@ def train(
             if isinstance(venv, MaskedVecNormalize):
                 venv.freeze_obs_stats = True
         average = _weight_average(cfg.weight_average, model, latest, start_agent_steps)
-        logger = agent_step_logger(out / "tb" / f"{cfg.name}_{segment}", lambda: unwrap_multi_agent(venv).agent_steps)
+        logger = agent_step_logger(
+            out / "tb" / f"{cfg.name}_{segment}", lambda: unwrap_multi_agent(venv).agent_steps
+        )
         model.set_logger(logger)
         t0 = time.time()
         callback = make_training_callback(
@@ -724,9 +744,13 @@ def export_run(
     policy's metrics on ``episodes`` (``(suite, episode_id)`` pairs), which
     ``tests/test_training.py`` replays. ``source`` names the run's folder to ship: ``final``,
     or a checkpoint such as ``checkpoints/step_0004750954`` (a policy chosen on a development
-    set; its ``state.json`` records the agent-steps at which the run wrote it).
+    set; its ``state.json`` records the agent-steps at which the run wrote it), or the weight
+    average of either (``final/ema``): then ``model.zip`` is the run's model with the averaged
+    actor (:func:`~training.weight_average.write_averaged_sb3_model`) and ``state.json`` gains
+    the average's record under ``weight_average``.
     """
     from training.ppo_policy import write_checkpoint_metrics
+    from training.weight_average import EMA_DIR, EMA_JSON, write_averaged_sb3_model
 
     run = Path(run_dir)
     out = Path(target)
@@ -734,8 +758,19 @@ def export_run(
     chosen = run / source
     if not (chosen / "policy.json").is_file():
         raise FileNotFoundError(f"{chosen} holds no checkpoint (no policy.json)")
-    for name in SHIPPED_FILES:
-        shutil.copy2(chosen / name, out / name)
+    if chosen.name == EMA_DIR and (chosen / EMA_JSON).is_file():
+        # A weight average: its safe files as they are; model.zip is the run's model carrying the
+        # averaged actor; state.json is the checkpoint's own, with the average's record added.
+        for name in SHIPPED_FILES:
+            if name not in ("model.zip", "state.json"):
+                shutil.copy2(chosen / name, out / name)
+        write_averaged_sb3_model(chosen.parent, out / "model.zip")
+        state = json.loads((chosen.parent / "state.json").read_text())
+        state["weight_average"] = json.loads((chosen / EMA_JSON).read_text())
+        (out / "state.json").write_text(json.dumps(state, indent=2, sort_keys=True) + "\n")
+    else:
+        for name in SHIPPED_FILES:
+            shutil.copy2(chosen / name, out / name)
     if (chosen / FEATURES_JSON).is_file():  # the observation features the policy reads
         shutil.copy2(chosen / FEATURES_JSON, out / FEATURES_JSON)
     for name in ("config.yaml", "train_summary.json", "eval.jsonl"):

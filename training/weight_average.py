@@ -59,12 +59,12 @@ class WeightAverageConfig:
                 integer >= 1.
         """
         if not isinstance(raw, Mapping):
-            raise ValueError(f"weight_average must be a mapping like {{half_life_agent_steps: 250000}}, got {raw!r}")
+            raise ValueError(
+                f"weight_average must be a mapping like {{half_life_agent_steps: 250000}}, got {raw!r}"
+            )
         bad = sorted(set(raw) - {"half_life_agent_steps"})
         if bad or "half_life_agent_steps" not in raw:
-            raise ValueError(
-                f"weight_average needs exactly 'half_life_agent_steps'; unknown key(s) {bad}"
-            )
+            raise ValueError(f"weight_average needs exactly 'half_life_agent_steps'; unknown key(s) {bad}")
         h = raw["half_life_agent_steps"]
         if isinstance(h, bool) or not isinstance(h, int) or h < 1:
             raise ValueError(f"weight_average.half_life_agent_steps must be an integer >= 1, got {h!r}")
@@ -156,7 +156,9 @@ class ActorWeightAverage:
         return folder
 
     @classmethod
-    def resume(cls, config: WeightAverageConfig, policy: Any, checkpoint: Path, agent_steps: int) -> ActorWeightAverage:
+    def resume(
+        cls, config: WeightAverageConfig, policy: Any, checkpoint: Path, agent_steps: int
+    ) -> ActorWeightAverage:
         """The average saved in ``checkpoint/ema/`` (loaded without unpickling), or a fresh one.
 
         A checkpoint without ``ema/`` (a run that had no ``weight_average:`` until now) starts
@@ -192,3 +194,58 @@ class ActorWeightAverage:
         average.updates = int(saved["updates"])
         return average
 
+
+def write_averaged_sb3_model(checkpoint: str | os.PathLike[str], out_zip: str | os.PathLike[str]) -> Path:
+    """An SB3 ``model.zip`` whose actor is the weight average of ``checkpoint`` (for plain SB3 users).
+
+    ``checkpoint`` is a run's checkpoint folder holding ``model.zip`` (the run's own PPO model)
+    and ``ema/``. The run's model is loaded with SB3 (which unpickles it: call this only on runs
+    you made), its actor tensors (``policy_net``, ``action_net``, ``log_std``) are replaced by
+    the average read from ``ema/`` without unpickling, and the model is saved to ``out_zip``.
+    The critic stays the run's own: acting never reads it. The saved model, loaded back, must
+    act as the averaged safe actor (deterministic actions on five fixed normalised inputs)
+    before the file is kept.
+
+    Raises:
+        FileNotFoundError: no ``model.zip`` or no ``ema/`` in ``checkpoint``.
+        ValueError: the average does not fit the model, or the saved model does not act as the
+            averaged actor (largest difference above 1e-5).
+    """
+    import numpy as np
+    import torch
+    from stable_baselines3 import PPO
+
+    from training.policy_format import load_safe_actor, max_action_difference
+
+    folder = Path(checkpoint)
+    source = folder / "model.zip"
+    ema = folder / EMA_DIR
+    if not source.is_file() or not (ema / EMA_JSON).is_file():
+        raise FileNotFoundError(
+            f"{folder} needs model.zip and {EMA_DIR}/{EMA_JSON} to export its weight average"
+        )
+    with torch.random.fork_rng(devices=[]):
+        actor, _, _ = load_safe_actor(ema)
+        model = PPO.load(str(source), device="cpu")
+    averaged = {k: v.detach().clone() for k, v in actor.state_dict().items()}
+    live = _live_actor_tensors(model.policy)
+    if set(averaged) != set(live) or any(averaged[k].shape != live[k].shape for k in live):
+        raise ValueError(f"{ema}: the averaged actor does not fit {source}")
+    with torch.no_grad():
+        for name, tensor in live.items():
+            tensor.copy_(averaged[name])
+    target = Path(out_zip)
+    tmp = target.with_name(f".{target.stem}.tmp.zip")
+    model.save(str(tmp))
+    dim = int(model.observation_space.shape[0])
+    probes = [np.zeros(dim, dtype=np.float32)] + [
+        np.full(dim, value, dtype=np.float32) for value in (-1.0, -0.3, 0.3, 1.0)
+    ]
+    with torch.random.fork_rng(devices=[]):
+        check = PPO.load(str(tmp), device="cpu")
+    worst = max_action_difference(actor, check, probes)
+    if worst > 1e-5:
+        tmp.unlink()
+        raise ValueError(f"the exported model acts up to {worst:.3g} away from the averaged actor of {ema}")
+    os.replace(tmp, target)
+    return target
