@@ -99,3 +99,18 @@ def test_training_without_padding_logs_the_share_trained_on(tmp_path: Path) -> N
             if row.get("train/active_fraction")
         ]
     assert shares and all(0.0 < s < 1.0 for s in shares)  # teams of 1-3 in 3 slots: some padding
+
+
+def test_sb3_keywords_take_the_buffer_from_the_merged_config_only() -> None:
+    """One default: ``TrainConfig.ppo`` merges ``padding_in_loss: false``; a section without the
+    key is refused instead of silently taking SB3's buffer."""
+    from training.policy_format import sb3_ppo_kwargs
+    from training.train_config import PPO_DEFAULTS
+
+    merged = TrainConfig.from_yaml(SMOKE).ppo
+    assert merged["padding_in_loss"] is PPO_DEFAULTS["padding_in_loss"] is False
+    assert sb3_ppo_kwargs(merged)["rollout_buffer_class"] is ActiveRolloutBuffer
+    assert "rollout_buffer_class" not in sb3_ppo_kwargs({**merged, "padding_in_loss": True})
+    bare = {k: v for k, v in merged.items() if k != "padding_in_loss"}
+    with pytest.raises(KeyError, match="padding_in_loss is missing"):
+        sb3_ppo_kwargs(bare)

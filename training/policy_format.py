@@ -219,11 +219,18 @@ def sb3_ppo_kwargs(ppo: Mapping[str, Any]) -> dict[str, Any]:
     ``policy_kwargs.activation_fn`` may be given in YAML as an activation name of
     :data:`ACTIVATIONS` (``relu``, ``tanh``, ...); it becomes the torch class SB3 expects.
     ``padding_in_loss: false`` becomes ``rollout_buffer_class=ActiveRolloutBuffer``
-    (``training/active_buffer.py``); absent or true, SB3's own buffer.
+    (``training/active_buffer.py``); true, SB3's own buffer. The key must be present: pass
+    :attr:`TrainConfig.ppo <training.train_config.TrainConfig>`, which has the defaults merged
+    (``PPO_DEFAULTS``), so that there is one default only.
+
+    Raises:
+        KeyError: ``padding_in_loss`` is missing.
     """
     out = dict(ppo)
     out.pop("learning_rate_final", None)  # ours: the annealing of training/train.py, not an SB3 keyword
-    if not out.pop("padding_in_loss", True):  # ours: train on live craft's decisions only
+    if "padding_in_loss" not in out:
+        raise KeyError("ppo.padding_in_loss is missing: pass TrainConfig.ppo, which merges PPO_DEFAULTS")
+    if not out.pop("padding_in_loss"):  # ours: train on live craft's decisions only
         from training.active_buffer import ActiveRolloutBuffer
 
         out["rollout_buffer_class"] = ActiveRolloutBuffer
