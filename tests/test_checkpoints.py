@@ -152,6 +152,24 @@ def test_exporter_refuses_what_the_safe_actor_cannot_reproduce(tmp_path: Path) -
     assert not any(tmp_path.iterdir())
 
 
+def test_shipped_weight_average_matches_its_sb3_export() -> None:
+    """``ppo_risk_pace`` ships a weight average: its ``model.zip`` (the run's model carrying the
+    averaged actor) acts as the safe format on the same (normalised, feature-extended) inputs."""
+    from stable_baselines3 import PPO
+
+    from training.policy_format import load_safe_actor, max_action_difference
+    from training.ppo_policy import shipped_checkpoints
+
+    folder = shipped_checkpoints()["ppo_risk_pace"]
+    state = json.loads((folder / "state.json").read_text())
+    assert state["weight_average"]["half_life_agent_steps"] == 250_000
+    actor, spec, normalizer = load_safe_actor(folder)
+    assert normalizer == "normalizer.json"
+    sb3 = PPO.load(str(folder / "model.zip"), device="cpu")  # the repository's own file
+    probes = [row.astype(np.float32) for row in np.random.default_rng(11).normal(size=(300, spec.obs_dim))]
+    assert max_action_difference(actor, sb3, probes) < 1e-6
+
+
 def test_shipped_policy_is_safe_and_matches_its_sb3_export() -> None:
     from stable_baselines3 import PPO
 

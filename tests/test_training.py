@@ -320,7 +320,7 @@ def test_ppo_policy_rejects_mismatched_observations(tmp_path: Path) -> None:
 # --------------------------------------------------------------------------- shipped policy
 
 
-@pytest.mark.parametrize("name", ["ppo_small", "ppo_risk"])
+@pytest.mark.parametrize("name", ["ppo_small", "ppo_risk", "ppo_risk_pace"])
 def test_shipped_checkpoint_reproduces_recorded_metrics(name: str) -> None:
     from training.ppo_policy import METRICS_FILE, run_checkpoint_episode, shipped_checkpoints
 

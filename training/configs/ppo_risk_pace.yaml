@@ -4,10 +4,11 @@
 # instead of 0.1, against at most 1 of progress) and the schedule weight 0.15 instead of 0.5
 # (5 w < 1: a craft at the 50 m cap ahead of the schedule still earns more by keeping to it
 # than by arriving; docs/rewards.md, "Finishing early"). Nothing else differs (docs/training.md §4).
-# NOT SHIPPED (docs/training.md §4.3; not yet run on the suites): seeds 22, 24 and 26 sail at
-# 1.05-1.08 times the mission speed; their final weights collide in 10.4 / 9.4 / 4.2 % of the
-# 96-scenario development set and 16.7 / 14.6 / 9.4 % of a fresh one (averaged weights 12.5 /
-# 11.5 / 12.5 %), where the shipped ppo_risk collides in 17.7 % at 1.14.
+# SHIPPED as training/checkpoints/ppo_risk_pace (ppo:ppo_risk_pace): the weight average
+# (final/ema) of this config at seed 22, 5,000,040 agent-steps in 46.5 min on a third of a
+# 2-core machine (marine-cas train --config ppo_risk_pace --out DIR; the shipped weights are
+# DIR/final/ema). Chosen among the six end-of-run checkpoints of seeds 22, 24 and 26 by the rule
+# of docs/training.md §4.5 on two fresh development sets; its suite figures are in RESULTS.md.
 name: ppo_risk_pace
 algorithm: PPO
 seed: 22
