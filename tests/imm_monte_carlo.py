@@ -85,12 +85,7 @@ def truth(
     """
     w = rng.uniform(*rates, n) * rng.choice([-1.0, 1.0], n)
     state = np.column_stack(
-        [
-            rng.uniform(-100, 100, n),
-            rng.uniform(-100, 100, n),
-            rng.uniform(-math.pi, math.pi, n),
-            rng.uniform(1.0, 3.0, n),
-        ]
+        [rng.uniform(-100, 100, n), rng.uniform(-100, 100, n), rng.uniform(-math.pi, math.pi, n), rng.uniform(1.0, 3.0, n)]
     )
     factor = np.concatenate([np.full(d, f) for d, f in LEGS] + [[LEGS[-1][1]]])
     k_total = factor.size
@@ -141,8 +136,7 @@ def manoeuvre_monte_carlo(
     params = dataclasses.replace(params if params is not None else IMMParams(), measurement_sigma=sigma)
     k0 = params.init_fixes
     inits = [
-        least_squares_init(np.arange(k0, dtype=float), fixes[r, :k0], sigma, params.init_inflation)
-        for r in range(n)
+        least_squares_init(np.arange(k0, dtype=float), fixes[r, :k0], sigma, params.init_inflation) for r in range(n)
     ]
     imm = make_imm(params)
     imm.add_tracks(np.array([x for x, _ in inits]), np.array([p for _, p in inits]))
@@ -176,9 +170,7 @@ def manoeuvre_monte_carlo(
         cv_nees[:, k] = np.einsum("ta,tab,tb->t", e0, np.linalg.inv(imm.P[:, mid, :4, :4]), e0)
         mu0[:, k] = mu[:, mid]
         share[:, k] = 1.0 - np.einsum("tm,tm->t", mu, imm.P[:, :, 2, 2]) / pc[:, 2, 2]
-        ratio[:, k] = np.where(
-            omega[:, k] != 0.0, omega_hat / np.where(omega[:, k] == 0.0, 1.0, omega[:, k]), np.nan
-        )
+        ratio[:, k] = np.where(omega[:, k] != 0.0, omega_hat / np.where(omega[:, k] == 0.0, 1.0, omega[:, k]), np.nan)
     good = ~lost
     mean_nees = nees[good].mean(axis=0)
     starts = np.cumsum([0] + [d for d, _ in LEGS])
@@ -233,11 +225,7 @@ def _row(label: str, r: MonteCarloResult) -> str:
         f"{r.delays[0]} / {r.delays[1]} s |"
         + ("" if r.detect_delays is None else f" {r.detect_delays[0]:g} / {r.detect_delays[1]:g} s |")
         + ("" if r.undetected_share is None else f" {100 * r.undetected_share:.0f} % |")
-        + (
-            ""
-            if r.errors is None or r.detect_delays is None
-            else " {:.2f} / {:.3f} / {:.3f} |".format(*r.errors)
-        )
+        + ("" if r.errors is None or r.detect_delays is None else " {:.2f} / {:.3f} / {:.3f} |".format(*r.errors))
     )
 
 
@@ -281,11 +269,7 @@ def main(which: str = "all") -> None:
     print(
         "| case | straight NEES mean (min-max, steps in band) | straight e^2/P (x / y / theta / v) | "
         "straight model alone | heading var from spread | turn NEES mean (max) | NIS | half rate (1st / 2nd turn) |"
-        + (
-            " first alert (1st / 2nd turn) | turn NEES from undetected steps | straight errors (m / rad / m/s) |"
-            if vs_only
-            else ""
-        )
+        + (" first alert (1st / 2nd turn) | turn NEES from undetected steps | straight errors (m / rad / m/s) |" if vs_only else "")
     )
     print("|---|---|---|---:|---:|---|---:|---:|" + ("---:|---:|---|" if vs_only else ""))
     sets: list[tuple[str, IMMParams]] = []
@@ -301,10 +285,7 @@ def main(which: str = "all") -> None:
         sets += list(VS_FAST_VARIANTS.items())
     for sigma in (1.0, 2.0, 3.0):
         for name, params in sets:
-            print(
-                _row(f"{sigma:g} m, {name}", manoeuvre_monte_carlo(sigma, seed=2026, params=params)),
-                flush=True,
-            )
+            print(_row(f"{sigma:g} m, {name}", manoeuvre_monte_carlo(sigma, seed=2026, params=params)), flush=True)
     for rates in ((0.02, 0.04), (0.04, 0.07), (0.07, 0.1)):
         for name, params in sets:
             r = manoeuvre_monte_carlo(2.0, seed=2026, params=params, rates=rates)
@@ -317,12 +298,7 @@ def main(which: str = "all") -> None:
     if which in ("grid", "all"):
         # The cause, isolated: with (almost) no model switching the straight legs are consistent.
         sticky = IMMParams.consistent(stay_probability=STICKY_STAY)
-        print(
-            _row(
-                f"2 m, consistent(stay_probability={STICKY_STAY:g})",
-                manoeuvre_monte_carlo(2.0, seed=2026, params=sticky),
-            )
-        )
+        print(_row(f"2 m, consistent(stay_probability={STICKY_STAY:g})", manoeuvre_monte_carlo(2.0, seed=2026, params=sticky)))
 
 
 if __name__ == "__main__":

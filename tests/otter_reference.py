@@ -242,9 +242,7 @@ class SteadyTurn:
     drift_deg: float  # |atan2(v, u)| (deg)
 
 
-def steady_turn(
-    n_left: float, n_right: float, dof: int = 6, dt: float = 0.02, duration: float = 120.0
-) -> SteadyTurn:
+def steady_turn(n_left: float, n_right: float, dof: int = 6, dt: float = 0.02, duration: float = 120.0) -> SteadyTurn:
     """Run the model (6-DOF or its 3-DOF reduction) from rest with the propellers at
     ``(n_left, n_right)`` (rad/s) with classical RK4, and read off the steady motion."""
     model = OtterReference()

@@ -84,9 +84,7 @@ def test_run_resume_reference_and_section(tmp_path: Path) -> None:
     assert all(r["first_episodes_of_full_run"] for r in runs.values())
     assert not (tmp_path / "abl2" / "cas").exists()  # nothing was run again
     section = ablation_section(out)
-    assert section is not None and section.startswith(
-        "## Ablation of the `cas` additions (`paper`, first 1 episodes)"
-    )
+    assert section is not None and section.startswith("## Ablation of the `cas` additions (`paper`, first 1 episodes)")
     assert "`cas_without:team_follow`" in section and manifest["command"] in section
     assert ablation_section(tmp_path / "nowhere") is None
 

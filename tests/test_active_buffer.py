@@ -30,14 +30,7 @@ def _filled(cls: type, acted: np.ndarray | None = None) -> RolloutBuffer:
         if acted is not None:
             buffer.mark([{"acted": bool(a)} for a in acted[t]])
         obs = (10 * t + np.arange(SLOTS, dtype=np.float32)).reshape(SLOTS, 1)
-        buffer.add(
-            obs,
-            np.zeros((SLOTS, 2)),
-            np.zeros(SLOTS),
-            np.zeros(SLOTS),
-            torch.zeros(SLOTS),
-            torch.zeros(SLOTS),
-        )
+        buffer.add(obs, np.zeros((SLOTS, 2)), np.zeros(SLOTS), np.zeros(SLOTS), torch.zeros(SLOTS), torch.zeros(SLOTS))
     buffer.compute_returns_and_advantage(torch.zeros(SLOTS), np.zeros(SLOTS, dtype=bool))
     return buffer
 
@@ -62,9 +55,7 @@ def test_minibatches_hold_each_active_transition_once_and_no_padding() -> None:
     for epoch in range(2):  # every epoch (a new get) draws the same set again
         batches = _batches(buffer, epoch, 4)
         seen = np.sort(np.concatenate(batches))
-        expected = np.sort([10 * t + k for t in range(STEPS) for k in range(SLOTS) if acted[t, k]]).astype(
-            np.float32
-        )
+        expected = np.sort([10 * t + k for t in range(STEPS) for k in range(SLOTS) if acted[t, k]]).astype(np.float32)
         assert np.array_equal(seen, expected)
         assert all(len(b) == 4 for b in batches[:-1]) and 1 <= len(batches[-1]) <= 4
     buffer.reset()
@@ -93,11 +84,7 @@ def test_training_without_padding_logs_the_share_trained_on(tmp_path: Path) -> N
     train(config, tmp_path / "run", progress=False)
     (progress,) = (tmp_path / "run" / "tb").glob("smoke_0/progress.csv")
     with open(progress) as fh:
-        shares = [
-            float(row["train/active_fraction"])
-            for row in csv.DictReader(fh)
-            if row.get("train/active_fraction")
-        ]
+        shares = [float(row["train/active_fraction"]) for row in csv.DictReader(fh) if row.get("train/active_fraction")]
     assert shares and all(0.0 < s < 1.0 for s in shares)  # teams of 1-3 in 3 slots: some padding
 
 

@@ -52,9 +52,7 @@ def _modules() -> dict[str, Path]:
     return mods
 
 
-def _imported(
-    module: str, path: Path, node: ast.Import | ast.ImportFrom, known: dict[str, Path]
-) -> list[str]:
+def _imported(module: str, path: Path, node: ast.Import | ast.ImportFrom, known: dict[str, Path]) -> list[str]:
     if isinstance(node, ast.Import):
         names = [alias.name for alias in node.names]
     else:

@@ -200,9 +200,7 @@ def test_ten_thousand_vertex_polygon_validates(tmp_path) -> None:
     data = _fig1_dict()
     t = np.linspace(0.0, 2.0 * np.pi, MAX_POINTS, endpoint=False)
     r = 30.0 * (1.0 + 0.3 * np.sin(7.0 * t))
-    data["static_obstacles"][0]["vertices"] = np.column_stack(
-        [600 + r * np.cos(t), 600 + r * np.sin(t)]
-    ).tolist()
+    data["static_obstacles"][0]["vertices"] = np.column_stack([600 + r * np.cos(t), 600 + r * np.sin(t)]).tolist()
     assert validate_file(_write(tmp_path, data)) == []  # took minutes with the O(V^2) check
     data["static_obstacles"][0]["vertices"][5000] = data["static_obstacles"][0]["vertices"][7]  # pinch
     (problem,) = validate_file(_write(tmp_path, data))
@@ -212,51 +210,19 @@ def test_ten_thousand_vertex_polygon_validates(tmp_path) -> None:
 @pytest.mark.parametrize(
     ("mutate", "field", "fragment"),
     [
-        (
-            lambda d: d["path"]["waypoints"].__setitem__(1, [1e15, 0.0]),
-            "path.waypoints[1][0]",
-            "|x| <= 1e+06 m",
-        ),
+        (lambda d: d["path"]["waypoints"].__setitem__(1, [1e15, 0.0]), "path.waypoints[1][0]", "|x| <= 1e+06 m"),
         (lambda d: d.__setitem__("substeps", 10**9), "substeps", "<= 1000"),
         (lambda d: d.__setitem__("max_steps", 10**9), "max_steps", "<= 1000000"),
-        (
-            lambda d: d["dynamic_obstacles"][0].__setitem__("position", [1e308, 0.0]),
-            "dynamic_obstacles[0].position[0]",
-            "|x| <= 1e+06 m",
-        ),
-        (
-            lambda d: d["static_obstacles"][0]["vertices"].__setitem__(0, [0.0, -2e6]),
-            "static_obstacles[0].vertices[0][1]",
-            "|y| <= 1e+06 m",
-        ),
-        (
-            lambda d: d["dynamic_obstacles"][0]["legs"][0].__setitem__("speed", 1e6),
-            "dynamic_obstacles[0].legs[0].speed",
-            "<= 50 (m/s)",
-        ),
-        (
-            lambda d: d["dynamic_obstacles"][0]["legs"][0].__setitem__("turn_rate_deg_s", -1e4),
-            "dynamic_obstacles[0].legs[0].turn_rate_deg_s",
-            "|value| <= 360",
-        ),
-        (
-            lambda d: d["vessels"][0]["params"].__setitem__("max_speed", 1e9),
-            "vessels[0].params.max_speed",
-            "<= 50 (m/s)",
-        ),
-        (
-            lambda d: d["vessels"][0]["params"].__setitem__("radius", 1e9),
-            "vessels[0].params.radius",
-            "<= 10000 (m)",
-        ),
+        (lambda d: d["dynamic_obstacles"][0].__setitem__("position", [1e308, 0.0]), "dynamic_obstacles[0].position[0]", "|x| <= 1e+06 m"),
+        (lambda d: d["static_obstacles"][0]["vertices"].__setitem__(0, [0.0, -2e6]), "static_obstacles[0].vertices[0][1]", "|y| <= 1e+06 m"),
+        (lambda d: d["dynamic_obstacles"][0]["legs"][0].__setitem__("speed", 1e6), "dynamic_obstacles[0].legs[0].speed", "<= 50 (m/s)"),
+        (lambda d: d["dynamic_obstacles"][0]["legs"][0].__setitem__("turn_rate_deg_s", -1e4), "dynamic_obstacles[0].legs[0].turn_rate_deg_s", "|value| <= 360"),
+        (lambda d: d["vessels"][0]["params"].__setitem__("max_speed", 1e9), "vessels[0].params.max_speed", "<= 50 (m/s)"),
+        (lambda d: d["vessels"][0]["params"].__setitem__("radius", 1e9), "vessels[0].params.radius", "<= 10000 (m)"),
         (lambda d: d.__setitem__("decision_period", 1e6), "decision_period", "<= 60 (s)"),
         (lambda d: d["radar"].__setitem__("max_range", 1e12), "radar.max_range", "<= 100000 (m)"),
         (lambda d: d["comms"].__setitem__("delay_steps", 10**8), "comms.delay_steps", "<= 1000"),
-        (
-            lambda d: d["path"].__setitem__("waypoints", [[-9e5, 0.0], [9e5, 0.0], [-9e5, 1.0]]),
-            "path.waypoints",
-            "the limit is 1e+06 m",
-        ),
+        (lambda d: d["path"].__setitem__("waypoints", [[-9e5, 0.0], [9e5, 0.0], [-9e5, 1.0]]), "path.waypoints", "the limit is 1e+06 m"),
         (lambda d: d.__setitem__("max_steps", True), "max_steps", "found the boolean true"),
     ],
 )
@@ -277,18 +243,11 @@ def test_magnitude_limits_name_file_field_and_limit(tmp_path, mutate, field, fra
     [
         ("deep.yaml", "name: " + "[" * 5000 + "]" * 5000 + "\n", "nested deeper than 32 levels"),
         ("deep.json", '{"name": ' + "[" * 5000 + "]" * 5000 + "}", "nested deeper than 32 levels"),
-        (
-            "deep_map.yaml",
-            "".join("  " * k + f"k{k}:\n" for k in range(200)) + "  " * 200 + "x: 1\n",
-            "nested deeper",
-        ),
+        ("deep_map.yaml", "".join("  " * k + f"k{k}:\n" for k in range(200)) + "  " * 200 + "x: 1\n", "nested deeper"),
         (
             "bomb.yaml",
             "a: &a [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]\n"
-            + "".join(
-                f"{chr(98 + i)}: &{chr(98 + i)} [" + ", ".join([f"*{chr(97 + i)}"] * 10) + "]\n"
-                for i in range(9)
-            ),
+            + "".join(f"{chr(98 + i)}: &{chr(98 + i)} [" + ", ".join([f"*{chr(97 + i)}"] * 10) + "]\n" for i in range(9)),
             "expands to more than 1000000 values",
         ),
     ],
@@ -312,18 +271,14 @@ def test_structure_limits_before_parsing(tmp_path, name, text, fragment) -> None
 
 
 def test_programmatic_scenarios_obey_the_limits_too() -> None:
-    base = Scenario(
-        name="ok", description="", path=PathSpec(((0.0, 0.0), (100.0, 0.0))), vessels=(VesselSpec(),)
-    )
+    base = Scenario(name="ok", description="", path=PathSpec(((0.0, 0.0), (100.0, 0.0))), vessels=(VesselSpec(),))
     import dataclasses
 
     with pytest.raises(ValueError, match=r"substeps must be an integer in \[1, 1000\]"):
         dataclasses.replace(base, substeps=10**9)
     with pytest.raises(ValueError, match="substeps"):
         dataclasses.replace(base, substeps=True)
-    with pytest.raises(
-        ValueError, match=r"path.waypoints: every coordinate must be finite with \|x\|, \|y\| <= 1e\+06"
-    ):
+    with pytest.raises(ValueError, match=r"path.waypoints: every coordinate must be finite with \|x\|, \|y\| <= 1e\+06"):
         dataclasses.replace(base, path=PathSpec(((0.0, 0.0), (1e15, 0.0))))
 
 
@@ -351,9 +306,7 @@ def test_radar_noise_sigma_zero_works(tracker) -> None:
     ],
 )
 def test_actions_of_the_wrong_type_are_refused(env, bad, what) -> None:
-    with pytest.raises(
-        ValueError, match=rf"action for 'asc_0' holds .*{re.escape(what)}.*not bool, str or complex"
-    ):
+    with pytest.raises(ValueError, match=rf"action for 'asc_0' holds .*{re.escape(what)}.*not bool, str or complex"):
         env.step({**zeros(env), "asc_0": bad})
 
 

@@ -102,9 +102,7 @@ def test_commitment_is_kept_while_free_and_dropped_when_unsafe() -> None:
     assert np.allclose(courses, courses[0])
     # A vessel appears on the committed course, 12 m ahead of the craft: the commitment is dropped.
     c, own, t = float(courses[-1]), states[-1], 6.0
-    head_on = TrackEstimate(
-        0, t, np.array([30.0 - 1.5 * t, 0.0]), np.array([-1.5, 0.0]), np.eye(2) * 0.04, 4.0
-    )
+    head_on = TrackEstimate(0, t, np.array([30.0 - 1.5 * t, 0.0]), np.array([-1.5, 0.0]), np.eye(2) * 0.04, 4.0)
     ahead = own[:2] + 12.0 * np.array([math.cos(c), math.sin(c)])
     blocker = TrackEstimate(1, t, ahead, np.zeros(2), np.eye(2) * 0.04, 4.0)
     original(own, t, [head_on, blocker], {}, {}, (1.5, 0.0))
@@ -147,9 +145,7 @@ def test_manoeuvre_samples_turn_then_run() -> None:
     rho = 1.5 / r
     assert pts[0, 180] == pytest.approx([rho, rho], abs=0.15)
     assert pts[0, -1, 0] == pytest.approx(rho, abs=0.15)
-    stop = manoeuvre_samples(
-        np.zeros(2), 0.0, 1.5, 0.0, np.array([0.0]), np.array([0.0]), r, 0.8, 1.1, 1.0, 0.5, 60
-    )
+    stop = manoeuvre_samples(np.zeros(2), 0.0, 1.5, 0.0, np.array([0.0]), np.array([0.0]), r, 0.8, 1.1, 1.0, 0.5, 60)
     assert stop[0, -1] == pytest.approx([1.5 * 1.1, 0.0], abs=0.02)
     lagged = manoeuvre_samples(
         np.zeros(2), 0.0, 1.5, -r, np.array([0.5 * math.pi]), np.array([1.5]), r, 0.8, 1.1, 1.0, 0.5, 4

@@ -24,6 +24,8 @@ WALL = {0: np.array([[6.0, -60.0], [60.0, -60.0], [60.0, 60.0], [6.0, 60.0]])}
 """A coast 6 m ahead of a craft at the origin heading east (+x), along the whole path."""
 
 
+
+
 def _boxed_in_tracks() -> list[TrackEstimate]:
     """Five vessels closing on the craft from astern and both beams: no velocity is free."""
 

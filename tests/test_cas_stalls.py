@@ -73,9 +73,7 @@ def test_teammate_yield_is_a_bounded_wait() -> None:
         ctrl = controller(CASParams(yield_wait_limit=limit))
         own = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
         # A teammate 15 m to starboard, crossing ahead and still: the yield's rate is 0.
-        mate = TrackEstimate(
-            1_000_002, 0.0, np.array([12.0, -9.0]), np.array([0.0, 0.3]), np.zeros((2, 2)), 1.2
-        )
+        mate = TrackEstimate(1_000_002, 0.0, np.array([12.0, -9.0]), np.array([0.0, 0.3]), np.zeros((2, 2)), 1.2)
         ctrl.team_yield = SpeedCorrection.stop(0.0, 0.0, 1e9, ctrl.mission.vessel.max_speed)
         ctrl._yield_to = mate.track_id
         waited = 0

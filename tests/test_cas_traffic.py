@@ -195,9 +195,7 @@ def test_cas_without_switches_resolves_and_rejects_unknown_names() -> None:
 def test_single_craft_passes_a_slower_vessel_in_one_lane() -> None:
     """A 1.0 m/s vessel 150 m ahead on the course of a 1.5 m/s craft: the craft passes it in an
     overtaking lane (COLREG 13), without weaving from side to side, and finishes in time."""
-    sc = _scenario(
-        "overtake_one", 900.0, (VesselSpec(),), [_vessel(150.0, 0.0, 0.0, 1.0, radius=3.0)], max_steps=900
-    )
+    sc = _scenario("overtake_one", 900.0, (VesselSpec(),), [_vessel(150.0, 0.0, 0.0, 1.0, radius=3.0)], max_steps=900)
     env = parallel_env(sc)
     policy = make_policy("cas", env)
     obs, infos = env.reset(seed=5)
@@ -240,9 +238,7 @@ def test_replan_keeps_clear_of_a_teammate_it_does_not_yield_to() -> None:
         policy.act(obs, infos)
         ctrl = policy.controller("asc_0")
         own = np.asarray(infos["asc_0"]["own_state"], dtype=float)
-        vessel = TrackEstimate(
-            7, 0.0, own[:2] + np.array([150.0, 0.0]), np.array([-1.5, 0.0]), np.eye(2), 3.0
-        )
+        vessel = TrackEstimate(7, 0.0, own[:2] + np.array([150.0, 0.0]), np.array([-1.5, 0.0]), np.eye(2), 3.0)
         # A teammate 90 m to starboard, heading north: it crosses the starboard side of the vessel
         # (where the re-plan passes it) about 60 s from now.
         mate = TrackEstimate(

@@ -119,9 +119,7 @@ def test_export_round_trip_gives_the_same_actions_as_sb3(tmp_path: Path) -> None
     assert meta["architecture"]["hidden_sizes"] == [32, 16] and meta["architecture"]["activation"] == "relu"
     actor, loaded_norm = load_model(tmp_path / "ck", trust_checkpoint=False)
     assert isinstance(actor, MlpActor)
-    assert np.array_equal(loaded_norm.mean, normalizer.mean) and np.array_equal(
-        loaded_norm.var, normalizer.var
-    )
+    assert np.array_equal(loaded_norm.mean, normalizer.mean) and np.array_equal(loaded_norm.var, normalizer.var)
     safe, sb3 = PPOController(actor, loaded_norm), PPOController(model, normalizer)
     actions = []
     for x in _observations(1500, seed=11):
@@ -146,9 +144,7 @@ def test_exporter_refuses_what_the_safe_actor_cannot_reproduce(tmp_path: Path) -
         write_safe_checkpoint(sde.policy, tmp_path, None)
     discrete = gym.make("CartPole-v1")
     with pytest.raises(CheckpointFormatError, match="only flat Box actions"):
-        write_safe_checkpoint(
-            PPO("MlpPolicy", discrete, n_steps=16, batch_size=16, device="cpu").policy, tmp_path, None
-        )
+        write_safe_checkpoint(PPO("MlpPolicy", discrete, n_steps=16, batch_size=16, device="cpu").policy, tmp_path, None)
     assert not any(tmp_path.iterdir())
 
 
@@ -191,10 +187,7 @@ def test_shipped_policy_is_safe_and_matches_its_sb3_export() -> None:
     while env.agents:
         actions = {}
         for agent in env.agents:
-            a, b = (
-                safe_ctrl.act(observations[agent], infos[agent]),
-                sb3_ctrl.act(observations[agent], infos[agent]),
-            )
+            a, b = safe_ctrl.act(observations[agent], infos[agent]), sb3_ctrl.act(observations[agent], infos[agent])
             worst = max(worst, float(np.abs(a - b).max()))
             n += 1
             actions[agent] = b
@@ -217,9 +210,7 @@ print(type(policy.controller(env.possible_agents[0]).model).__name__)
 print(sorted(m for m in sys.modules if m.split(".")[0] in ("stable_baselines3", "cloudpickle")))
 """
     env = {k: v for k, v in os.environ.items() if k != TRUST_ENV_VAR}
-    out = subprocess.run(
-        [sys.executable, "-c", script], capture_output=True, text=True, cwd=REPO, env=env, timeout=300
-    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=REPO, env=env, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split("\n")[:2] == ["MlpActor", "[]"]
 
@@ -264,9 +255,7 @@ def test_training_writes_the_safe_format(tmp_path: Path) -> None:
 # --------------------------------------------------------------------------- refusing pickles
 
 
-def test_crafted_model_zip_is_refused_without_the_flag_and_never_executed(
-    tmp_path: Path, monkeypatch, capsys
-) -> None:
+def test_crafted_model_zip_is_refused_without_the_flag_and_never_executed(tmp_path: Path, monkeypatch, capsys) -> None:
     import marine_cas_env
     from marine_cas_env.cli import main
     from training.evaluate import EvaluationError, evaluate, resolve_policy
@@ -280,21 +269,7 @@ def test_crafted_model_zip_is_refused_without_the_flag_and_never_executed(
         load_ppo_policy(str(tmp_path / "evil"), env)
     with pytest.raises(UntrustedCheckpointError):
         resolve_policy(f"ppo:{tmp_path / 'evil' / 'model.zip'}", env)
-    assert (
-        main(
-            [
-                "run",
-                "--scenario",
-                "paper_fig1",
-                "--policy",
-                f"ppo:{tmp_path / 'evil'}",
-                "--out",
-                str(tmp_path / "o"),
-                "--quiet",
-            ]
-        )
-        == 2
-    )
+    assert main(["run", "--scenario", "paper_fig1", "--policy", f"ppo:{tmp_path / 'evil'}", "--out", str(tmp_path / "o"), "--quiet"]) == 2
     assert "--trust-checkpoint" in capsys.readouterr().err
     with pytest.raises((UntrustedCheckpointError, EvaluationError)):
         evaluate("paper", f"ppo:{tmp_path / 'evil'}", tmp_path / "ev", workers=2, progress=False)
@@ -315,17 +290,13 @@ def test_crafted_weights_file_is_refused(tmp_path: Path) -> None:
 
     marker = tmp_path / "pwned.txt"
     folder = tmp_path / "ck"
-    shutil.copytree(
-        SHIPPED_CHECKPOINT, folder, ignore=shutil.ignore_patterns("model.zip", "monitor.csv", "*.png")
-    )
+    shutil.copytree(SHIPPED_CHECKPOINT, folder, ignore=shutil.ignore_patterns("model.zip", "monitor.csv", "*.png"))
     torch.save({"action_net.weight": _WritesFile(marker)}, str(folder / WEIGHTS_FILE))
     meta = json.loads((folder / POLICY_JSON).read_text())
     meta["weights_sha256"] = hashlib.sha256((folder / WEIGHTS_FILE).read_bytes()).hexdigest()
     (folder / POLICY_JSON).write_text(json.dumps(meta))
     with pytest.raises(CheckpointFormatError, match="weights_only"):
-        load_model(
-            folder, trust_checkpoint=True
-        )  # trust does not matter: the safe format never unpickles code
+        load_model(folder, trust_checkpoint=True)  # trust does not matter: the safe format never unpickles code
     assert not marker.exists()
 
 
@@ -354,9 +325,7 @@ def test_malformed_safe_checkpoints_give_clear_errors(tmp_path: Path, edit, mess
     import shutil
 
     folder = tmp_path / "ck"
-    shutil.copytree(
-        SHIPPED_CHECKPOINT, folder, ignore=shutil.ignore_patterns("model.zip", "monitor.csv", "*.png")
-    )
+    shutil.copytree(SHIPPED_CHECKPOINT, folder, ignore=shutil.ignore_patterns("model.zip", "monitor.csv", "*.png"))
     _edit_policy_json(folder, edit)
     with pytest.raises(CheckpointFormatError, match=message):
         load_safe_actor(folder)
@@ -366,9 +335,7 @@ def test_safe_checkpoint_with_missing_files(tmp_path: Path) -> None:
     import shutil
 
     folder = tmp_path / "ck"
-    shutil.copytree(
-        SHIPPED_CHECKPOINT, folder, ignore=shutil.ignore_patterns("model.zip", "monitor.csv", "*.png")
-    )
+    shutil.copytree(SHIPPED_CHECKPOINT, folder, ignore=shutil.ignore_patterns("model.zip", "monitor.csv", "*.png"))
     (folder / NORMALIZER_JSON).unlink()
     with pytest.raises(FileNotFoundError, match="normalizer 'normalizer.json'"):
         load_model(folder)

@@ -45,9 +45,7 @@ def _client(name: str):  # type: ignore[no-untyped-def]
 def _rammed_scenario():  # type: ignore[no-untyped-def]
     """paper_fig1 with a wall 3 m ahead of asc_0's start: asc_0 hits it within a few steps."""
     base = get_scenario("paper_fig1")
-    wall = StaticObstacleSpec(
-        vertices=((11.0, -10.0), (40.0, -10.0), (40.0, 10.0), (11.0, 10.0)), name="wall"
-    )
+    wall = StaticObstacleSpec(vertices=((11.0, -10.0), (40.0, -10.0), (40.0, 10.0), (11.0, 10.0)), name="wall")
     return replace(base, name="rammed", static_obstacles=(*base.static_obstacles, wall))
 
 

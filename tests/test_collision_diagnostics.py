@@ -82,9 +82,7 @@ def test_episode_record_carries_policy_diagnostics_or_none() -> None:
     assert agg["collisions_vessel"] == 1 and agg["collision_episodes_vessel"] == 1
     assert all(f"collisions_{k}" in agg for k in CONTACT_KINDS)
     # The contact is matched to the craft's encounter record with the same vessel.
-    (enc,) = [
-        e for e in rec["encounters"] if e["agent"] == rec["contacts"][0]["agent"] and e["obstacle"] == 0
-    ]
+    (enc,) = [e for e in rec["encounters"] if e["agent"] == rec["contacts"][0]["agent"] and e["obstacle"] == 0]
     role = "give_way" if enc["class"] in GIVE_WAY_CLASSES else "stand_on"
     assert agg[f"collisions_vessel_{role}"] == 1
     assert sum(agg[f"collisions_vessel_{r}"] for r in VESSEL_CONTACT_ROLES) == 1

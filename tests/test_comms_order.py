@@ -24,24 +24,18 @@ def test_exchange_matches_the_pair_loop() -> None:
     for trial in range(60):
         n = int(rng.integers(1, 7))
         topology = ("all_to_all", "ring", "line")[trial % 3]
-        params = CommsParams(
-            topology=topology, loss_probability=float(rng.uniform(0, 0.9)), delay_steps=trial % 2
-        )
+        params = CommsParams(topology=topology, loss_probability=float(rng.uniform(0, 0.9)), delay_steps=trial % 2)
         graph = CommGraph(params, n)
         mirror = CommGraph(params, n)
         for step in range(4):
             messages = [
-                None
-                if rng.random() < 0.2
-                else Broadcast(j, float(step), float(j), 1.0, (0.0, float(j)), 0.0, 1.0)
+                None if rng.random() < 0.2 else Broadcast(j, float(step), float(j), 1.0, (0.0, float(j)), 0.0, 1.0)
                 for j in range(n)
             ]
             seed = int(rng.integers(0, 2**31))
             graph.exchange(messages, np.random.default_rng(seed))
             draws = np.random.default_rng(seed).random((n, n))
-            mirror._in_flight.append(
-                _reference_outgoing(mirror.adjacency, draws, params.loss_probability, messages)
-            )
+            mirror._in_flight.append(_reference_outgoing(mirror.adjacency, draws, params.loss_probability, messages))
             while len(mirror._in_flight) > params.delay_steps:
                 for receiver, msg in mirror._in_flight.popleft():
                     mirror.inbox[receiver][msg.sender] = msg

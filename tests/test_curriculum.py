@@ -36,10 +36,7 @@ def test_max_team_size_covers_every_stage() -> None:
     s = ScenarioSampler(
         seed_range=(1_000_000, 2_000_000),
         generator={"team_size": [1, 3]},
-        curriculum=(
-            CurriculumStage(0.5, (0.0, 1.0)),
-            CurriculumStage(1.0, (0.5, 2.0), {"team_size": [1, 5]}),
-        ),
+        curriculum=(CurriculumStage(0.5, (0.0, 1.0)), CurriculumStage(1.0, (0.5, 2.0), {"team_size": [1, 5]})),
     )
     assert s.max_team_size == 5
 

@@ -61,15 +61,7 @@ def test_infos_expose_what_a_policy_needs() -> None:
     env = parallel_env("paper_fig1")
     _, infos = env.reset(seed=0)
     raw = infos["asc_0"]
-    for key in (
-        "mission_waypoints",
-        "own_state",
-        "radar_contacts",
-        "static_vertices",
-        "broadcasts",
-        "tracks",
-        "gamma",
-    ):
+    for key in ("mission_waypoints", "own_state", "radar_contacts", "static_vertices", "broadcasts", "tracks", "gamma"):
         assert key in raw
     info = info_view(raw)
     assert set(info["broadcasts"]) == {"asc_1", "asc_2"}

@@ -285,15 +285,7 @@ def test_results_md_quick(tmp_path: Path) -> None:
     out = tmp_path / "RESULTS.md"
     runs = tmp_path / "runs"
     argv = ["--suites", "paper", "--policies", "path_following", "--episodes", "2", "--workers", "1"]
-    argv += [
-        "--runs-dir",
-        str(runs),
-        "--out",
-        str(out),
-        "--quiet",
-        "--ablation-dir",
-        str(tmp_path / "no-ablation"),
-    ]
+    argv += ["--runs-dir", str(runs), "--out", str(out), "--quiet", "--ablation-dir", str(tmp_path / "no-ablation")]
     assert main(argv) == 0
     text = out.read_text()
     assert (
@@ -306,12 +298,7 @@ def test_results_md_quick(tmp_path: Path) -> None:
 
 
 def _encounter(
-    dcpa: float,
-    cls: str,
-    compliant: bool | None,
-    risk: bool = True,
-    passed: bool = True,
-    clearance: float = 5.0,
+    dcpa: float, cls: str, compliant: bool | None, risk: bool = True, passed: bool = True, clearance: float = 5.0
 ) -> dict:
     return {
         "dcpa_m": dcpa,
@@ -349,11 +336,7 @@ def test_aggregate_pools_encounters_and_maneuvers() -> None:
             "n_replans": 3,
             "n_speed_corrections": 0,
         },
-        {
-            "collisions": 0,
-            "encounters": [],
-            **dict.fromkeys(("time_in_state_s", "n_replans", "n_speed_corrections")),
-        },
+        {"collisions": 0, "encounters": [], **dict.fromkeys(("time_in_state_s", "n_replans", "n_speed_corrections"))},
     ]
     agg = aggregate(records)
     assert agg["n_encounters"] == 6 and agg["n_risk_encounters"] == 5

@@ -65,12 +65,7 @@ def test_fuzz_ten_thousand_steps() -> None:
             steps += 1
             for agent, obs in observations.items():
                 assert obs.dtype == np.float32 and np.all(np.isfinite(obs)), (seed, config, agent)
-                assert space.contains(obs), (
-                    seed,
-                    config,
-                    agent,
-                    obs[~((obs >= space.low) & (obs <= space.high))],
-                )
+                assert space.contains(obs), (seed, config, agent, obs[~((obs >= space.low) & (obs <= space.high))])
                 assert math.isfinite(rewards[agent]), (seed, config, agent)
             assert set(terminations) == set(truncations) == set(rewards) == set(observations)
         env.close()

@@ -35,14 +35,7 @@ def _obs(
     x[LAYOUT.index("own.mission_speed")] = mission_speed
     x[LAYOUT.index("own.speed_factor")] = 1.0
     for k, (px, py, vx, vy, r) in enumerate(obstacles):
-        for name, value in (
-            ("x_b", px),
-            ("y_b", py),
-            ("vx_b", vx),
-            ("vy_b", vy),
-            ("radius", r),
-            ("present", 1.0),
-        ):
+        for name, value in (("x_b", px), ("y_b", py), ("vx_b", vx), ("vy_b", vy), ("radius", r), ("present", 1.0)):
             x[LAYOUT.index(f"obstacle[{k}].{name}")] = value
     for k, (px, py, vx, vy) in enumerate(mates):
         for name, value in (("x_b", px), ("y_b", py), ("vx_b", vx), ("vy_b", vy), ("present", 1.0)):
@@ -102,10 +95,7 @@ def test_nominal_speed_factor_is_the_default_bit_for_bit() -> None:
     rng = np.random.default_rng(5)
     x = np.concatenate(
         [
-            _obs(
-                obstacles=tuple(tuple(rng.uniform(-80, 80, 4)) + (3.0,) for _ in range(3)),
-                mates=((30.0, 5.0, -1.0, 0.2),),
-            )
+            _obs(obstacles=tuple(tuple(rng.uniform(-80, 80, 4)) + (3.0,) for _ in range(3)), mates=((30.0, 5.0, -1.0, 0.2),))
             for _ in range(6)
         ]
     )
@@ -229,10 +219,7 @@ def test_feature_vec_env_extends_observations_and_terminal_observations() -> Non
         assert venv.observation_space.shape == (dim + 8,)
         obs = venv.reset()
         assert obs.shape == (4, dim + 8) and obs.dtype == np.float32
-        assert np.array_equal(
-            obs[:, dim:],
-            features.heading_risk.features(obs[:, :dim], sampler.observation_layout()).astype(np.float32),
-        )
+        assert np.array_equal(obs[:, dim:], features.heading_risk.features(obs[:, :dim], sampler.observation_layout()).astype(np.float32))
         actions = np.zeros((4, 2), dtype=np.float32)
         ended = 0
         for _ in range(4):

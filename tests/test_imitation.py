@@ -227,15 +227,10 @@ def test_critic_warmup_keeps_the_students_actor(tmp_path: Path) -> None:
         ppo={"n_steps": 32, "batch_size": 32, "n_epochs": 2, "policy_kwargs": {"net_arch": [16, 16]}},
     )
     train(_write(tmp_path, raw), tmp_path / "run", progress=False)
-    student = torch.load(
-        str(tmp_path / "run" / "imitation" / "final" / "policy_weights.pt"), weights_only=True
-    )
+    student = torch.load(str(tmp_path / "run" / "imitation" / "final" / "policy_weights.pt"), weights_only=True)
     after = torch.load(str(tmp_path / "run" / "final" / "policy_weights.pt"), weights_only=True)
     assert all(torch.equal(student[k], after[k]) for k in student)
-    stats = [
-        json.loads((tmp_path / "run" / d / "normalizer.json").read_text())
-        for d in ("imitation/final", "final")
-    ]
+    stats = [json.loads((tmp_path / "run" / d / "normalizer.json").read_text()) for d in ("imitation/final", "final")]
     assert stats[0]["mean"] == stats[1]["mean"] and stats[0]["var"] == stats[1]["var"]  # held too
     from training.warm_start import read_policy_tensors
 

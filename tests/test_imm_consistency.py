@@ -133,9 +133,7 @@ def test_turn_nees_and_nis(manoeuvre: tuple[float, MonteCarloResult, MonteCarloR
         assert 1.88 <= r.nis <= 2.12, r.nis
 
 
-def test_turn_rate_follows_turns_both_ways(
-    manoeuvre: tuple[float, MonteCarloResult, MonteCarloResult],
-) -> None:
+def test_turn_rate_follows_turns_both_ways(manoeuvre: tuple[float, MonteCarloResult, MonteCarloResult]) -> None:
     """The median omega_hat reaches half the true rate within 8 s (1 m), 11 s (2 m), 13 s (3 m)
     with both parameter sets (measured: 8, 10 and 12 s)."""
     sigma, default, tuned = manoeuvre

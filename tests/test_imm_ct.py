@@ -22,9 +22,7 @@ from marine_cas_env.tracking.imm_filter import BatchedIMM
 DT = 1.3
 
 
-def _ct_predict(
-    params: IMMParams, x5: np.ndarray, p5: np.ndarray, dt: float = DT
-) -> tuple[np.ndarray, np.ndarray]:
+def _ct_predict(params: IMMParams, x5: np.ndarray, p5: np.ndarray, dt: float = DT) -> tuple[np.ndarray, np.ndarray]:
     """One prediction of the CT model (index 1) from ``(x5, p5)`` held by every model."""
     f = BatchedIMMCT(params)
     m = params.num_models
@@ -55,10 +53,7 @@ def test_ct_covariance_is_jacobian_propagation_plus_q(omega: float) -> None:
     for i in range(5):
         h = np.zeros(5)
         h[i] = 1e-6
-        jac[:, i] = (
-            _ct_predict(params, x + h, np.eye(5) * 1e-14)[0]
-            - _ct_predict(params, x - h, np.eye(5) * 1e-14)[0]
-        ) / 2e-6
+        jac[:, i] = (_ct_predict(params, x + h, np.eye(5) * 1e-14)[0] - _ct_predict(params, x - h, np.eye(5) * 1e-14)[0]) / 2e-6
     p0 = np.diag([1.0, 2.0, 0.3, 0.4, 0.01])
     p0[0, 2] = p0[2, 0] = 0.1
     _, p1 = _ct_predict(params, x, p0)
@@ -142,10 +137,7 @@ def test_make_imm_picks_the_class_of_the_model_set() -> None:
         ({"model_set": "ct"}, "model_set must be one of"),
         ({"model_set": "cv_ct", "q_turn_rate": 0.0}, "q_turn_rate"),
         ({"model_set": "cv_ct", "turn_rate_sigma": -1.0}, "turn_rate_sigma"),
-        (
-            {"model_set": "cv_ct_manoeuvre", "manoeuvre_noise_factor": 1.0},
-            "manoeuvre_noise_factor must be > 1",
-        ),
+        ({"model_set": "cv_ct_manoeuvre", "manoeuvre_noise_factor": 1.0}, "manoeuvre_noise_factor must be > 1"),
         ({"model_set": "cv_ct", "markov": ((0.9, 0.1, 0.0),) * 3}, r"shape \(2, 2\) for 2 models"),
     ],
 )

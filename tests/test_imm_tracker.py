@@ -55,9 +55,7 @@ def test_tracker_protocol_and_initiation_after_init_fixes(cls: type) -> None:
     assert est.extras["mode_probabilities"].shape == (m,)
     assert est.extras["mode_probabilities"].sum() == pytest.approx(1.0)
     np.testing.assert_allclose(est.extras["omega_grid"], IMMParams().omegas())
-    assert est.extras["speed"] == pytest.approx(x0[3]) and est.extras["heading"] == pytest.approx(
-        0.0, abs=1e-9
-    )
+    assert est.extras["speed"] == pytest.approx(x0[3]) and est.extras["heading"] == pytest.approx(0.0, abs=1e-9)
     assert est.extras["state_cov"].shape == (4, 4)
     np.testing.assert_array_equal(est.position_cov, est.extras["state_cov"][:2, :2])
     assert est.turn_rate == pytest.approx(float(est.extras["mode_probabilities"] @ IMMParams().omegas()))

@@ -57,9 +57,7 @@ def test_straight_leg_runs_the_straight_model_alone_without_mixing() -> None:
             f[0, 2], f[0, 3] = -v * math.sin(th), math.cos(th)
             f[1, 2], f[1, 3] = v * math.cos(th), math.sin(th)
             expected_x = x_prev + np.array([v * math.cos(th), v * math.sin(th), 0.0, 0.0])
-            expected_p = f @ p_prev @ f.T + np.diag(
-                [0.0, 0.0, params.vs_straight_q_heading**2, params.q_speed**2]
-            )
+            expected_p = f @ p_prev @ f.T + np.diag([0.0, 0.0, params.vs_straight_q_heading**2, params.q_speed**2])
             np.testing.assert_allclose(imm.x[0, mid], expected_x, rtol=0, atol=1e-12)
             np.testing.assert_allclose(imm.P[0, mid], expected_p, rtol=1e-12, atol=1e-15)
         imm.update(fixes[k][None])
@@ -98,7 +96,7 @@ def test_turn_raises_the_alert_confirms_it_and_restarts_the_straight_model_after
     first_alarm = 80 + int(np.flatnonzero(modes[80:] != STRAIGHT)[0])
     assert first_alarm < 95, first_alarm  # the turn is detected within 15 s
     assert np.all(modes[100:120] == MANOEUVRE)  # and confirmed
-    assert ALERT in modes[80 : first_alarm + 5] or modes[first_alarm] == ALERT
+    assert ALERT in modes[80:first_alarm + 5] or modes[first_alarm] == ALERT
     assert np.mean(modes[170:] == STRAIGHT) > 0.8 and restarts >= 1  # back after the turn
 
 

@@ -16,17 +16,7 @@ ANGLE = math.radians(30.0)
 
 def _lane(own=(100.0, 0.0), vessel=(160.0, 1.0), velocity=(1.0, 0.0), speed=1.5):
     return overtaking_lane(
-        PATH,
-        own[0],
-        own,
-        vessel,
-        velocity,
-        speed,
-        eps=10.0,
-        clearance=5.0,
-        lead=25.0,
-        max_angle=ANGLE,
-        tail=8.0,
+        PATH, own[0], own, vessel, velocity, speed, eps=10.0, clearance=5.0, lead=25.0, max_angle=ANGLE, tail=8.0
     )
 
 

@@ -497,9 +497,7 @@ def test_formation_path_curvature_is_the_offset_curves_and_bounded(l_path: Waypo
     h = math.hypot(1.0 - d * kappa, m * kappa)
     g_arc = np.linspace(81.0, 80.0 + L_RADIUS * math.pi / 2 - 1.0, 25)
     np.testing.assert_allclose(fp.curvature(g_arc), kappa / h, rtol=1e-12)
-    g_leg = np.concatenate(
-        [np.linspace(0.0, 79.0, 20), np.linspace(82.0 + L_RADIUS * math.pi / 2, fp.length, 20)]
-    )
+    g_leg = np.concatenate([np.linspace(0.0, 79.0, 20), np.linspace(82.0 + L_RADIUS * math.pi / 2, fp.length, 20)])
     np.testing.assert_array_equal(fp.curvature(g_leg), 0.0)
     everywhere = np.abs(fp.curvature(np.linspace(0.0, fp.length, 20001)))
     assert everywhere.max() <= kappa / (1.0 - d * kappa) * (1 + 1e-12)
@@ -523,10 +521,7 @@ def test_curvature_feature_stays_inside_the_documented_bound() -> None:
         for v in env.scenario.vessels
         for k in [np.asarray(env.nominal_path.curvature(env.nominal_path.parameter_grid(0.5)))]
     )
-    i_k, i_ahead = (
-        env.observation_layout.index("own.curvature"),
-        env.observation_layout.index("own.curvature_ahead"),
-    )
+    i_k, i_ahead = env.observation_layout.index("own.curvature"), env.observation_layout.index("own.curvature_ahead")
     obs, infos = env.reset(seed=0)
     policy = make_policy("path_following", env)
     policy.reset(seed=0)

@@ -35,9 +35,7 @@ def _check_same(worlds, rngs):
     seen = 0
     for b in range(len(worlds)):
         assert _contact_rows(batched[b]) == _contact_rows(alone[b]), f"world {b}: contacts differ"
-        assert np.array_equal(batch_worlds[b].static_seen, lone_worlds[b].static_seen), (
-            f"world {b}: static_seen"
-        )
+        assert np.array_equal(batch_worlds[b].static_seen, lone_worlds[b].static_seen), f"world {b}: static_seen"
         assert batch_worlds[b].radar._next_scan == lone_worlds[b].radar._next_scan
         assert batch_rngs[b].bit_generator.state == lone_rngs[b].bit_generator.state, f"world {b}: rng"
         seen += sum(len(c) for c in alone[b])

@@ -68,7 +68,9 @@ def test_default_weights_leave_the_reward_unchanged() -> None:
 
 def test_weighted_clearance_terms_reach_the_reward() -> None:
     # paper_fig1's craft sail 12-25 m apart in formation: teammate clearance is under 40 m.
-    env = parallel_env("paper_fig1", clearance_distance=40.0, reward_weights={"clearance_teammate": 1.0})
+    env = parallel_env(
+        "paper_fig1", clearance_distance=40.0, reward_weights={"clearance_teammate": 1.0}
+    )
     env.reset(seed=0)
     _, rewards, _, _, infos = env.step({a: np.zeros(2, np.float32) for a in env.agents})
     assert any(infos[a]["reward_clearance_teammate"] < 0.0 for a in infos)

@@ -79,9 +79,7 @@ def test_cli_exits_non_zero_with_one_line_when_locked(tmp_path: Path, capsys) ->
     assert f"pid {proc.pid}" in err and "in use by another run" in err
 
 
-def test_disk_full_gives_one_line_and_the_run_resumes_identically(
-    tmp_path: Path, capsys, monkeypatch
-) -> None:
+def test_disk_full_gives_one_line_and_the_run_resumes_identically(tmp_path: Path, capsys, monkeypatch) -> None:
     reference = tmp_path / "ref"
     evaluate("imazu", "path_following", reference, episodes=3, progress=False)
     out = tmp_path / "out"

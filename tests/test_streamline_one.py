@@ -43,9 +43,7 @@ def test_single_start_matches_the_batch_integrator(fig5_field: pf.HarmonicField)
     reasons = set()
     for start, heading in cases:
         heads = None if heading is None else np.array([heading])
-        batch = streamlines_module._streamlines_batch(
-            fig5_field, np.array([start], dtype=float), fig5_field.params, heads
-        )[0]
+        batch = streamlines_module._streamlines_batch(fig5_field, np.array([start], dtype=float), fig5_field.params, heads)[0]
         one = streamline_one(fig5_field, np.asarray(start, dtype=float), fig5_field.params, heading)
         assert _same(batch, one), (start, heading, batch.reason, one.reason)
         assert _same(pf.streamline(fig5_field, start, heading=heading), one)

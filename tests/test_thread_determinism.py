@@ -35,9 +35,7 @@ def _env(threads: str | None) -> dict[str, str]:
 
 def _run_pair(args: list[str], settings: tuple[str | None, str | None]) -> list[str]:
     procs = [
-        subprocess.Popen(
-            args, cwd=REPO, env=_env(t), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-        )
+        subprocess.Popen(args, cwd=REPO, env=_env(t), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         for t in settings
     ]
     outs = []

@@ -25,13 +25,7 @@ RANGE = 300.0
 #: variable-structure grid (whose per-track modes, counters and fix buffers must follow the rows).
 PARAM_SETS = pytest.mark.parametrize(
     "params",
-    [
-        IMMParams(),
-        IMMParams.cv_ct(),
-        IMMParams(model_set="cv_ct_manoeuvre"),
-        IMMParams.vs_grid(),
-        IMMParams.vs_grid_fast(),
-    ],
+    [IMMParams(), IMMParams.cv_ct(), IMMParams(model_set="cv_ct_manoeuvre"), IMMParams.vs_grid(), IMMParams.vs_grid_fast()],
     ids=["turn_grid", "cv_ct", "cv_ct_manoeuvre", "vs_grid", "vs_grid_fast"],
 )
 

@@ -65,9 +65,7 @@ def _compare(scenarios: list, seed: int, steps: int, **config) -> int:
                 resets += 1
                 o, _ = env.reset()
                 for a, row in o.items():
-                    assert np.array_equal(vobs[b, env._index[a]], row), (
-                        f"step {t}, env {b}: first obs after reset"
-                    )
+                    assert np.array_equal(vobs[b, env._index[a]], row), f"step {t}, env {b}: first obs after reset"
             live = np.zeros(venv.num_agents, dtype=bool)
             live[[env._index[a] for a in env.agents]] = True
             assert np.array_equal(venv.agent_mask[b], live), f"step {t}, env {b}: agent_mask"
@@ -173,9 +171,7 @@ def test_bad_construction(kwargs, match) -> None:
 
 def test_plain_callable_sampler() -> None:
     """A callable rng -> Scenario works; N defaults to 6; a larger team is a clear error."""
-    venv = marine_cas_env.vector_env(
-        lambda rng: random_scenario(int(rng.integers(0, 1000)), SMALL), num_envs=2, tracker="kf"
-    )
+    venv = marine_cas_env.vector_env(lambda rng: random_scenario(int(rng.integers(0, 1000)), SMALL), num_envs=2, tracker="kf")
     assert venv.num_agents == 6
     obs, _ = venv.reset(seed=0)
     assert obs.shape == (2, 6, venv.obs_dim)
@@ -205,9 +201,7 @@ def test_bad_actions_and_calls() -> None:
     ]:
         with pytest.raises(ValueError, match=match):
             venv.step(bad)
-    mixed = marine_cas_env.vector_env(
-        ["paper_fig1", random_scenario(3, RandomScenarioParams(team_size=(1, 1)))], num_envs=2, tracker="kf"
-    )
+    mixed = marine_cas_env.vector_env(["paper_fig1", random_scenario(3, RandomScenarioParams(team_size=(1, 1)))], num_envs=2, tracker="kf")
     mixed.reset(seed=0)
     act = np.zeros((2, 3, 2))
     act[1, 1:] = np.nan  # padded rows are ignored
@@ -229,12 +223,8 @@ def test_batched_fuzz() -> None:
     rng = np.random.default_rng(2024)
     for tracker, ends in (("kf", "agent"), ("truth", "all"), ("imm", "none")):
         venv = marine_cas_env.vector_env(
-            RandomScenarioSampler(SMALL),
-            num_envs=4,
-            tracker=tracker,
-            collision_ends=ends,
-            out_of_bounds="clip",
-            max_steps=10,
+            RandomScenarioSampler(SMALL), num_envs=4, tracker=tracker, collision_ends=ends,
+            out_of_bounds="clip", max_steps=10,
         )
         obs, _ = venv.reset(seed=int(rng.integers(0, 1000)))
         for _ in range(15):

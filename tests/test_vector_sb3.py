@@ -16,9 +16,7 @@ ONE = RandomScenarioParams(team_size=(1, 1), path_length=(200, 300))
 
 
 def test_slots_truncation_padding_and_terminal_observation() -> None:
-    venv = marine_cas_env.vector_env(
-        ["paper_fig1", random_scenario(5, ONE)], num_envs=2, tracker="kf", max_steps=3
-    )
+    venv = marine_cas_env.vector_env(["paper_fig1", random_scenario(5, ONE)], num_envs=2, tracker="kf", max_steps=3)
     sb3 = SB3VecEnv(venv)
     assert sb3.num_envs == 2 * venv.num_agents == 6
     sb3.seed(4)
@@ -113,22 +111,12 @@ def test_agent_end_while_team_goes_on() -> None:
 def test_short_ppo_learn() -> None:
     from stable_baselines3 import PPO
 
-    venv = marine_cas_env.vector_env(
-        ["paper_fig1", random_scenario(2, ONE)], num_envs=2, tracker="kf", max_steps=10
-    )
+    venv = marine_cas_env.vector_env(["paper_fig1", random_scenario(2, ONE)], num_envs=2, tracker="kf", max_steps=10)
     from stable_baselines3.common.vec_env import VecCheckNan
 
     sb3 = SB3VecEnv(venv)
-    model = PPO(
-        "MlpPolicy",
-        VecCheckNan(sb3, raise_exception=True),
-        n_steps=16,
-        batch_size=32,
-        n_epochs=1,
-        seed=0,
-        device="cpu",
-        policy_kwargs={"net_arch": [16]},
-    )
+    model = PPO("MlpPolicy", VecCheckNan(sb3, raise_exception=True), n_steps=16, batch_size=32, n_epochs=1, seed=0, device="cpu",
+                policy_kwargs={"net_arch": [16]})
     model.learn(total_timesteps=200)
     assert sb3.agent_steps > 0 and model.num_timesteps >= 200
     sb3.close()

@@ -32,9 +32,7 @@ class _Box(gym.Env):
 
 def _model(net: list[int], n_obs: int = 92) -> tuple[PPO, MaskedVecNormalize]:
     venv = MaskedVecNormalize(DummyVecEnv([lambda: _Box(n_obs)]))
-    return PPO(
-        "MlpPolicy", venv, device="cpu", policy_kwargs={"net_arch": net}, n_steps=8, batch_size=8
-    ), venv
+    return PPO("MlpPolicy", venv, device="cpu", policy_kwargs={"net_arch": net}, n_steps=8, batch_size=8), venv
 
 
 def test_warm_start_reproduces_the_shipped_actor_and_normaliser() -> None:
@@ -56,9 +54,7 @@ def test_warm_start_reproduces_the_shipped_actor_and_normaliser() -> None:
 
 def test_architecture_mismatch_is_named() -> None:
     model, venv = _model([128, 128])
-    with pytest.raises(
-        ValueError, match=r"does not fit.*policy_net.0.weight: checkpoint \(64, 92\) vs run \(128, 92\)"
-    ):
+    with pytest.raises(ValueError, match=r"does not fit.*policy_net.0.weight: checkpoint \(64, 92\) vs run \(128, 92\)"):
         apply_warm_start(WarmStart("ppo_small"), model, venv)
 
 

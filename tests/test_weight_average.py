@@ -32,11 +32,7 @@ def _fake_policy() -> SimpleNamespace:
 
 def _fill(policy: SimpleNamespace, value: float) -> None:
     with torch.no_grad():
-        for p in [
-            *policy.mlp_extractor.policy_net.parameters(),
-            *policy.action_net.parameters(),
-            policy.log_std,
-        ]:
+        for p in [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters(), policy.log_std]:
             p.fill_(value)
 
 
@@ -46,11 +42,7 @@ def test_update_is_the_half_life_average() -> None:
     _fill(policy, 0.0)
     average = ActorWeightAverage(WeightAverageConfig(half_life_agent_steps=1000), policy, agent_steps=0)
     assert set(average.tensors) == {
-        "policy_net.0.weight",
-        "policy_net.0.bias",
-        "action_net.weight",
-        "action_net.bias",
-        "log_std",
+        "policy_net.0.weight", "policy_net.0.bias", "action_net.weight", "action_net.bias", "log_std"
     }
     _fill(policy, 1.0)
     assert average.update(policy, 1000) == 0.5
@@ -107,12 +99,7 @@ def test_training_writes_a_loadable_average_and_resumes_it(tmp_path: Path) -> No
     folders = [*checkpoint_dirs(out), out / "final"]
     for folder in folders:
         ema = folder / EMA_DIR
-        assert {p.name for p in ema.iterdir()} >= {
-            "policy.json",
-            "policy_weights.pt",
-            "normalizer.json",
-            EMA_JSON,
-        }
+        assert {p.name for p in ema.iterdir()} >= {"policy.json", "policy_weights.pt", "normalizer.json", EMA_JSON}
         assert (ema / "normalizer.json").read_bytes() == (folder / "normalizer.json").read_bytes()
         record = json.loads((ema / EMA_JSON).read_text())
         state = json.loads((folder / "state.json").read_text())
@@ -126,9 +113,7 @@ def test_training_writes_a_loadable_average_and_resumes_it(tmp_path: Path) -> No
     gaps = [float((a - b).abs().max()) for a, b in pairs]
     assert max(gaps) > 0  # the average is not the last weights
 
-    env = marine_cas_env.parallel_env(
-        random_scenario(3_950_000, RandomScenarioParams(team_size=(2, 2))), max_steps=20
-    )
+    env = marine_cas_env.parallel_env(random_scenario(3_950_000, RandomScenarioParams(team_size=(2, 2))), max_steps=20)
     policy = load_ppo_policy(str(out / "final" / EMA_DIR), env)
     observations, infos = env.reset(seed=3_950_000)
     actions = policy.act(observations, infos)
@@ -180,9 +165,7 @@ def test_resume_reads_the_saved_tensors(tmp_path: Path) -> None:
     from stable_baselines3 import PPO
 
     env = gymnasium.make("Pendulum-v1")
-    model = PPO(
-        "MlpPolicy", env, n_steps=64, batch_size=32, policy_kwargs={"net_arch": [8]}, seed=0, device="cpu"
-    )
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, policy_kwargs={"net_arch": [8]}, seed=0, device="cpu")
     config = WeightAverageConfig(half_life_agent_steps=100)
     average = ActorWeightAverage(config, model.policy, 0)
     with torch.no_grad():
@@ -213,8 +196,6 @@ def test_the_average_does_not_change_training(tmp_path: Path) -> None:
         config.write_text(yaml.safe_dump(raw))
         train(config, tmp_path / name, progress=False)
         finals.append(torch.load(tmp_path / name / "final" / "policy_weights.pt", weights_only=True))
-    assert (tmp_path / "averaged" / "final" / EMA_DIR).is_dir() and not (
-        tmp_path / "plain" / "final" / EMA_DIR
-    ).exists()
+    assert (tmp_path / "averaged" / "final" / EMA_DIR).is_dir() and not (tmp_path / "plain" / "final" / EMA_DIR).exists()
     plain, averaged = finals
     assert set(plain) == set(averaged) and all(torch.equal(plain[k], averaged[k]) for k in plain)

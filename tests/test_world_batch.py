@@ -120,13 +120,8 @@ def test_the_nearest_ids_are_the_world_local_ones() -> None:
 def test_worlds_with_other_decision_periods_are_stepped_in_their_own_group() -> None:
     a = manoeuvring_world()
     b = World(
-        [VesselParams()],
-        [],
-        DynamicObstacleFleet(np.zeros((0, 3)), [], []),
-        Radar(RadarParams()),
-        CommGraph(CommsParams(), 1),
-        dt=0.5,
-        substeps=5,
+        [VesselParams()], [], DynamicObstacleFleet(np.zeros((0, 3)), [], []), Radar(RadarParams()),
+        CommGraph(CommsParams(), 1), dt=0.5, substeps=5,
     )
     b.reset(np.zeros((1, 3)), np.zeros((1, 3)))
     reports = step_worlds([a, b], [np.ones(2), np.ones(1)], [np.zeros(2), np.zeros(1)])

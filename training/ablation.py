@@ -110,9 +110,7 @@ def run_ablation(
             summaries[spec] = summarize(records, suite, spec)
             runs[spec] = {"run_dir": str(ref), "first_episodes_of_full_run": True}
             continue
-        result = evaluate(
-            suite, spec, out / run_dir_name(spec), workers=workers, episodes=episodes, progress=progress
-        )
+        result = evaluate(suite, spec, out / run_dir_name(spec), workers=workers, episodes=episodes, progress=progress)
         summaries[spec] = result.summary
         runs[spec] = {"run_dir": str(result.out_dir), "first_episodes_of_full_run": False}
     command = ["python", "-m", "training.ablation", "--suite", suite, "--episodes", str(episodes)]
@@ -207,9 +205,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2, help="worker processes per evaluation")
     parser.add_argument("--switches", nargs="+", default=None, help="switches to ablate (default: all)")
     parser.add_argument(
-        "--reference-runs",
-        default=None,
-        help="full-suite runs of cas and cas_paper to take the first episodes from",
+        "--reference-runs", default=None, help="full-suite runs of cas and cas_paper to take the first episodes from"
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     args = parser.parse_args(argv)

@@ -135,12 +135,7 @@ def _collision_kinds(records: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         hits = [sum(1 for c in (r.get("contacts") or []) if c.get("kind") == kind) for r in records]
         out[f"collisions_{kind}"] = sum(hits)
         out[f"collision_episodes_{kind}"] = sum(1 for h in hits if h > 0)
-    roles = [
-        _vessel_contact_role(r, c)
-        for r in records
-        for c in (r.get("contacts") or [])
-        if c.get("kind") == "vessel"
-    ]
+    roles = [_vessel_contact_role(r, c) for r in records for c in (r.get("contacts") or []) if c.get("kind") == "vessel"]
     for role in VESSEL_CONTACT_ROLES:
         out[f"collisions_vessel_{role}"] = roles.count(role)
     return out

@@ -22,11 +22,7 @@ from typing import Any
 
 def configure_evaluate_parser(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add the options of ``evaluate`` to ``parser`` (also used by ``python -m training.evaluate``)."""
-    parser.add_argument(
-        "--suite",
-        required=True,
-        help="suite name (marine-cas list shows them), a scenario file, or a folder of scenario files",
-    )
+    parser.add_argument("--suite", required=True, help="suite name (marine-cas list shows them), a scenario file, or a folder of scenario files")
     parser.add_argument("--policy", required=True, help="policy name, or PREFIX:ARG (e.g. ppo:PATH)")
     parser.add_argument("--out", required=True, help="output directory (an existing run is resumed)")
     parser.add_argument(
@@ -138,10 +134,7 @@ def evaluate_main(argv: Sequence[str] | None = None) -> int:
     """``python -m training.evaluate``: the options of ``marine-cas evaluate``."""
     import argparse
 
-    parser = argparse.ArgumentParser(
-        prog="python -m training.evaluate",
-        description="Evaluate a policy on a suite of seeded scenarios (the options of marine-cas evaluate).",
-    )
+    parser = argparse.ArgumentParser(prog="python -m training.evaluate", description="Evaluate a policy on a suite of seeded scenarios (the options of marine-cas evaluate).")
     configure_evaluate_parser(parser)
     args = parser.parse_args(argv)
     try:

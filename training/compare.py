@@ -17,16 +17,7 @@ from typing import Any
 
 from training.summary_table import ROWS, MetricRow, Summary, column_labels, markdown_table
 
-__all__ = [
-    "PLOTTED",
-    "ROWS",
-    "MetricRow",
-    "Summary",
-    "compare",
-    "load_summary",
-    "markdown_table",
-    "plot_bars",
-]
+__all__ = ["PLOTTED", "ROWS", "MetricRow", "Summary", "compare", "load_summary", "markdown_table", "plot_bars"]
 
 
 PLOTTED: tuple[tuple[str, str, float], ...] = (
@@ -60,6 +51,7 @@ def load_summary(run_dir: str | os.PathLike[str]) -> dict[str, Any]:
         policy = run.get("policy", records[0]["policy"] if records else "?")
         return summarize(records, suite, policy)
     raise ValueError(f"{d} is not an evaluation directory (no {SUMMARY_JSON} or {EPISODES_FILE})")
+
 
 
 def plot_bars(entries: Sequence[tuple[str, Summary]], out_png: str | os.PathLike[str]) -> Path:

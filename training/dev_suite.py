@@ -34,9 +34,7 @@ def write_dev_suite(out: str | Path, start: int = DEV_START, count: int = 48) ->
     root = Path(out)
     root.mkdir(parents=True, exist_ok=True)
     return [
-        save_scenario(
-            random_scenario(seed, random_200_params(k), name=f"dev_{seed}"), root / f"dev_{seed}.yaml"
-        )
+        save_scenario(random_scenario(seed, random_200_params(k), name=f"dev_{seed}"), root / f"dev_{seed}.yaml")
         for k, seed in enumerate(seeds)
     ]
 

@@ -214,6 +214,8 @@ def suite_subgroup(suite: str, index: int, scenario: Any) -> str | None:
     return None
 
 
+
+
 def policy_maneuver_stats(policy: Any) -> dict[str, Any]:
     """Team totals of a policy's supervisor counters (docs/design.md §6: time per state, maneuver counts).
 

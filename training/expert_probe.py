@@ -37,9 +37,7 @@ def probe(config: Path, expert: str, pairs: int, epochs: int, held_out: float = 
     if not 0.0 < held_out < 1.0:
         raise ValueError(f"held_out must lie in (0, 1), got {held_out}")
     torch.set_num_threads(cfg.torch_threads)
-    imitation = dataclasses.replace(
-        cfg.imitation, expert=expert, agent_steps_per_iteration=pairs, epochs=epochs
-    )
+    imitation = dataclasses.replace(cfg.imitation, expert=expert, agent_steps_per_iteration=pairs, epochs=epochs)
     obs, act, stats = collect_round(cfg, imitation, 0, None, None)
     cut = int(len(obs) * (1.0 - held_out))
     normalizer = fit_normalizer(obs[:cut], clip=float(cfg.normalize.get("clip_obs", 10.0)))
@@ -64,12 +62,8 @@ def probe(config: Path, expert: str, pairs: int, epochs: int, held_out: float = 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m training.expert_probe", description=__doc__.split("\n\n")[0]
-    )
-    parser.add_argument(
-        "--config", type=Path, default=DEFAULT_CONFIG, help="training config with an imitation section"
-    )
+    parser = argparse.ArgumentParser(prog="python -m training.expert_probe", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="training config with an imitation section")
     parser.add_argument("--expert", required=True, help="scripted policy name (baselines/registry.py)")
     parser.add_argument("--pairs", type=int, default=40_000, help="expert decisions to collect")
     parser.add_argument("--epochs", type=int, default=12, help="passes of the fit")

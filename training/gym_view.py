@@ -36,8 +36,6 @@ from marine_cas_env.scenarios.spec import Scenario
 GYM_ID = "MarineCAS-v0"
 PETTINGZOO_ID = "marine_cas_v0"
 OTHERS_MODES = ("path_following", "absent")
-
-
 def _plain_info(info: dict[str, Any]) -> dict[str, Any]:
     """The parallel env's info of the learner's craft (already plain values: docs/infos.md)."""
     return dict(info)

@@ -121,3 +121,4 @@ class ObservationPipeline:
     def __call__(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
         x = self.features.augment(np.asarray(obs).reshape(1, -1), self.layout)[0]
         return x if self.normalizer is None else self.normalizer(x)
+

@@ -144,16 +144,7 @@ class ActorSpec:
             raise CheckpointFormatError(
                 f"architecture.kind must be 'mlp_gaussian_actor', got {raw.get('kind')!r}"
             )
-        known = {
-            "kind",
-            "obs_dim",
-            "action_dim",
-            "hidden_sizes",
-            "activation",
-            "squash_output",
-            "action_low",
-            "action_high",
-        }
+        known = {"kind", "obs_dim", "action_dim", "hidden_sizes", "activation", "squash_output", "action_low", "action_high"}
         missing = sorted(known - set(raw))
         unknown = sorted(set(raw) - known)
         if missing or unknown:
@@ -332,9 +323,7 @@ def build_actor(spec: ActorSpec, tensors: Mapping[str, Any]) -> Any:
         t = tensors[key]
         if not isinstance(t, torch.Tensor) or t.dtype != torch.float32 or tuple(t.shape) != shape:
             got = (getattr(t, "dtype", type(t).__name__), tuple(getattr(t, "shape", ())))
-            raise CheckpointFormatError(
-                f"{WEIGHTS_FILE}: {key} must be a float32 tensor of shape {shape}, got {got}"
-            )
+            raise CheckpointFormatError(f"{WEIGHTS_FILE}: {key} must be a float32 tensor of shape {shape}, got {got}")
         if not bool(torch.isfinite(t).all()):
             raise CheckpointFormatError(f"{WEIGHTS_FILE}: {key} holds non-finite values")
     actor = actor_class()(spec)
@@ -375,12 +364,8 @@ def read_policy_json(directory: Path) -> dict[str, Any]:
             raise CheckpointFormatError(f"{path}: {key!r} must be a string")
     for key in ("weights", "normalizer"):
         name = raw.get(key)
-        if name is not None and (
-            not isinstance(name, str) or Path(name).name != name or name in ("", ".", "..")
-        ):
-            raise CheckpointFormatError(
-                f"{path}: {key!r} must be a plain file name in the same folder, got {name!r}"
-            )
+        if name is not None and (not isinstance(name, str) or Path(name).name != name or name in ("", ".", "..")):
+            raise CheckpointFormatError(f"{path}: {key!r} must be a plain file name in the same folder, got {name!r}")
     return raw
 
 
@@ -446,17 +431,12 @@ def actor_spec_from_sb3(policy: Any) -> tuple[ActorSpec, dict[str, Any]]:
         raise CheckpointFormatError(f"only flat Box observations are supported, got {obs_space}")
     if not isinstance(act_space, spaces.Box) or len(act_space.shape) != 1:
         raise CheckpointFormatError(f"only flat Box actions are supported, got {act_space}")
-    extractors = [
-        policy.features_extractor,
-        getattr(policy, "pi_features_extractor", policy.features_extractor),
-    ]
+    extractors = [policy.features_extractor, getattr(policy, "pi_features_extractor", policy.features_extractor)]
     if not all(type(e) is FlattenExtractor for e in extractors):
         raise CheckpointFormatError(
             f"only SB3's FlattenExtractor is supported, got {type(policy.pi_features_extractor).__name__}"
         )
-    if not isinstance(policy.action_dist, DiagGaussianDistribution) or getattr(
-        policy, "squash_output", False
-    ):
+    if not isinstance(policy.action_dist, DiagGaussianDistribution) or getattr(policy, "squash_output", False):
         raise CheckpointFormatError(
             f"only an unsquashed diagonal Gaussian actor is supported, got {type(policy.action_dist).__name__}"
         )
@@ -469,13 +449,9 @@ def actor_spec_from_sb3(policy: Any) -> tuple[ActorSpec, dict[str, Any]]:
     for lin, act in zip(modules[::2], modules[1::2], strict=True):
         name = _ACTIVATION_CLASSES.get(type(act).__name__)
         if type(lin) is not nn.Linear or lin.in_features != width or name is None:
-            raise CheckpointFormatError(
-                f"policy_net must alternate Linear and activation layers, got {modules}"
-            )
+            raise CheckpointFormatError(f"policy_net must alternate Linear and activation layers, got {modules}")
         if type(act) is nn.LeakyReLU and act.negative_slope != 0.01:
-            raise CheckpointFormatError(
-                f"LeakyReLU with negative_slope {act.negative_slope} is not supported"
-            )
+            raise CheckpointFormatError(f"LeakyReLU with negative_slope {act.negative_slope} is not supported")
         if activation not in (None, name):
             raise CheckpointFormatError(f"policy_net mixes activations {activation} and {name}")
         activation = name
@@ -497,10 +473,7 @@ def actor_spec_from_sb3(policy: Any) -> tuple[ActorSpec, dict[str, Any]]:
         for k, v in policy.mlp_extractor.policy_net.state_dict().items()
     }
     tensors.update(
-        {
-            f"action_net.{k}": v.detach().cpu().clone().contiguous()
-            for k, v in policy.action_net.state_dict().items()
-        }
+        {f"action_net.{k}": v.detach().cpu().clone().contiguous() for k, v in policy.action_net.state_dict().items()}
     )
     tensors["log_std"] = policy.log_std.detach().cpu().clone().contiguous()
     return spec, tensors
@@ -572,7 +545,5 @@ def max_action_difference(actor: Any, sb3_model: Any, observations: Sequence[NDA
     for x in observations:
         a, _ = actor.predict(x, deterministic=True)
         b, _ = sb3_model.predict(x, deterministic=True)
-        worst = max(
-            worst, float(np.max(np.abs(np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64))))
-        )
+        worst = max(worst, float(np.max(np.abs(np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64)))))
     return worst

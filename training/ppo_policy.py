@@ -278,13 +278,7 @@ def load_model(
                 f"(marine-cas run / evaluate), trust_checkpoint=True, or set {TRUST_ENV_VAR}=1; or convert it once "
                 f"to the safe format with: python -m training.ppo_policy export-safe {folder}"
             )
-        key = (
-            "sb3",
-            str(file.resolve()),
-            _mtime(file),
-            _mtime(folder / NORMALIZER_FILE),
-            _mtime(folder / NORMALIZER_JSON),
-        )
+        key = ("sb3", str(file.resolve()), _mtime(file), _mtime(folder / NORMALIZER_FILE), _mtime(folder / NORMALIZER_JSON))
 
         def loader() -> tuple[Any, ObservationNormalizer | None]:
             from stable_baselines3 import PPO
@@ -331,9 +325,7 @@ def policy_from_model(
         if features:
             preprocess = ObservationPipeline(features, env.observation_layout, normalizer)
     elif features:
-        raise ValueError(
-            f"PPO policy {name!r} reads observation features: it needs the env to know its layout"
-        )
+        raise ValueError(f"PPO policy {name!r} reads observation features: it needs the env to know its layout")
     return Policy(lambda agent, info: PPOController(model, preprocess), name=name, env=env)
 
 
@@ -356,7 +348,9 @@ def load_ppo_policy(path: str, env: Any, trust_checkpoint: bool | None = None) -
     return policy_from_model(model, normalizer, f"ppo:{path}", env, features=features)
 
 
-def export_safe(checkpoint: str | os.PathLike[str], n_check: int = 2000, seed: int = 0) -> Path:
+def export_safe(
+    checkpoint: str | os.PathLike[str], n_check: int = 2000, seed: int = 0
+) -> Path:
     """Convert a **trusted** SB3 checkpoint to the safe format, in the same folder.
 
     Loads ``model.zip`` with SB3 (unpickling: calling this is the opt-in), turns a
@@ -398,11 +392,7 @@ def export_safe(checkpoint: str | os.PathLike[str], n_check: int = 2000, seed: i
         model.policy,
         folder,
         NORMALIZER_JSON if normalizer is not None else None,
-        extra={
-            "source": file.name,
-            "stable_baselines3": stable_baselines3.__version__,
-            "torch": torch.__version__,
-        },
+        extra={"source": file.name, "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__},
     )
     actor, spec, _ = load_safe_actor(folder)
     rng = np.random.default_rng(seed)
@@ -537,9 +527,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     import argparse
     import sys
 
-    parser = argparse.ArgumentParser(
-        prog="python -m training.ppo_policy", description="learned-policy checkpoints"
-    )
+    parser = argparse.ArgumentParser(prog="python -m training.ppo_policy", description="learned-policy checkpoints")
     sub = parser.add_subparsers(dest="command", required=True)
     exp = sub.add_parser(
         "export-safe",

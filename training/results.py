@@ -96,7 +96,6 @@ def _group_table(policies: Sequence[str], summaries: Sequence[Mapping[str, Any]]
 RESULTS_NOTES = "results_notes.md"
 """Hand-written reading of the tables (``training/results_notes.md``), appended to RESULTS.md."""
 
-
 def shipped_learned_policies() -> list[str]:
     """``ppo:NAME`` specs of the learned policies shipped as package data."""
     from training.ppo_policy import shipped_checkpoints
@@ -151,13 +150,7 @@ def write_results_md(
         check_policy_spec(p)
     runs = Path(runs_dir)
     command = regenerate_command(
-        suites,
-        None if policies is None else chosen,
-        str(runs_dir),
-        workers,
-        episodes,
-        str(out_path),
-        str(ablation_dir),
+        suites, None if policies is None else chosen, str(runs_dir), workers, episodes, str(out_path), str(ablation_dir)
     )
     lines = [
         "# Results",

@@ -49,8 +49,9 @@ def _holder_text(path: Path) -> str:
         info = {}
     if not isinstance(info, dict) or "pid" not in info:
         return "another process (its details are not written yet)"
-    return f"pid {info.get('pid')} on host {info.get('host')!s}, started {info.get('started')!s}" + (
-        f" ({info.get('command')})" if info.get("command") else ""
+    return (
+        f"pid {info.get('pid')} on host {info.get('host')!s}, started {info.get('started')!s}"
+        + (f" ({info.get('command')})" if info.get("command") else "")
     )
 
 

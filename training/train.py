@@ -48,15 +48,7 @@ from training.vec_env import (
 from training.warm_start import WarmStart, apply_warm_start
 from training.weight_average import ActorWeightAverage, WeightAverageConfig
 
-__all__ = [
-    "PPO_DEFAULTS",
-    "TrainConfig",
-    "train",
-    "save_checkpoint",
-    "checkpoint_dirs",
-    "latest_checkpoint",
-    "export_run",
-]
+__all__ = ["PPO_DEFAULTS", "TrainConfig", "train", "save_checkpoint", "checkpoint_dirs", "latest_checkpoint", "export_run"]
 
 CHECKPOINT_PREFIX = "step_"
 STATE_FILE = "state.json"
@@ -206,11 +198,7 @@ def freeze_actor(model: Any, frozen: bool) -> None:
     (``MaskedVecNormalize.freeze_obs_stats``), so the held actor sees the inputs it learnt on.
     """
     policy = model.policy
-    for param in [
-        *policy.mlp_extractor.policy_net.parameters(),
-        *policy.action_net.parameters(),
-        policy.log_std,
-    ]:
+    for param in [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters(), policy.log_std]:
         param.requires_grad_(not frozen)
 
 
@@ -333,11 +321,7 @@ def make_training_callback(
 
         def save(self, target: Path) -> None:
             save_checkpoint(
-                target,
-                self.model,
-                self.model.get_vec_normalize_env(),
-                self.state(),
-                weight_average=weight_average,
+                target, self.model, self.model.get_vec_normalize_env(), self.state(), weight_average=weight_average
             )
 
         def evaluate(self) -> None:
@@ -477,9 +461,7 @@ def train(
     if latest is not None and (out / "config.yaml").is_file():
         started = (yaml.safe_load((out / "config.yaml").read_text()) or {}).get("seed", 0)
         if started != cfg.seed:
-            raise ValueError(
-                f"{out} was started with seed {started}, not {cfg.seed}; resume with --seed {started}"
-            )
+            raise ValueError(f"{out} was started with seed {started}, not {cfg.seed}; resume with --seed {started}")
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "config.yaml", "w") as fh:
         yaml.safe_dump(cfg.raw, fh, sort_keys=False)
@@ -532,9 +514,7 @@ def train(
             if isinstance(venv, MaskedVecNormalize):
                 venv.freeze_obs_stats = True
         average = _weight_average(cfg.weight_average, model, latest, start_agent_steps)
-        logger = agent_step_logger(
-            out / "tb" / f"{cfg.name}_{segment}", lambda: unwrap_multi_agent(venv).agent_steps
-        )
+        logger = agent_step_logger(out / "tb" / f"{cfg.name}_{segment}", lambda: unwrap_multi_agent(venv).agent_steps)
         model.set_logger(logger)
         t0 = time.time()
         callback = make_training_callback(

@@ -46,9 +46,7 @@ def shipped_configs() -> dict[str, Path]:
     """The training configs shipped as package data, ``{stem: path}`` (``--config smoke``)."""
     root = resources.files("training") / "configs"
     return {
-        Path(e.name).stem: Path(str(e))
-        for e in sorted(root.iterdir(), key=lambda e: e.name)
-        if e.name.endswith(".yaml")
+        Path(e.name).stem: Path(str(e)) for e in sorted(root.iterdir(), key=lambda e: e.name) if e.name.endswith(".yaml")
     }
 
 

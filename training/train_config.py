@@ -205,9 +205,7 @@ class TrainConfig:
             critic_warmup_agent_steps=int(raw.get("critic_warmup_agent_steps", 0)),
             features=ObservationFeatures.from_raw(raw.get("observation_features")),
             weight_average=(
-                None
-                if raw.get("weight_average") is None
-                else WeightAverageConfig.from_raw(raw["weight_average"])
+                None if raw.get("weight_average") is None else WeightAverageConfig.from_raw(raw["weight_average"])
             ),
             raw=dict(raw),
         )
@@ -250,9 +248,7 @@ class TrainConfig:
                 f"critic_warmup_agent_steps must lie in [0, budget_agent_steps), got {self.critic_warmup_agent_steps}"
             )
         if self.critic_warmup_agent_steps and self.init_from is None and self.imitation is None:
-            raise ValueError(
-                "critic_warmup_agent_steps needs a starting actor (init_from or an imitation stage)"
-            )
+            raise ValueError("critic_warmup_agent_steps needs a starting actor (init_from or an imitation stage)")
         if self.imitation is not None and self.init_from is not None:
             raise ValueError(
                 "a config has either init_from or an imitation stage (which starts PPO itself), not both"
@@ -282,13 +278,9 @@ class TrainConfig:
                 "choose seeds outside it"
             )
         if not isinstance(self.ppo.get("padding_in_loss"), bool):
-            raise ValueError(
-                f"ppo.padding_in_loss must be true or false, got {self.ppo.get('padding_in_loss')!r}"
-            )
+            raise ValueError(f"ppo.padding_in_loss must be true or false, got {self.ppo.get('padding_in_loss')!r}")
         final = self.ppo.get("learning_rate_final")
-        if final is not None and (
-            isinstance(final, bool) or not isinstance(final, (int, float)) or not 0 < final < math.inf
-        ):
+        if final is not None and (isinstance(final, bool) or not isinstance(final, (int, float)) or not 0 < final < math.inf):
             raise ValueError(f"ppo.learning_rate_final must be None or a number > 0, got {final!r}")
         bad = sorted(k for k in self.normalize if k not in ("obs", "reward", "clip_obs", "clip_reward"))
         if bad:

@@ -679,7 +679,5 @@ class FeatureVecEnv(VecEnvWrapper):
         for idx in np.flatnonzero(dones):
             terminal = infos[idx].get("terminal_observation")
             if terminal is not None:
-                infos[idx]["terminal_observation"] = self.features.augment(
-                    terminal.reshape(1, -1), self.layout
-                )[0]
+                infos[idx]["terminal_observation"] = self.features.augment(terminal.reshape(1, -1), self.layout)[0]
         return self.features.augment(obs, self.layout), rewards, dones, infos

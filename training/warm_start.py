@@ -82,9 +82,7 @@ class WarmStart:
             isinstance(rows, (list, tuple))
             and all(isinstance(r, int) and not isinstance(r, bool) and r >= 0 for r in rows)
         ):
-            raise ValueError(
-                f"init_from.reset_action_rows must be a list of action indices >= 0, got {rows!r}"
-            )
+            raise ValueError(f"init_from.reset_action_rows must be a list of action indices >= 0, got {rows!r}")
         log_std = raw.get("log_std")
         if log_std is not None and not (isinstance(log_std, (int, float)) and -10.0 <= float(log_std) <= 2.0):
             raise ValueError(f"init_from.log_std must be a number in [-10, 2], got {log_std!r}")

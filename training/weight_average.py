@@ -59,12 +59,12 @@ class WeightAverageConfig:
                 integer >= 1.
         """
         if not isinstance(raw, Mapping):
-            raise ValueError(
-                f"weight_average must be a mapping like {{half_life_agent_steps: 250000}}, got {raw!r}"
-            )
+            raise ValueError(f"weight_average must be a mapping like {{half_life_agent_steps: 250000}}, got {raw!r}")
         bad = sorted(set(raw) - {"half_life_agent_steps"})
         if bad or "half_life_agent_steps" not in raw:
-            raise ValueError(f"weight_average needs exactly 'half_life_agent_steps'; unknown key(s) {bad}")
+            raise ValueError(
+                f"weight_average needs exactly 'half_life_agent_steps'; unknown key(s) {bad}"
+            )
         h = raw["half_life_agent_steps"]
         if isinstance(h, bool) or not isinstance(h, int) or h < 1:
             raise ValueError(f"weight_average.half_life_agent_steps must be an integer >= 1, got {h!r}")
@@ -156,9 +156,7 @@ class ActorWeightAverage:
         return folder
 
     @classmethod
-    def resume(
-        cls, config: WeightAverageConfig, policy: Any, checkpoint: Path, agent_steps: int
-    ) -> ActorWeightAverage:
+    def resume(cls, config: WeightAverageConfig, policy: Any, checkpoint: Path, agent_steps: int) -> ActorWeightAverage:
         """The average saved in ``checkpoint/ema/`` (loaded without unpickling), or a fresh one.
 
         A checkpoint without ``ema/`` (a run that had no ``weight_average:`` until now) starts
