@@ -9,6 +9,7 @@
 # 2-core machine (marine-cas train --config ppo_risk_pace --out DIR; the shipped weights are
 # DIR/final/ema). Chosen among the six end-of-run checkpoints of seeds 22, 24 and 26 by the rule
 # of docs/training.md §4.5 on two fresh development sets; its suite figures are in RESULTS.md.
+# A rerun alone on the 2-core machine (22.4 min) reproduced the shipped weights bit for bit.
 name: ppo_risk_pace
 algorithm: PPO
 seed: 22
