@@ -729,6 +729,7 @@ def export_run(
     actor (:func:`~training.weight_average.write_averaged_sb3_model`) and ``state.json`` gains
     the average's record under ``weight_average``.
     """
+    from marine_cas_env.atomic_io import write_text_atomic
     from training.ppo_policy import write_checkpoint_metrics
     from training.weight_average import EMA_DIR, EMA_JSON, write_averaged_sb3_model
 
@@ -738,19 +739,17 @@ def export_run(
     chosen = run / source
     if not (chosen / "policy.json").is_file():
         raise FileNotFoundError(f"{chosen} holds no checkpoint (no policy.json)")
-    if chosen.name == EMA_DIR and (chosen / EMA_JSON).is_file():
-        # A weight average: its safe files as they are; model.zip is the run's model carrying the
-        # averaged actor; state.json is the checkpoint's own, with the average's record added.
-        for name in SHIPPED_FILES:
-            if name not in ("model.zip", "state.json"):
-                shutil.copy2(chosen / name, out / name)
+    # A weight average has no model.zip or state.json of its own: model.zip is the run's model
+    # carrying the averaged actor, state.json the checkpoint's own with the average's record added.
+    averaged = chosen.name == EMA_DIR and (chosen / EMA_JSON).is_file()
+    for name in SHIPPED_FILES:
+        if not (averaged and name in ("model.zip", "state.json")):
+            shutil.copy2(chosen / name, out / name)
+    if averaged:
         write_averaged_sb3_model(chosen.parent, out / "model.zip")
         state = json.loads((chosen.parent / "state.json").read_text())
         state["weight_average"] = json.loads((chosen / EMA_JSON).read_text())
-        (out / "state.json").write_text(json.dumps(state, indent=2, sort_keys=True) + "\n")
-    else:
-        for name in SHIPPED_FILES:
-            shutil.copy2(chosen / name, out / name)
+        write_text_atomic(out / "state.json", json.dumps(state, indent=2, sort_keys=True) + "\n")
     if (chosen / FEATURES_JSON).is_file():  # the observation features the policy reads
         shutil.copy2(chosen / FEATURES_JSON, out / FEATURES_JSON)
     for name in ("config.yaml", "train_summary.json", "eval.jsonl"):

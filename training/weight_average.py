@@ -86,6 +86,24 @@ def _live_actor_tensors(policy: Any) -> dict[str, Any]:
     return tensors
 
 
+def _read_average(folder: Path) -> tuple[Any, dict[str, Any]]:
+    """The averaged actor saved in ``folder`` (an ``ema/``, read without unpickling) and copies of
+    its tensors under the safe format's names. Loading builds layers, which draws from torch's
+    global generator; it runs inside ``fork_rng`` so that a training run's draws do not see it."""
+    import torch
+
+    from training.policy_format import load_safe_actor
+
+    with torch.random.fork_rng(devices=[]):
+        actor, _, _ = load_safe_actor(folder)
+    return actor, {k: v.detach().clone() for k, v in actor.state_dict().items()}
+
+
+def _same_layout(tensors: dict[str, Any], reference: dict[str, Any]) -> bool:
+    """Whether two actors' tensors have the same names and shapes."""
+    return set(tensors) == set(reference) and all(tensors[k].shape == reference[k].shape for k in reference)
+
+
 class ActorWeightAverage:
     """The running average ``w_bar`` of one policy's actor (see the module docstring)."""
 
@@ -166,8 +184,6 @@ class ActorWeightAverage:
         Raises:
             ValueError: a different half-life, or tensors that do not fit the policy's actor.
         """
-        from training.policy_format import load_safe_actor
-
         average = cls(config, policy, agent_steps)
         folder = checkpoint / EMA_DIR
         if not (folder / EMA_JSON).is_file():
@@ -178,14 +194,8 @@ class ActorWeightAverage:
                 f"{folder / EMA_JSON}: half-life {saved.get('half_life_agent_steps')!r} agent-steps, but the "
                 f"config says {config.half_life_agent_steps}; resume with the run's own config"
             )
-        import torch
-
-        with torch.random.fork_rng(devices=[]):  # as in write: leave the run's generator alone
-            actor, _, _ = load_safe_actor(folder)
-        tensors = {k: v.detach().clone() for k, v in actor.state_dict().items()}
-        if set(tensors) != set(average.tensors) or any(
-            tensors[k].shape != average.tensors[k].shape for k in tensors
-        ):
+        _, tensors = _read_average(folder)
+        if not _same_layout(tensors, average.tensors):
             raise ValueError(f"{folder}: the averaged actor does not fit the run's policy")
         average.tensors = tensors
         average.last_agent_steps = int(saved["last_update_agent_steps"])
@@ -213,7 +223,7 @@ def write_averaged_sb3_model(checkpoint: str | os.PathLike[str], out_zip: str | 
     import torch
     from stable_baselines3 import PPO
 
-    from training.policy_format import load_safe_actor, max_action_difference
+    from training.policy_format import max_action_difference
 
     folder = Path(checkpoint)
     source = folder / "model.zip"
@@ -222,12 +232,11 @@ def write_averaged_sb3_model(checkpoint: str | os.PathLike[str], out_zip: str | 
         raise FileNotFoundError(
             f"{folder} needs model.zip and {EMA_DIR}/{EMA_JSON} to export its weight average"
         )
+    actor, averaged = _read_average(ema)
     with torch.random.fork_rng(devices=[]):
-        actor, _, _ = load_safe_actor(ema)
         model = PPO.load(str(source), device="cpu")
-    averaged = {k: v.detach().clone() for k, v in actor.state_dict().items()}
     live = _live_actor_tensors(model.policy)
-    if set(averaged) != set(live) or any(averaged[k].shape != live[k].shape for k in live):
+    if not _same_layout(averaged, live):
         raise ValueError(f"{ema}: the averaged actor does not fit {source}")
     with torch.no_grad():
         for name, tensor in live.items():
