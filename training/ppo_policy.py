@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.base import Action, Policy
+from training.action_prior import ActionPrior
 from training.obs_features import ObservationFeatures, ObservationPipeline
 from training.policy_format import POLICY_JSON, WEIGHTS_FILE, has_safe_checkpoint
 from training.trust import TRUST_ENV_VAR, trust_requested
@@ -117,11 +118,13 @@ class ObservationNormalizer:
 class PPOController:
     """One craft's decision-maker: the shared model applied to this craft's observation only."""
 
-    def __init__(self, model: Any, normalizer: Any) -> None:
+    def __init__(self, model: Any, normalizer: Any, action_prior: ActionPrior | None = None) -> None:
         """``normalizer``: a callable from the env's observation to the model's input (an
-        :class:`ObservationNormalizer`, an :class:`~training.obs_features.ObservationPipeline`), or None."""
+        :class:`ObservationNormalizer`, an :class:`~training.obs_features.ObservationPipeline`), or None.
+        ``action_prior``: the model's action is a residual on it (:mod:`training.action_prior`)."""
         self.model = model
         self.normalizer = normalizer
+        self.action_prior = action_prior
 
     def reset(self, seed: int | None) -> None:
         """Nothing to reset: the MLP policy is stateless and acts deterministically."""
@@ -130,7 +133,10 @@ class PPOController:
         """Deterministic action in [-1, 1]^2 from this craft's observation."""
         x = observation if self.normalizer is None else self.normalizer(observation)
         action, _ = self.model.predict(x, deterministic=True)
-        return np.clip(np.asarray(action, dtype=np.float32).reshape(2), -1.0, 1.0)
+        action = np.clip(np.asarray(action, dtype=np.float32).reshape(2), -1.0, 1.0)
+        if self.action_prior is not None:
+            return self.action_prior.apply(np.asarray(observation).reshape(1, -1), action)[0]
+        return action
 
 
 def shipped_checkpoints() -> dict[str, Path]:
@@ -306,11 +312,13 @@ def policy_from_model(
     name: str,
     env: Any,
     features: ObservationFeatures | None = None,
+    action_prior: ActionPrior | None = None,
 ) -> Policy:
     """A team :class:`Policy` of :class:`PPOController` s sharing ``model`` (SB3 model or safe actor).
 
     ``features`` (from the checkpoint's ``features.json``) are appended to each craft's
     observation before it is normalised (:class:`~training.obs_features.ObservationPipeline`).
+    ``action_prior`` (from ``action_prior.json``): the model's action is a residual on it.
     """
     features = features or ObservationFeatures()
     preprocess: Any = normalizer
@@ -326,7 +334,7 @@ def policy_from_model(
             preprocess = ObservationPipeline(features, env.observation_layout, normalizer)
     elif features:
         raise ValueError(f"PPO policy {name!r} reads observation features: it needs the env to know its layout")
-    return Policy(lambda agent, info: PPOController(model, preprocess), name=name, env=env)
+    return Policy(lambda agent, info: PPOController(model, preprocess, action_prior), name=name, env=env)
 
 
 def load_ppo_policy(path: str, env: Any, trust_checkpoint: bool | None = None) -> Policy:
@@ -344,8 +352,11 @@ def load_ppo_policy(path: str, env: Any, trust_checkpoint: bool | None = None) -
         ValueError: the checkpoint's observation shape does not match the env's.
     """
     model, normalizer = load_model(path, trust_checkpoint)
-    features = ObservationFeatures.read(resolve_checkpoint(path).parent)
-    return policy_from_model(model, normalizer, f"ppo:{path}", env, features=features)
+    folder = resolve_checkpoint(path).parent
+    features = ObservationFeatures.read(folder)
+    return policy_from_model(
+        model, normalizer, f"ppo:{path}", env, features=features, action_prior=ActionPrior.read(folder)
+    )
 
 
 def export_safe(

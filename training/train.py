@@ -34,11 +34,13 @@ import numpy as np
 import yaml
 from stable_baselines3.common.vec_env import unwrap_vec_wrapper
 
+from training.action_prior import ACTION_PRIOR_JSON
 from training.active_buffer import ActiveRolloutBuffer
 from training.obs_features import FEATURES_JSON
 from training.policy_format import sb3_ppo_kwargs
 from training.train_config import PPO_DEFAULTS, TrainConfig
 from training.vec_env import (
+    ActionPriorVecEnv,
     AgentVecMonitor,
     FeatureVecEnv,
     MaskedVecNormalize,
@@ -142,6 +144,9 @@ def save_checkpoint(
         feature_env = None if venv is None else unwrap_vec_wrapper(venv, FeatureVecEnv)
         if feature_env is not None:
             feature_env.features.write(tmp)
+        prior_env = None if venv is None else unwrap_vec_wrapper(venv, ActionPriorVecEnv)
+        if prior_env is not None:
+            prior_env.prior.write(tmp)
         if weight_average is not None:
             weight_average.write(model.policy, tmp, normalizer_file)
         _write_json(tmp / STATE_FILE, dict(state))
@@ -360,7 +365,9 @@ def evaluate_held_out(model: Any, normalizer: Any, cfg: TrainConfig) -> dict[str
     episodes = []
     for seed in cfg.eval_seeds:
         env = parallel_env(random_scenario(seed, params, name=f"heldout_{seed}"), **cfg.eval_env)
-        policy = policy_from_model(model, normalizer, "ppo:training", env, features=cfg.features)
+        policy = policy_from_model(
+            model, normalizer, "ppo:training", env, features=cfg.features, action_prior=cfg.action_prior
+        )
         observations, infos = env.reset(seed=seed)
         policy.reset(seed)
         while env.agents:
@@ -406,6 +413,8 @@ def _make_venv(
     monitor_dir = out_dir / "monitor"
     monitor_dir.mkdir(parents=True, exist_ok=True)
     venv = AgentVecMonitor(base, filename=str(monitor_dir / f"part_{segment:03d}"))
+    if cfg.action_prior is not None:
+        venv = ActionPriorVecEnv(venv, cfg.action_prior)
     if cfg.features:
         venv = FeatureVecEnv(venv, cfg.features, cfg.sampler.observation_layout())
     norm = cfg.normalize
@@ -750,8 +759,9 @@ def export_run(
         state = json.loads((chosen.parent / "state.json").read_text())
         state["weight_average"] = json.loads((chosen / EMA_JSON).read_text())
         write_text_atomic(out / "state.json", json.dumps(state, indent=2, sort_keys=True) + "\n")
-    if (chosen / FEATURES_JSON).is_file():  # the observation features the policy reads
-        shutil.copy2(chosen / FEATURES_JSON, out / FEATURES_JSON)
+    for name in (FEATURES_JSON, ACTION_PRIOR_JSON):  # the observation features and action prior it uses
+        if (chosen / name).is_file():
+            shutil.copy2(chosen / name, out / name)
     for name in ("config.yaml", "train_summary.json", "eval.jsonl"):
         if (run / name).is_file():
             shutil.copy2(run / name, out / name)

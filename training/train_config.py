@@ -30,6 +30,9 @@ said otherwise; defaults in :class:`TrainConfig`)::
       heading_risk: {n_headings: 16}    # recorded in the checkpoint's features.json; not with imitation)
     weight_average:                     # an exponential moving average of the actor's weights,
       half_life_agent_steps: 250000     # written as ema/ in every checkpoint (training/weight_average.py)
+    action_prior:                       # the policy's action corrects path following's (training/action_prior.py)
+      kind: los_follower
+      residual_scale: 2.0
 
 Training seeds (``scenarios.seed_range``) and the held-out evaluation seeds
 (``evaluation.seeds``, used by the periodic evaluation callback) are checked with
@@ -49,6 +52,7 @@ from typing import Any
 import yaml
 
 from marine_cas_env.scenarios.suites import check_training_seeds
+from training.action_prior import ActionPrior
 from training.imitation import ImitationConfig
 from training.obs_features import ObservationFeatures
 from training.vec_env import CurriculumStage, ScenarioSampler
@@ -122,6 +126,7 @@ class TrainConfig:
     critic_warmup_agent_steps: int = 0
     features: ObservationFeatures = field(default_factory=ObservationFeatures)
     weight_average: WeightAverageConfig | None = None
+    action_prior: ActionPrior | None = None
     raw: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
@@ -151,6 +156,7 @@ class TrainConfig:
             "critic_warmup_agent_steps",
             "observation_features",
             "weight_average",
+            "action_prior",
         }
         unknown = sorted(set(raw) - known)
         if unknown:
@@ -207,6 +213,7 @@ class TrainConfig:
             weight_average=(
                 None if raw.get("weight_average") is None else WeightAverageConfig.from_raw(raw["weight_average"])
             ),
+            action_prior=ActionPrior.from_raw(raw.get("action_prior")),
             raw=dict(raw),
         )
         cfg.check()

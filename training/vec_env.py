@@ -681,3 +681,37 @@ class FeatureVecEnv(VecEnvWrapper):
             if terminal is not None:
                 infos[idx]["terminal_observation"] = self.features.augment(terminal.reshape(1, -1), self.layout)[0]
         return self.features.augment(obs, self.layout), rewards, dones, infos
+
+
+class ActionPriorVecEnv(VecEnvWrapper):
+    """Executes the policy's actions as residuals on an :class:`~training.action_prior.ActionPrior`.
+
+    Keeps the observations it last returned (the env's own, before features and normalisation:
+    wrap it directly around the :class:`MultiAgentVecEnv` or its monitor) and sends
+    ``prior.apply(last_obs, actions)`` to the env. After an auto-reset the returned observation
+    is the new episode's first, so the next action is a residual on the new episode's prior.
+    Padded slots' actions are ignored by the env either way.
+    """
+
+    def __init__(self, venv: VecEnv, prior: Any) -> None:
+        self.prior = prior
+        self._last_obs: NDArray[np.float32] | None = None
+        super().__init__(venv)
+
+    def reset(self) -> VecEnvObs:
+        """Reset and remember the observations."""
+        obs = self.venv.reset()
+        self._last_obs = np.asarray(obs)
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        """Send ``clip(prior(last observation) + scale * actions, -1, 1)``."""
+        if self._last_obs is None:
+            raise RuntimeError("step_async() before reset(): the action prior needs an observation")
+        self.venv.step_async(self.prior.apply(self._last_obs, actions))
+
+    def step_wait(self) -> VecEnvStepReturn:
+        """Step and remember the returned observations."""
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self._last_obs = np.asarray(obs)
+        return obs, rewards, dones, infos

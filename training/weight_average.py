@@ -143,19 +143,20 @@ class ActorWeightAverage:
     def write(self, policy: Any, checkpoint: Path, normalizer_file: str | None) -> Path:
         """Write the averaged actor as ``checkpoint/ema/``, a complete safe checkpoint.
 
-        ``policy`` gives the architecture; ``normalizer_file`` and ``features.json`` are copied
+        ``policy`` gives the architecture; ``normalizer_file``, ``features.json`` and ``action_prior.json`` are copied
         from ``checkpoint``, which must already hold them (the caller writes the checkpoint's own
         files first, into a folder that is renamed into place afterwards).
         """
         import torch
 
+        from training.action_prior import ACTION_PRIOR_JSON
         from training.obs_features import FEATURES_JSON
         from training.policy_format import actor_spec_from_sb3, write_actor_tensors
 
         spec, _ = actor_spec_from_sb3(policy)
         folder = checkpoint / EMA_DIR
         folder.mkdir(exist_ok=True)
-        for name in (normalizer_file, FEATURES_JSON):
+        for name in (normalizer_file, FEATURES_JSON, ACTION_PRIOR_JSON):
             if name is not None and (checkpoint / name).is_file():
                 shutil.copyfile(checkpoint / name, folder / name)
         # Building the actor to check it initialises layers from torch's global generator; the
