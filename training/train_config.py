@@ -264,6 +264,11 @@ class TrainConfig:
             raise ValueError(
                 "observation_features cannot be combined with an imitation stage (its samples hold the plain observation)"
             )
+        if self.action_prior is not None and (self.imitation is not None or self.init_from is not None):
+            raise ValueError(
+                "action_prior cannot be combined with init_from or an imitation stage "
+                "(their actors output whole actions, not residuals on the prior)"
+            )
         if self.checkpoint_every < 1 or self.checkpoint_keep < 1:
             raise ValueError("checkpoint.every_agent_steps and checkpoint.keep must be >= 1")
         if self.eval_every < 0:
