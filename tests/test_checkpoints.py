@@ -6,6 +6,7 @@ import base64
 import json
 import os
 import pickle
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -30,6 +31,7 @@ from training.ppo_policy import (  # noqa: E402
     UntrustedCheckpointError,
     load_model,
     load_ppo_policy,
+    resolve_checkpoint,
 )
 from training.trust import TRUST_ENV_VAR, trust_from_env, trust_requested, trusting  # noqa: E402
 
@@ -381,16 +383,18 @@ def test_evaluate_workers_honour_the_trust_flag(tmp_path: Path, monkeypatch) -> 
     assert result.ran == 2 and all(r["steps"] > 0 for r in result.records)
 
 
-def test_docs_snippets_give_the_shipped_policy_actions(monkeypatch) -> None:
+def test_docs_snippets_give_the_shipped_policy_actions(monkeypatch, tmp_path: Path) -> None:
     """The Python blocks of docs/checkpoints.md work: plain SB3 + JSON normaliser and torch alone
-    give ``ppo_small``'s actions, the features block gives ``ppo_risk``'s."""
+    give ``ppo_small``'s actions, the features block gives ``ppo_risk``'s, and the action-prior
+    block after it gives those of ``ppo_risk`` with an ``action_prior.json`` added."""
     import re
 
     import marine_cas_env
+    from training.action_prior import ActionPrior
 
     text = (REPO / "docs" / "checkpoints.md").read_text()
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
-    assert len(blocks) == 3
+    assert len(blocks) == 4
     monkeypatch.chdir(REPO)
     env = marine_cas_env.parallel_env("paper_fig1")
     observations, infos = env.reset(seed=0)
@@ -403,9 +407,18 @@ def test_docs_snippets_give_the_shipped_policy_actions(monkeypatch) -> None:
     risk = load_ppo_policy("ppo_risk", env)
     risk.reset(0)
     want_risk = risk.act(observations, infos)[agent]
-    for block, expected in zip(blocks, (want, want, want_risk), strict=True):
+    residual = tmp_path / "ppo_risk_residual"
+    shutil.copytree(resolve_checkpoint("ppo_risk").parent, residual)
+    ActionPrior(residual_scale=0.5).write(residual)
+    want_residual = load_ppo_policy(str(residual), env).act(observations, infos)[agent]
+    assert np.max(np.abs(want_residual - want_risk)) > 1e-3
+    for k, expected in enumerate((want, want, want_risk)):
         namespace = {"obs": observations[agent], "env": env}
-        exec(compile(block, "docs/checkpoints.md", "exec"), namespace)  # noqa: S102 - our own doc
+        exec(compile(blocks[k], "docs/checkpoints.md", "exec"), namespace)  # noqa: S102 - our own doc
         got = np.clip(np.asarray(namespace["action"], dtype=np.float64), -1.0, 1.0)
         assert np.max(np.abs(got - expected)) < 1e-6
+    # The action-prior block continues the features block's namespace.
+    namespace["folder"] = str(residual)
+    exec(compile(blocks[3], "docs/checkpoints.md", "exec"), namespace)  # noqa: S102 - our own doc
+    assert np.max(np.abs(np.asarray(namespace["action"], dtype=np.float64) - want_residual)) < 1e-6
     env.close()
