@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: MIT
-"""Atomic file writes and one-line I/O error messages, shared by every layer.
+"""Atomic file writes, checked reads of small JSON files and one-line I/O error messages, shared by every layer.
 
 Every file this project writes for a user appears complete or not at all: it is written to a
 temporary file in the same directory, flushed and fsync'ed, then renamed over the target with
@@ -15,9 +15,11 @@ import contextlib
 import json
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
+
+T = TypeVar("T")
 
 
 def fsync_dir(path: Path) -> None:
@@ -111,3 +113,23 @@ def os_error_text(exc: OSError) -> str:
     """
     where = f" ({exc.filename})" if exc.filename else ""
     return f"I/O error: {exc.strerror or exc}{where}; fix it and rerun the same command to resume"
+
+
+def read_json_file(path: Path, parse: Callable[[Any], T], max_bytes: int = 65536) -> T:
+    """``parse(json.loads(path's text))``, with every failure a ``ValueError`` naming the file.
+
+    A file over ``max_bytes`` is refused before it is read (the small config files of a
+    checkpoint are a few hundred bytes). ``parse`` raises ``ValueError`` or ``TypeError`` on
+    bad contents; its message is kept after the path.
+    """
+    size = path.stat().st_size
+    if size > max_bytes:
+        raise ValueError(f"{path}: {size} bytes; this file is at most {max_bytes} bytes")
+    try:
+        raw = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ValueError(f"{path}: not valid JSON ({err})") from err
+    try:
+        return parse(raw)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{path}: {err}") from err

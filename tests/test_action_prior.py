@@ -110,6 +110,9 @@ def test_prior_file_round_trip_and_bad_files(tmp_path: Path) -> None:
     (tmp_path / ACTION_PRIOR_JSON).write_text(json.dumps({"kind": "los_follower", "residual_scale": -1}))
     with pytest.raises(ValueError, match=ACTION_PRIOR_JSON):
         ActionPrior.read(tmp_path)
+    (tmp_path / ACTION_PRIOR_JSON).write_text(" " * 70_000)
+    with pytest.raises(ValueError, match="at most 65536 bytes"):
+        ActionPrior.read(tmp_path)
     with pytest.raises(ValueError, match="own block first"):
         prior.prior(np.zeros((2, 5)))
 

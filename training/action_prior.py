@@ -36,9 +36,7 @@ not import stable-baselines3.
 
 from __future__ import annotations
 
-import json
 import math
-import os
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -47,6 +45,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from marine_cas_env.atomic_io import read_json_file, write_json_atomic
 from marine_cas_env.env.observation import OWN_FIELDS
 from marine_cas_env.guidance.follower import FollowerParams
 
@@ -155,23 +154,10 @@ class ActionPrior:
 
     def write(self, folder: Path) -> None:
         """Write ``action_prior.json`` into ``folder`` atomically."""
-        tmp = folder / f".{ACTION_PRIOR_JSON}.tmp"
-        tmp.write_text(json.dumps(self.to_json(), indent=2, sort_keys=True) + "\n")
-        os.replace(tmp, folder / ACTION_PRIOR_JSON)
+        write_json_atomic(Path(folder) / ACTION_PRIOR_JSON, self.to_json())
 
     @classmethod
     def read(cls, folder: Path) -> ActionPrior | None:
         """``folder/action_prior.json`` (no file: no prior)."""
         path = Path(folder) / ACTION_PRIOR_JSON
-        if not path.is_file():
-            return None
-        if path.stat().st_size > 65536:
-            raise ValueError(f"{path}: {path.stat().st_size} bytes; an action prior file is at most 64 KiB")
-        try:
-            raw = json.loads(path.read_text())
-        except json.JSONDecodeError as err:
-            raise ValueError(f"{path}: not valid JSON ({err})") from err
-        try:
-            return cls.from_raw(raw)
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"{path}: {err}") from err
+        return read_json_file(path, cls.from_raw) if path.is_file() else None

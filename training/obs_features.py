@@ -15,8 +15,6 @@ This module does not import stable-baselines3 (the safe checkpoint path stays fr
 
 from __future__ import annotations
 
-import json
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +24,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from marine_cas_env.atomic_io import read_json_file, write_json_atomic
 from marine_cas_env.env.heading_risk import HeadingRisk
 from marine_cas_env.env.observation import ObservationLayout
 
@@ -82,26 +81,14 @@ class ObservationFeatures:
 
     def write(self, folder: Path) -> None:
         """Write ``features.json`` into ``folder`` atomically (nothing when there are no features)."""
-        if not self:
-            return
-        tmp = folder / f".{FEATURES_JSON}.tmp"
-        tmp.write_text(json.dumps(self.to_json(), indent=2, sort_keys=True) + "\n")
-        os.replace(tmp, folder / FEATURES_JSON)
+        if self:
+            write_json_atomic(folder / FEATURES_JSON, self.to_json())
 
     @classmethod
     def read(cls, folder: Path) -> ObservationFeatures:
         """``folder/features.json`` (no file: no features)."""
         path = folder / FEATURES_JSON
-        if not path.is_file():
-            return cls()
-        try:
-            raw = json.loads(path.read_text())
-        except json.JSONDecodeError as err:
-            raise ValueError(f"{path}: not valid JSON ({err})") from err
-        try:
-            return cls.from_raw(raw)
-        except ValueError as err:
-            raise ValueError(f"{path}: {err}") from err
+        return read_json_file(path, cls.from_raw) if path.is_file() else cls()
 
 
 class ObservationPipeline:
