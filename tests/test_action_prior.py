@@ -78,6 +78,25 @@ def test_apply_adds_the_scaled_residual_and_saturates() -> None:
     assert np.array_equal(prior.prior(np.zeros((1, o.shape[1]))), np.array([[-1.0, 0.0]]))
 
 
+def test_surge_cap_keeps_the_craft_at_or_below_the_coordinated_speed() -> None:
+    env = marine_cas_env.parallel_env("paper_fig1")
+    obs, _ = env.reset(seed=0)
+    o = np.stack([obs[a] for a in env.agents])
+    u_max = o[:, 5].astype(np.float64)
+    base = ActionPrior().prior(o)
+    capped = ActionPrior(surge_gain_max_mps=0.0)
+    up = capped.apply(o, np.ones((len(o), 2)))
+    np.testing.assert_allclose(up[:, 0], base[:, 0], atol=1e-6)  # no faster than u_d
+    assert np.all(up[:, 1] == 1.0)  # turning is not capped
+    assert np.all(capped.apply(o, -np.ones((len(o), 2)))[:, 0] == -1.0)  # slowing down is free
+    margin = ActionPrior(surge_gain_max_mps=0.3).apply(o, np.ones((len(o), 2)))
+    np.testing.assert_allclose(margin[:, 0], np.minimum(base[:, 0] + 0.6 / u_max, 1.0), atol=1e-6)
+    # In m/s: the executed surge reference exceeds u_d by at most the cap.
+    u_exec = (margin[:, 0] + 1.0) / 2.0 * u_max
+    u_d = (base[:, 0] + 1.0) / 2.0 * u_max
+    assert np.all(u_exec - u_d <= 0.3 + 1e-6)
+
+
 @pytest.mark.parametrize(
     ("raw", "match"),
     [
@@ -90,6 +109,7 @@ def test_apply_adds_the_scaled_residual_and_saturates() -> None:
         ({"kind": "los_follower", "lookahead_m": -8.0}, "lookahead_m"),
         ({"kind": "los_follower", "coordination_gain": -0.1}, "coordination_gain must be a finite number >= 0"),
         ({"kind": "los_follower", "curvature_feedforward": 1}, "curvature_feedforward must be true or false"),
+        ({"kind": "los_follower", "surge_gain_max_mps": -0.1}, "surge_gain_max_mps must be a finite number >= 0"),
         ([1, 2], "must be a mapping"),
     ],
 )

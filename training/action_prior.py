@@ -10,6 +10,13 @@ take, and the env executes::
 
     a_env = clip( a_prior(o) + s * a , -1, 1 )          s = residual_scale
 
+and, with ``surge_gain_max_mps`` set to ``g``, the surge part is first capped at the follower's
+surge plus ``g`` (``a_env,u <= a_prior,u + 2 g / u_max``): the policy may slow down and turn
+freely but never sail more than ``g`` m/s faster than the coordinated speed ``u_d``, which
+already speeds up a craft behind its schedule (by up to ``k_c``). Sailing faster than the
+schedule meets fewer of the encounters the scenarios time for a team on schedule
+(RESULTS.md), so without the cap a residual policy learns to be early (docs/training.md §4.6).
+
 With ``a = 0`` the craft follows its formation path at the coordinated speed, so the policy
 only has to learn when and how far to deviate from it: avoidance, not path following. This is
 residual policy learning (Silver et al., "Residual Policy Learning", 2018; Johannink et al.,
@@ -73,6 +80,8 @@ class ActionPrior:
         curvature_feedforward: add ``u kappa`` to the yaw-rate reference.
         coordination_gain: ``k_c`` (m/s) >= 0.
         coordination_error_scale: ``gamma_s`` (m) > 0.
+        surge_gain_max_mps: the most (m/s, >= 0) the executed surge reference may exceed the
+            follower's ``u_d``; None: no cap.
     """
 
     kind: str = "los_follower"
@@ -82,6 +91,7 @@ class ActionPrior:
     curvature_feedforward: bool = _DEFAULTS.los.curvature_feedforward
     coordination_gain: float = _DEFAULTS.coordination.gain
     coordination_error_scale: float = _DEFAULTS.coordination.error_scale
+    surge_gain_max_mps: float | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -95,6 +105,8 @@ class ActionPrior:
             if f.name in ("kind", "curvature_feedforward"):
                 continue
             value = getattr(self, f.name)
+            if f.name == "surge_gain_max_mps" and value is None:
+                continue
             ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
             if not ok or value < 0.0 or (f.name in positive and value == 0.0):
                 bound = "> 0" if f.name in positive else ">= 0"
@@ -147,10 +159,16 @@ class ActionPrior:
         return np.clip(np.stack([a_u, a_r], axis=1), -1.0, 1.0)
 
     def apply(self, obs: NDArray[Any], residual: NDArray[Any]) -> NDArray[np.float32]:
-        """The executed actions ``clip(a_prior(obs) + s * clip(residual, -1, 1), -1, 1)`` (n, 2), float32."""
+        """The executed actions ``clip(a_prior(obs) + s * clip(residual, -1, 1), -1, 1)`` (n, 2), float32,
+        with the surge cap of ``surge_gain_max_mps`` when it is set."""
         res = np.clip(np.asarray(residual, dtype=np.float64).reshape(-1, 2), -1.0, 1.0)
-        out = np.clip(self.prior(obs) + self.residual_scale * res, -1.0, 1.0)
-        return out.astype(np.float32)
+        prior = self.prior(obs)
+        out = prior + self.residual_scale * res
+        if self.surge_gain_max_mps is not None:
+            u_max = np.asarray(obs, dtype=np.float64)[:, _OWN_INDEX["u_max"]]
+            gain = np.where(u_max > 0.0, 2.0 * self.surge_gain_max_mps / np.where(u_max > 0.0, u_max, 1.0), 0.0)
+            out[:, 0] = np.minimum(out[:, 0], prior[:, 0] + gain)
+        return np.clip(out, -1.0, 1.0).astype(np.float32)
 
     def write(self, folder: Path) -> None:
         """Write ``action_prior.json`` into ``folder`` atomically."""
