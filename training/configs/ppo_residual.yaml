@@ -4,6 +4,11 @@
 # coordinated speed and every avoidance manoeuvre is learnt. The initial exploration noise
 # log_std_init -1.0 (standard deviation 0.37, times the residual scale 2: 0.74 in action units)
 # instead of -0.5 (0.61). Nothing else differs.
+# NOT SHIPPED. Seeds 22, 24, 26 (5 M agent-steps each, 57-58 min with three runs on 2 cores):
+# 8.9-12.5 % collision episodes on the 192 development scenarios of dev96d/dev96e
+# (ppo_risk_pace: 16.7 %), almost no polygon or teammate contacts, but 1.12-1.17 times the
+# mission speed, outside the rule's 0.9-1.1 (docs/training.md §4.6); ppo_residual_pace.yaml
+# caps the surge.
 name: ppo_residual
 algorithm: PPO
 seed: 22
