@@ -67,6 +67,12 @@ _OWN_INDEX = {name: i for i, (name, *_rest) in enumerate(OWN_FIELDS)}
 _DEFAULTS = FollowerParams()
 
 
+def _per_limit(value: NDArray[np.float64], limit: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``value / limit`` where the craft's limit is > 0, else 0 (a padded slot's zeros have none)."""
+    positive = limit > 0.0
+    return np.where(positive, value / np.where(positive, limit, 1.0), 0.0)
+
+
 @dataclass(frozen=True)
 class ActionPrior:
     """The path follower a learned residual corrects (see the module docstring).
@@ -153,20 +159,19 @@ class ActionPrior:
         if self.curvature_feedforward:
             r = r + col["u"] * col["curvature"]
         r = np.clip(r, -r_max, r_max)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            a_u = np.where(u_max > 0.0, 2.0 * u_d / np.where(u_max > 0.0, u_max, 1.0) - 1.0, -1.0)
-            a_r = np.where(r_max > 0.0, r / np.where(r_max > 0.0, r_max, 1.0), 0.0)
+        a_u = _per_limit(2.0 * u_d, u_max) - 1.0
+        a_r = _per_limit(r, r_max)
         return np.clip(np.stack([a_u, a_r], axis=1), -1.0, 1.0)
 
     def apply(self, obs: NDArray[Any], residual: NDArray[Any]) -> NDArray[np.float32]:
         """The executed actions ``clip(a_prior(obs) + s * clip(residual, -1, 1), -1, 1)`` (n, 2), float32,
         with the surge cap of ``surge_gain_max_mps`` when it is set."""
+        o = np.asarray(obs, dtype=np.float64)
         res = np.clip(np.asarray(residual, dtype=np.float64).reshape(-1, 2), -1.0, 1.0)
-        prior = self.prior(obs)
+        prior = self.prior(o)
         out = prior + self.residual_scale * res
         if self.surge_gain_max_mps is not None:
-            u_max = np.asarray(obs, dtype=np.float64)[:, _OWN_INDEX["u_max"]]
-            gain = np.where(u_max > 0.0, 2.0 * self.surge_gain_max_mps / np.where(u_max > 0.0, u_max, 1.0), 0.0)
+            gain = _per_limit(np.full(len(o), 2.0 * self.surge_gain_max_mps), o[:, _OWN_INDEX["u_max"]])
             out[:, 0] = np.minimum(out[:, 0], prior[:, 0] + gain)
         return np.clip(out, -1.0, 1.0).astype(np.float32)
 

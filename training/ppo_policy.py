@@ -42,8 +42,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.base import Action, Policy
-from training.action_prior import ActionPrior
-from training.obs_features import ObservationFeatures, ObservationPipeline
+from training.action_prior import ACTION_PRIOR_JSON, ActionPrior
+from training.obs_features import FEATURES_JSON, ObservationFeatures, ObservationPipeline
 from training.policy_format import POLICY_JSON, WEIGHTS_FILE, has_safe_checkpoint
 from training.trust import TRUST_ENV_VAR, trust_requested
 
@@ -51,6 +51,11 @@ MODEL_FILE = "model.zip"
 NORMALIZER_FILE = "vecnormalize.pkl"
 
 _CACHE: dict[tuple[Any, ...], tuple[Any, ObservationNormalizer | None]] = {}
+
+
+POLICY_SIDE_FILES: tuple[str, ...] = (FEATURES_JSON, ACTION_PRIOR_JSON)
+"""Optional files beside a checkpoint's weights that change what ``ppo:PATH`` does with them (the
+observation features it appends, the action prior it corrects); they travel with the weights."""
 
 
 class UntrustedCheckpointError(ValueError):

@@ -34,9 +34,7 @@ import numpy as np
 import yaml
 from stable_baselines3.common.vec_env import unwrap_vec_wrapper
 
-from training.action_prior import ACTION_PRIOR_JSON
 from training.active_buffer import ActiveRolloutBuffer
-from training.obs_features import FEATURES_JSON
 from training.policy_format import sb3_ppo_kwargs
 from training.train_config import PPO_DEFAULTS, TrainConfig
 from training.vec_env import (
@@ -739,7 +737,7 @@ def export_run(
     the average's record under ``weight_average``.
     """
     from marine_cas_env.atomic_io import write_text_atomic
-    from training.ppo_policy import write_checkpoint_metrics
+    from training.ppo_policy import POLICY_SIDE_FILES, write_checkpoint_metrics
     from training.weight_average import EMA_DIR, EMA_JSON, write_averaged_sb3_model
 
     run = Path(run_dir)
@@ -759,7 +757,7 @@ def export_run(
         state = json.loads((chosen.parent / "state.json").read_text())
         state["weight_average"] = json.loads((chosen / EMA_JSON).read_text())
         write_text_atomic(out / "state.json", json.dumps(state, indent=2, sort_keys=True) + "\n")
-    for name in (FEATURES_JSON, ACTION_PRIOR_JSON):  # the observation features and action prior it uses
+    for name in POLICY_SIDE_FILES:  # the observation features and action prior it uses
         if (chosen / name).is_file():
             shutil.copy2(chosen / name, out / name)
     for name in ("config.yaml", "train_summary.json", "eval.jsonl"):

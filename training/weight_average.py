@@ -149,14 +149,13 @@ class ActorWeightAverage:
         """
         import torch
 
-        from training.action_prior import ACTION_PRIOR_JSON
-        from training.obs_features import FEATURES_JSON
         from training.policy_format import actor_spec_from_sb3, write_actor_tensors
+        from training.ppo_policy import POLICY_SIDE_FILES
 
         spec, _ = actor_spec_from_sb3(policy)
         folder = checkpoint / EMA_DIR
         folder.mkdir(exist_ok=True)
-        for name in (normalizer_file, FEATURES_JSON, ACTION_PRIOR_JSON):
+        for name in (normalizer_file, *POLICY_SIDE_FILES):
             if name is not None and (checkpoint / name).is_file():
                 shutil.copyfile(checkpoint / name, folder / name)
         # Building the actor to check it initialises layers from torch's global generator; the
